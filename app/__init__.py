@@ -1,0 +1,1 @@
+"""The workbench: a thin layer (CLI, viser scene, REST API) over `core`."""

@@ -1,0 +1,214 @@
+"""The one config model: every parameter's default (the reference's), range, unit and help text.
+
+The GUI builds its controls from `iter_params()`, the REST schema is `Config.model_json_schema()`, the CLI
+reads and writes YAML with `load_config` / `save_config`, and the robot exports use each field's `ros1` key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, get_args
+
+import yaml
+from pydantic import BaseModel, Field, ValidationError
+from pydantic.fields import FieldInfo
+
+from ..errors import ConfigError
+from ._fields import Section, param
+from .display import DisplayParams
+from .engine import EngineParams
+from .geometry import AngleGrid, GeometryParams
+from .gp import FitParams, KernelParams
+from .motion import MotionParams
+from .planner import PlannerParams
+from .sim import SimParams
+from .visual import SegmenterParams, VisualGrid, VisualParams
+
+CONFIG_VERSION = 1
+
+__all__ = [
+    "AngleGrid", "CONFIG_VERSION", "Config", "ConfigError", "DisplayParams", "EngineParams", "FitParams",
+    "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "SegmenterParams",
+    "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
+    "diff_from_defaults", "get_path", "iter_params", "load_config", "save_config", "section_hash",
+    "with_changes",
+]
+
+
+class Config(Section):
+    """Every parameter of the workbench, grouped as the method is."""
+
+    version: int = param(CONFIG_VERSION, ge=1, le=CONFIG_VERSION, help="Config file format version.")
+    geometry: GeometryParams = Field(default_factory=GeometryParams, description="LiDAR side: S_g to G-LNPs.")
+    visual: VisualParams = Field(default_factory=VisualParams, description="Camera side: I_nav to N-SGP.")
+    planner: PlannerParams = Field(default_factory=PlannerParams, description="Costs, mode and goal.")
+    motion: MotionParams = Field(default_factory=MotionParams, description="Motion command and limits.")
+    engine: EngineParams = Field(default_factory=EngineParams, description="torch device and precision.")
+    display: DisplayParams = Field(default_factory=DisplayParams, description="Drawing only.")
+    sim: SimParams = Field(default_factory=SimParams, description="Simulator only.")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One leaf parameter, as the GUI, CLI help and exports see it."""
+
+    path: str                 # dotted, e.g. "planner.k_nav"
+    annotation: Any           # the Python type (float, int, bool, str, list[str], Literal[...])
+    default: Any
+    help: str
+    unit: str
+    ge: float | None
+    le: float | None
+    step: float | None
+    ros1: str | None
+    choices: tuple[Any, ...] | None   # for Literal fields
+
+    @property
+    def section(self) -> str:
+        """The top-level section the parameter belongs to."""
+        return self.path.split(".", 1)[0]
+
+
+def _bounds(info: FieldInfo) -> tuple[float | None, float | None]:
+    ge = le = None
+    for meta in info.metadata:
+        ge = getattr(meta, "ge", None) if getattr(meta, "ge", None) is not None else ge
+        ge = getattr(meta, "gt", None) if getattr(meta, "gt", None) is not None else ge
+        le = getattr(meta, "le", None) if getattr(meta, "le", None) is not None else le
+        le = getattr(meta, "lt", None) if getattr(meta, "lt", None) is not None else le
+    return ge, le
+
+
+def iter_params(model: BaseModel | None = None, prefix: str = "") -> Iterator[ParamSpec]:
+    """Every leaf parameter of `model` (default: `Config()`), with its current value as default."""
+    model = Config() if model is None else model
+    for name, info in type(model).model_fields.items():
+        value = getattr(model, name)
+        path = f"{prefix}{name}"
+        if isinstance(value, BaseModel):
+            yield from iter_params(value, prefix=f"{path}.")
+            continue
+        extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+        ge, le = _bounds(info)
+        choices = get_args(info.annotation) if "Literal" in str(info.annotation) else None
+        yield ParamSpec(path=path, annotation=info.annotation, default=value, help=info.description or "",
+                        unit=str(extra.get("unit", "")), ge=ge, le=le, step=extra.get("step"),
+                        ros1=extra.get("ros1"), choices=choices)
+
+
+def get_path(config: BaseModel, path: str) -> Any:
+    """The value at a dotted path, e.g. get_path(cfg, "geometry.kernel.alpha")."""
+    value: Any = config
+    for part in path.split("."):
+        if not isinstance(value, BaseModel) or part not in type(value).model_fields:
+            raise ConfigError(f"unknown parameter {path!r}")
+        value = getattr(value, part)
+    return value
+
+
+def _spec_index() -> dict[str, ParamSpec]:
+    return {spec.path: spec for spec in iter_params(Config())}
+
+
+def _describe_error(err: dict[str, Any], specs: dict[str, ParamSpec]) -> str:
+    path = ".".join(str(p) for p in err.get("loc", ()))
+    spec = specs.get(path)
+    got = err.get("input")
+    if err.get("type") == "extra_forbidden":
+        return f"{path}: unknown parameter"
+    text = f"{path} = {got!r}: {err.get('msg', 'invalid')}"
+    if spec is not None and (spec.ge is not None or spec.le is not None):
+        unit = f" {spec.unit}" if spec.unit else ""
+        text += f" (allowed range [{spec.ge}, {spec.le}]{unit})"
+    elif spec is not None and spec.choices:
+        text += f" (allowed: {', '.join(map(str, spec.choices))})"
+    return text
+
+
+def config_from_dict(data: dict[str, Any], *, source: str = "config") -> Config:
+    """Validate a nested dict into a Config; every problem is named with its allowed range."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping of sections, got {type(data).__name__}")
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        specs = _spec_index()
+        problems = "; ".join(_describe_error(e, specs) for e in exc.errors())
+        raise ConfigError(f"{source}: {problems}") from None
+
+
+def with_changes(config: Config, changes: dict[str, Any]) -> Config:
+    """A new Config with dotted-path changes applied, e.g. {"planner.k_nav": 0.7}; the old one is unchanged."""
+    data = config.model_dump()
+    for path, value in changes.items():
+        node = data
+        parts = path.split(".")
+        for part in parts[:-1]:
+            if not isinstance(node.get(part), dict):
+                raise ConfigError(f"unknown parameter {path!r}")
+            node = node[part]
+        if parts[-1] not in node:
+            raise ConfigError(f"unknown parameter {path!r}")
+        node[parts[-1]] = value
+    return config_from_dict(data, source="change")
+
+
+def diff_from_defaults(config: Config) -> dict[str, tuple[Any, Any]]:
+    """{path: (default, current)} for every parameter that differs from the reference default."""
+    defaults = {spec.path: spec.default for spec in iter_params(Config())}
+    return {spec.path: (defaults[spec.path], spec.default)
+            for spec in iter_params(config) if spec.default != defaults[spec.path]}
+
+
+def section_hash(config: Config, *paths: str) -> str:
+    """A short stable hash of the named parts of the config (dotted paths), for cache keys."""
+    parts = {path: get_path(config, path) for path in paths}
+    blob = json.dumps({k: v.model_dump(mode="json") if isinstance(v, BaseModel) else v
+                       for k, v in parts.items()}, sort_keys=True)
+    return hashlib.blake2b(blob.encode(), digest_size=8).hexdigest()
+
+
+def load_config(path: str | os.PathLike[str]) -> Config:
+    """Read our config YAML (a missing section takes its defaults); raise ConfigError naming the problem."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    return config_from_dict(data, source=str(path))
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
+    """Write a file so that a crash leaves either the old or the new content, never a torn one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def config_to_yaml(config: Config) -> str:
+    """Our full config as YAML text, sections in the method's order."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+
+
+def save_config(config: Config, path: str | os.PathLike[str]) -> None:
+    """Write our config YAML atomically (temp file, fsync, rename)."""
+    atomic_write_text(path, config_to_yaml(config))

@@ -1,0 +1,27 @@
+"""Where and in what precision the engine computes."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import field_validator
+
+from ._fields import Section, param
+
+
+class EngineParams(Section):
+    """torch device, float type and CPU threads."""
+
+    device: str = param("cpu", help="torch device for the GPs: cpu, cuda or cuda:N.")
+    dtype: Literal["float32", "float64"] = param(
+        "float32", help="Float type of the GP computations (float64 is slower and exact to 1e-12).")
+    threads: int = param(0, ge=0, le=256, step=1,
+                         help="torch CPU threads; 0 leaves torch's default (one per core).")
+    jitter: float = param(1e-6, ge=0.0, le=1.0, help="Jitter added to Kuu's diagonal, relative to s2.")
+
+    @field_validator("device")
+    @classmethod
+    def _device(cls, value: str) -> str:
+        if value != "cpu" and value != "cuda" and not (value.startswith("cuda:") and value[5:].isdigit()):
+            raise ValueError(f"device must be cpu, cuda or cuda:N, not {value!r}")
+        return value

@@ -1,0 +1,116 @@
+"""Geometry side (paper II-A): occupancy surface S_g, G-SGP, variance surface, free-space threshold, G-LNPs."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from ._fields import Section, param
+from .gp import FitParams, InducingMethod, KernelParams
+
+
+class AngleGrid(Section):
+    """A grid over the full azimuth circle [-pi, pi) and an elevation range, in the LiDAR frame."""
+
+    azimuth_step_rad: float = param(0.1, ge=0.005, le=1.0, step=0.005, unit="rad",
+                                    help="Azimuth spacing of the grid; columns start at a = -pi.")
+    elevation_min_rad: float = param(-0.2292, ge=-1.5, le=1.5, step=0.01, unit="rad",
+                                     help="Lowest grid elevation b (negative looks down).")
+    elevation_max_rad: float = param(0.3708, ge=-1.5, le=1.5, step=0.01, unit="rad",
+                                     help="Highest grid elevation b.")
+    elevation_step_rad: float = param(0.1, ge=0.002, le=1.0, step=0.005, unit="rad",
+                                      help="Elevation spacing of the grid; rows run from the lowest up.")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> AngleGrid:
+        if self.elevation_max_rad < self.elevation_min_rad:
+            raise ValueError(f"elevation_max_rad ({self.elevation_max_rad}) must be >= "
+                             f"elevation_min_rad ({self.elevation_min_rad})")
+        return self
+
+
+def _lnp_grid() -> AngleGrid:
+    # The reference's LNP grid: a = -pi + 0.1 k; polar 1.8 .. 1.2 in 0.1 steps, i.e. b = pi/2 - polar.
+    return AngleGrid(azimuth_step_rad=0.1, elevation_min_rad=round(math.pi / 2 - 1.8, 4),
+                     elevation_max_rad=round(math.pi / 2 - 1.2, 4), elevation_step_rad=0.1)
+
+
+def _threshold_grid() -> AngleGrid:
+    # The reference's navigation grid for the variance statistics: polar pi/2-0.1618 .. pi/2+0.2018, 0.05.
+    return AngleGrid(azimuth_step_rad=0.1, elevation_min_rad=-0.1882, elevation_max_rad=0.1618,
+                     elevation_step_rad=0.05)
+
+
+def _surface_grid() -> AngleGrid:
+    # Display grid for S_mu_g and S_sigma_g: 126 x 25 = 3,150 points, covering the VLP-16's +-15 deg.
+    return AngleGrid(azimuth_step_rad=2 * math.pi / 126, elevation_min_rad=-0.27, elevation_max_rad=0.27,
+                     elevation_step_rad=0.0225)
+
+
+class GeometryParams(Section):
+    """From the LiDAR cloud to G-LNPs."""
+
+    rho_g_m: float = param(
+        8.0, ge=0.5, le=100.0, step=0.5, unit="m", ros1="oc_srfc_rds",
+        help="rho_g, radius of the occupancy surface S_g: points nearer than rho_g become occupancy "
+             "Omega = rho_g - r; points beyond it are free space, not data.")
+    r_min_m: float = param(
+        0.3, ge=0.0, le=10.0, step=0.05, unit="m",
+        help="Points nearer than this are dropped (the robot's own body, sensor noise at the housing).")
+    azimuth_stride: int = param(
+        3, ge=1, le=100, step=1, ros1="pcl_skp",
+        help="Keep every k-th azimuth column of the scan (the reference's pcl_skp down-sampling).")
+    seam_margin_rad: float = param(
+        0.3, ge=0.0, le=1.5, step=0.05, unit="rad",
+        help="Points within this of a = +-pi are copied across the seam so the surface is continuous.")
+    num_inducing: int = param(
+        400, ge=4, le=5000, step=10, ros1="gp_nav_indpts_sz",
+        help="M, the number of G-SGP inducing points (cost grows as n M^2).")
+    inducing: InducingMethod = param(
+        "stride", help="How inducing points are chosen: even stride over the data (reference), k-means, "
+                       "or a regular (a, b) grid.")
+    kernel: KernelParams = Field(default_factory=KernelParams, description="G-SGP kernel and noise.")
+    fit: FitParams = Field(default_factory=FitParams, description="ELBO fitting of the G-SGP.")
+    fit_every_frame: bool = param(
+        False, help="Refit G-SGP hyperparameters by the ELBO on every frame (the reference keeps them fixed).")
+    surface_grid: AngleGrid = Field(default_factory=_surface_grid,
+                                    description="Grid of the predicted surfaces S_mu_g and S_sigma_g shown.")
+    threshold_grid: AngleGrid = Field(default_factory=_threshold_grid,
+                                      description="Grid whose variance statistics set the threshold V_th.")
+    lnp_grid: AngleGrid = Field(default_factory=_lnp_grid,
+                                description="Candidate directions and elevations for G-LNPs.")
+    var_threshold_mode: Literal["relative", "absolute"] = param(
+        "relative", help="Free-space threshold V_th: relative = var_km * mean + var_kv * variance of the "
+                         "predicted variance over the threshold grid; absolute = var_abs.")
+    var_km: float = param(
+        0.5, ge=0.0, le=10.0, step=0.01, ros1="var_km",
+        help="var_km, weight of the mean predicted variance in the relative threshold V_th.")
+    var_kv: float = param(
+        0.03, ge=-100.0, le=100.0, step=0.01, ros1="var_kv",
+        help="var_kv, weight of the variance of the predicted variance in the relative threshold V_th.")
+    var_abs: float = param(
+        0.5, ge=0.0, le=1e5, step=0.01,
+        help="Absolute threshold V_th on predicted variance (used when var_threshold_mode is absolute).")
+    b_min_s_rad: float = param(
+        -0.08, ge=-1.5, le=1.5, step=0.01, unit="rad",
+        help="b_min_s, lowest safe elevation of a G-LNP: free space starting lower means a drop ahead.")
+    b_max_s_rad: float = param(
+        0.12, ge=-1.5, le=1.5, step=0.01, unit="rad",
+        help="b_max_s, highest safe elevation of a G-LNP: occupied ground reaching higher is a wall or a "
+             "slope steeper than the robot can climb.")
+    lnp_range: Literal["fixed", "predicted"] = param(
+        "fixed", help="rho_i of an LNP (local navigation point): fixed sub-goal distance (reference) or "
+                      "predicted by the G-SGP as rho_g - mean (the paper).")
+    subgoal_distance_m: float = param(
+        5.0, gt=0.0, le=100.0, step=0.5, unit="m", ros1="sb_gl_dst",
+        help="Distance of an LNP from the robot when lnp_range is fixed (the reference's sb_gl_dst).")
+
+    @model_validator(mode="after")
+    def _bounds_ordered(self) -> GeometryParams:
+        if self.b_max_s_rad < self.b_min_s_rad:
+            raise ValueError(f"b_max_s_rad ({self.b_max_s_rad}) must be >= b_min_s_rad ({self.b_min_s_rad})")
+        if self.r_min_m >= self.rho_g_m:
+            raise ValueError(f"r_min_m ({self.r_min_m}) must be < rho_g_m ({self.rho_g_m})")
+        return self

@@ -1,0 +1,40 @@
+"""LNP selection (paper II-C, II-D): costs C_g, C_v, C_vg, the mode, the goal and goal mode."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from ._fields import Section, param
+
+
+class PlannerParams(Section):
+    """Which LNP wins."""
+
+    mode: Literal["VG", "G", "V"] = param(
+        "VG", ros1="gmtry_nav_mode",
+        help="G-Nav: geometry only (C_g over G-LNPs); V-Nav: camera only (C_v over V-LNPs, no geometric "
+             "check); VG-Nav: the joint model (C_vg over G-LNPs judged by the N-SGP).")
+    k_dst: float = param(0.99, ge=0.0, le=10.0, step=0.01, ros1="k_dst",
+                         help="k_dst, weight of the distance term d_tg = rho_i + |goal - LNP| in C_g.")
+    k_dir: float = param(0.0, ge=0.0, le=10.0, step=0.01, ros1="k_dir",
+                         help="k_dir, weight of the heading term |a_i| in C_g (prefer straight ahead).")
+    k_elv: float = param(0.0, ge=0.0, le=10.0, step=0.01,
+                         help="k_elv, weight of the elevation term |b_i| in C_g (prefer level LNPs).")
+    k_nav: float = param(
+        0.5, ge=0.5, le=0.99, step=0.01, ros1="k_nav",
+        help="k_nav, preference for visually navigable LNPs over LNPs outside the camera FoV: C_vg is "
+             "(1 - k_nav) C_g if navigable, k_nav C_g if outside the FoV, 1 if non-navigable; 0.5 = no "
+             "preference.")
+    normalisation: Literal["max", "minmax"] = param(
+        "max", help="Each C_g term is scaled to [0, 1] over the LNP set: divided by its max (reference) or "
+                    "min-max; the mask value 1 stays the largest cost.")
+    goal_x_m: float = param(12.0, ge=-1e5, le=1e5, step=0.5, unit="m", ros1="gl_x",
+                            help="Goal x in the world frame (used when the frame carries no goal).")
+    goal_y_m: float = param(6.0, ge=-1e5, le=1e5, step=0.5, unit="m", ros1="gl_y",
+                            help="Goal y in the world frame (used when the frame carries no goal).")
+    use_frame_goal: bool = param(True, help="Prefer the goal stored in the frame (sim, sidecar) over goal_x/y.")
+    goal_mode: bool = param(
+        True, help="Goal mode: when the goal is nearer than the free range the G-SGP predicts in its "
+                   "direction (and, in VG-Nav, visually navigable), head straight to it.")
+    goal_tolerance_m: float = param(0.8, ge=0.0, le=100.0, step=0.1, unit="m",
+                                    help="The goal counts as reached within this distance (reference 0.8).")

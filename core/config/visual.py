@@ -1,0 +1,115 @@
+"""Visual side (paper II-B): navigability image and cloud, N-SGP, D-SGP, camera FoV, LNP navigability."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import Field, model_validator
+
+from ._fields import Section, param
+from .gp import InducingMethod, KernelParams
+
+
+class SegmenterParams(Section):
+    """How a pixel becomes navigable (255) or not (0)."""
+
+    method: Literal["auto", "labels", "rgb_range", "hsv_range"] = param(
+        "auto", help="Navigability image from the frame's label image and the navigable classes, or from a "
+                     "per-channel colour range test (the paper's simulation); auto = labels when present.")
+    navigable_classes: list[str] = param(
+        ["grass"], help="Class names whose pixels are navigable (I_nav = 255); all other classes are 0.")
+    min_red: float = param(155.55, ge=0, le=255, step=1, ros1="min_threshold_red",
+                           help="RGB range segmenter: lowest red value of a navigable pixel.")
+    max_red: float = param(255.0, ge=0, le=255, step=1, ros1="max_threshold_red",
+                           help="RGB range segmenter: highest red value of a navigable pixel.")
+    min_green: float = param(188.7, ge=0, le=255, step=1, ros1="min_threshold_green",
+                             help="RGB range segmenter: lowest green value of a navigable pixel.")
+    max_green: float = param(255.0, ge=0, le=255, step=1, ros1="max_threshold_green",
+                             help="RGB range segmenter: highest green value of a navigable pixel.")
+    min_blue: float = param(107.1, ge=0, le=255, step=1, ros1="min_threshold_blue",
+                            help="RGB range segmenter: lowest blue value of a navigable pixel.")
+    max_blue: float = param(175.95, ge=0, le=255, step=1, ros1="max_threshold_blue",
+                            help="RGB range segmenter: highest blue value of a navigable pixel.")
+    min_hue: float = param(30.0, ge=0, le=180, step=1, help="HSV range segmenter: lowest hue (OpenCV 0-180).")
+    max_hue: float = param(90.0, ge=0, le=180, step=1, help="HSV range segmenter: highest hue (OpenCV 0-180).")
+    min_saturation: float = param(40.0, ge=0, le=255, step=1, help="HSV range segmenter: lowest saturation.")
+    max_saturation: float = param(255.0, ge=0, le=255, step=1, help="HSV range segmenter: highest saturation.")
+    min_value: float = param(40.0, ge=0, le=255, step=1, help="HSV range segmenter: lowest value (brightness).")
+    max_value: float = param(255.0, ge=0, le=255, step=1, help="HSV range segmenter: highest value.")
+    close_px: int = param(4, ge=0, le=31, step=1, unit="px",
+                          help="Morphological closing of the range mask (the reference's 4 x 4 kernel); 0 = off.")
+
+
+class VisualGrid(Section):
+    """The N-SGP prediction grid over the camera view, in LiDAR-frame angles."""
+
+    azimuth_half_width_rad: float = param(0.47, gt=0.0, le=math.pi, step=0.01, unit="rad",
+                                          help="Grid covers azimuth -w .. +w (the reference's 0.47 rad).")
+    azimuth_step_rad: float = param(0.02, ge=0.002, le=0.5, step=0.002, unit="rad",
+                                    help="Azimuth spacing of the N-SGP grid (columns).")
+    elevation_min_rad: float = param(round(math.pi / 2 - 1.94, 4), ge=-1.5, le=1.5, step=0.01, unit="rad",
+                                     help="Lowest elevation of the N-SGP grid.")
+    elevation_max_rad: float = param(round(math.pi / 2 - 1.2, 4), ge=-1.5, le=1.5, step=0.01, unit="rad",
+                                     help="Highest elevation of the N-SGP grid.")
+    elevation_step_rad: float = param(0.02, ge=0.002, le=0.5, step=0.002, unit="rad",
+                                      help="Elevation spacing of the N-SGP grid (rows; 38 by default).")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> VisualGrid:
+        if self.elevation_max_rad < self.elevation_min_rad:
+            raise ValueError(f"elevation_max_rad ({self.elevation_max_rad}) must be >= "
+                             f"elevation_min_rad ({self.elevation_min_rad})")
+        return self
+
+
+def _n_kernel() -> KernelParams:
+    return KernelParams(lengthscale_azimuth_rad=0.11, lengthscale_elevation_rad=0.15)
+
+
+class VisualParams(Section):
+    """From camera data to the navigability of LNPs."""
+
+    segmenter: SegmenterParams = Field(default_factory=SegmenterParams, description="Navigability image.")
+    cloud_r_min_m: float = param(0.4, ge=0.0, le=50.0, step=0.1, unit="m",
+                                 help="Navigability cloud: camera points nearer than this are dropped.")
+    cloud_r_max_m: float = param(20.0, gt=0.0, le=200.0, step=0.5, unit="m",
+                                 help="Navigability cloud: camera points farther than this are dropped.")
+    cloud_stride: int = param(10, ge=1, le=1000, step=1,
+                              help="Keep every k-th valid camera point for the visual SGPs (the reference's 10).")
+    n_kernel: KernelParams = Field(default_factory=_n_kernel, description="N-SGP kernel and noise.")
+    n_num_inducing: int = param(300, ge=4, le=5000, step=10,
+                                help="Inducing points of the N-SGP (navigability model).")
+    n_inducing: InducingMethod = param("stride", help="How the N-SGP's inducing points are chosen.")
+    nav_threshold: float = param(
+        120.0, ge=0.0, le=255.0, step=1.0,
+        help="Omega_v_th: an N-SGP mean above this (of 0..255) is navigable.")
+    grid: VisualGrid = Field(default_factory=VisualGrid, description="N-SGP prediction grid.")
+    d_kernel: KernelParams = Field(default_factory=KernelParams, description="D-SGP kernel and noise.")
+    d_num_inducing: int = param(300, ge=4, le=5000, step=10, help="Inducing points of the D-SGP (depth).")
+    rho_v_m: float = param(10.0, gt=0.0, le=200.0, step=0.5, unit="m",
+                           help="rho_v, radius of the visual surface S_v: D-SGP target is rho_v - r.")
+    rho_d_m: float = param(8.0, gt=0.0, le=200.0, step=0.5, unit="m",
+                           help="rho_d, the D-SGP trains only on camera points nearer than this.")
+    d_var_threshold: float = param(
+        0.1, gt=0.0, le=1e5, step=0.01,
+        help="V_d_th: a D-SGP prediction is certain (usable for V-LNPs) when its variance is below this.")
+    d_sgp_always: bool = param(
+        False, help="Compute the D-SGP in every mode (to show it); V-Nav always computes it.")
+    fov_half_azimuth_rad: float = param(
+        0.55, gt=0.0, le=math.pi, step=0.01, unit="rad",
+        help="Camera field of view in the LiDAR frame: LNPs with |a| below this are judged by the camera.")
+    lnp_navigability: Literal["strip", "point"] = param(
+        "strip", help="Navigability of an LNP: the N-SGP grid columns in its azimuth strip (reference) or "
+                      "the N-SGP mean at the LNP itself (the paper's literal reading).")
+    nav_rows_threshold: float = param(
+        16.5, ge=0.0, le=1000.0, step=0.5, ros1="v_nvgblti_th",
+        help="Strip test: an LNP is navigable when its strip's columns have on average more navigable "
+             "rows than this (of the N-SGP grid's 38 rows by default).")
+
+    @model_validator(mode="after")
+    def _ranges(self) -> VisualParams:
+        if self.cloud_r_max_m <= self.cloud_r_min_m:
+            raise ValueError(f"cloud_r_max_m ({self.cloud_r_max_m}) must be > cloud_r_min_m "
+                             f"({self.cloud_r_min_m})")
+        return self
