@@ -27,6 +27,7 @@ from .geometry import AngleGrid, GeometryParams
 from .gp import FitParams, KernelParams
 from .motion import MotionParams
 from .planner import PlannerParams
+from .sensors import SensorParams
 from .sim import SimParams
 from .visual import SegmenterParams, VisualGrid, VisualParams
 
@@ -34,7 +35,7 @@ CONFIG_VERSION = 1
 
 __all__ = [
     "AngleGrid", "CONFIG_VERSION", "Config", "ConfigError", "DisplayParams", "EngineParams", "FitParams",
-    "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "SegmenterParams",
+    "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "SegmenterParams", "SensorParams",
     "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
     "diff_from_defaults", "get_path", "iter_params", "load_config", "save_config", "section_hash",
     "with_changes",
@@ -49,6 +50,7 @@ class Config(Section):
     visual: VisualParams = Field(default_factory=VisualParams, description="Camera side: I_nav to N-SGP.")
     planner: PlannerParams = Field(default_factory=PlannerParams, description="Costs, mode and goal.")
     motion: MotionParams = Field(default_factory=MotionParams, description="Motion command and limits.")
+    sensors: SensorParams = Field(default_factory=SensorParams, description="Mounts, classes, sync.")
     engine: EngineParams = Field(default_factory=EngineParams, description="torch device and precision.")
     display: DisplayParams = Field(default_factory=DisplayParams, description="Drawing only.")
     sim: SimParams = Field(default_factory=SimParams, description="Simulator only.")
