@@ -27,6 +27,7 @@ from .geometry import AngleGrid, GeometryParams
 from .gp import FitParams, KernelParams
 from .motion import MotionParams
 from .planner import PlannerParams
+from .ros import RosNodeParams
 from .sensors import SensorParams
 from .sim import SimParams
 from .visual import SegmenterParams, VisualGrid, VisualParams
@@ -35,7 +36,8 @@ CONFIG_VERSION = 1
 
 __all__ = [
     "AngleGrid", "CONFIG_VERSION", "Config", "ConfigError", "DisplayParams", "EngineParams", "FitParams",
-    "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "SegmenterParams", "SensorParams",
+    "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
+    "SensorParams",
     "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
     "diff_from_defaults", "get_path", "iter_params", "load_config", "save_config", "section_hash",
     "with_changes",
@@ -54,6 +56,7 @@ class Config(Section):
     engine: EngineParams = Field(default_factory=EngineParams, description="torch device and precision.")
     display: DisplayParams = Field(default_factory=DisplayParams, description="Drawing only.")
     sim: SimParams = Field(default_factory=SimParams, description="Simulator only.")
+    ros: RosNodeParams = Field(default_factory=RosNodeParams, description="Reference node keys carried to exports.")
 
 
 @dataclass(frozen=True)
