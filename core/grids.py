@@ -1,0 +1,65 @@
+"""Angular grids and the GP predictions on them (surfaces S_mu_g, S_sigma_g, the N-SGP and D-SGP grids)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import AngleGrid, VisualGrid
+
+
+def _steps(start: float, stop: float, step: float) -> np.ndarray:
+    count = int(math.floor((stop - start) / step + 1e-6)) + 1
+    return start + step * np.arange(max(count, 1))
+
+
+def grid_axes(grid: AngleGrid | VisualGrid) -> tuple[np.ndarray, np.ndarray]:
+    """Azimuths (columns) and elevations (rows, lowest first) of a grid, in rad."""
+    if isinstance(grid, VisualGrid):
+        half = grid.azimuth_half_width_rad
+        azimuth = _steps(-half, half, grid.azimuth_step_rad)
+    else:
+        count = int(math.ceil(2 * math.pi / grid.azimuth_step_rad - 1e-9))
+        azimuth = -math.pi + grid.azimuth_step_rad * np.arange(count)
+    elevation = _steps(grid.elevation_min_rad, grid.elevation_max_rad, grid.elevation_step_rad)
+    return azimuth, elevation
+
+
+def grid_points(azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """(rows * cols, 2) query points [a, b], row-major: row = elevation index, column = azimuth index."""
+    aa, bb = np.meshgrid(azimuth, elevation)
+    return np.stack([aa.ravel(), bb.ravel()], axis=1)
+
+
+@dataclass(frozen=True)
+class GridPrediction:
+    """A GP's posterior on an angular grid: `mean` and `var` are (rows, cols), rows = elevations."""
+
+    azimuth: np.ndarray     # (cols,) rad
+    elevation: np.ndarray   # (rows,) rad, lowest first
+    mean: np.ndarray        # (rows, cols) in the GP's output units
+    var: np.ndarray | None  # (rows, cols) squared output units, or None where only the mean was needed
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows, cols)."""
+        return self.mean.shape
+
+    def points(self) -> np.ndarray:
+        """(rows * cols, 2) grid points [a, b] in the same order as mean.ravel()."""
+        return grid_points(self.azimuth, self.elevation)
+
+
+def split_predictions(grids: list[tuple[np.ndarray, np.ndarray]], mean: np.ndarray,
+                      var: np.ndarray | None) -> list[GridPrediction]:
+    """Cut one stacked prediction (from grid_points of each grid, concatenated) back into GridPredictions."""
+    out, start = [], 0
+    for azimuth, elevation in grids:
+        size = azimuth.size * elevation.size
+        shape = (elevation.size, azimuth.size)
+        out.append(GridPrediction(azimuth, elevation, mean[start:start + size].reshape(shape),
+                                  None if var is None else var[start:start + size].reshape(shape)))
+        start += size
+    return out

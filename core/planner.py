@@ -1,0 +1,89 @@
+"""LNP selection and motion (paper II-C, II-D): C_g, C_v, C_vg, goal mode, argmin, the motion law.
+
+C_g(g_i) = k_dst d_tg + k_dir |a_i| + k_elv |b_i| with d_tg = rho_i + |goal - g_i^W| (world x, y), each term
+normalised over the LNP set to [0, 1] (divided by its max as the reference, or min-max); when the weights
+sum above 1, C_g is divided by their sum, so that C_g <= 1 and the mask value 1 stays the largest cost.
+C_v = C_g if navigable else 1. C_vg = (1 - k_nav) C_g if navigable, 1 if not, k_nav C_g outside the FoV.
+The selected LNP minimises the mode's cost (ties broken by C_g). Motion: v = k_a rho* - k_b |a*|,
+w = k_c a*, clipped to the robot's limits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .config import MotionParams, PlannerParams
+from .lnp import Command, LNPSet, Selection
+
+
+def _normalise(values: np.ndarray, how: str) -> np.ndarray:
+    if values.size == 0:
+        return values
+    if how == "minmax":
+        span = values.max() - values.min()
+        return (values - values.min()) / span if span > 0 else np.zeros_like(values)
+    top = values.max()
+    return values / top if top > 0 else np.zeros_like(values)
+
+
+def goal_cost(lnps: LNPSet, goal_xy: np.ndarray, params: PlannerParams) -> LNPSet:
+    """Fill C_g and its normalised terms for every LNP; `goal_xy` is the world goal (m)."""
+    d_tg = lnps.rho + np.hypot(*(goal_xy[:, None] - lnps.xyz_world[:, :2].T))
+    term_dst = _normalise(d_tg, params.normalisation)
+    term_dir = _normalise(np.abs(lnps.azimuth), params.normalisation)
+    term_elv = _normalise(np.abs(lnps.elevation), params.normalisation)
+    weights = params.k_dst + params.k_dir + params.k_elv
+    c_g = (params.k_dst * term_dst + params.k_dir * term_dir + params.k_elv * term_elv) / max(1.0, weights)
+    return lnps.with_(term_dst=term_dst, term_dir=term_dir, term_elv=term_elv, c_g=c_g, cost=c_g)
+
+
+def mode_cost(lnps: LNPSet, params: PlannerParams) -> LNPSet:
+    """The mode's cost on top of C_g: C_g (G-LNPs), C_v (V-LNPs) or C_vg (VG-LNPs)."""
+    if lnps.kind == "G":
+        return lnps.with_(cost=lnps.c_g)
+    if lnps.kind == "V":
+        return lnps.with_(cost=np.where(lnps.navigable, lnps.c_g, 1.0))
+    cost = np.where(~lnps.in_fov, params.k_nav * lnps.c_g,
+                    np.where(lnps.navigable, (1.0 - params.k_nav) * lnps.c_g, 1.0))
+    return lnps.with_(cost=cost)
+
+
+def select_lnp(lnps: LNPSet) -> Selection:
+    """The LNP of least cost (ties broken by C_g, then by index), or kind 'none' for an empty set."""
+    if len(lnps) == 0:
+        return Selection("none", None, 0.0, 0.0, 0.0, np.full(3, np.nan), math.inf, "no LNP in any direction")
+    order = np.lexsort((np.arange(len(lnps)), lnps.c_g, lnps.cost))
+    i = int(order[0])
+    status = lnps.status[i] if lnps.kind != "G" else "geometric"
+    return Selection("lnp", i, float(lnps.azimuth[i]), float(lnps.elevation[i]), float(lnps.rho[i]),
+                     lnps.xyz_world[i].copy(), float(lnps.cost[i]),
+                     f"least {'C_g' if lnps.kind == 'G' else 'C_' + lnps.kind.lower()} of {len(lnps)} "
+                     f"{lnps.kind}-LNPs ({status})")
+
+
+def goal_in_lidar(goal_xy: np.ndarray, T_world_lidar: np.ndarray) -> tuple[float, float]:
+    """Azimuth (rad) and horizontal distance (m) of the world goal seen from the LiDAR."""
+    local = np.linalg.inv(T_world_lidar) @ np.array([goal_xy[0], goal_xy[1], T_world_lidar[2, 3], 1.0])
+    return float(math.atan2(local[1], local[0])), float(math.hypot(local[0], local[1]))
+
+
+def motion_command(rho: float, azimuth: float, params: MotionParams, *,
+                   max_linear_speed: float | None = None) -> Command:
+    """(v, w) from the paper's law v = k_a rho - k_b |a|, w = k_c a, clipped to the limits (m/s, rad/s).
+
+    `max_linear_speed` overrides the config's upper limit (the simulator's robot runs at 1.0 m/s).
+    """
+    v = params.k_a * rho - params.k_b * abs(azimuth)
+    w = params.k_c * azimuth
+    v_max = params.max_linear_speed if max_linear_speed is None else max_linear_speed
+    v_min = max(0.0, params.min_linear_speed) if params.forward_only else params.min_linear_speed
+    v_c = min(max(v, v_min), v_max)
+    w_c = min(max(w, params.min_angular_speed), params.max_angular_speed)
+    return Command(v=float(v_c), w=float(w_c), clipped=bool(v_c != v or w_c != w))
+
+
+def stop() -> Command:
+    """The zero command."""
+    return Command(0.0, 0.0)

@@ -1,0 +1,150 @@
+"""Visual navigable space (paper II-B) and the joint model (II-D).
+
+The label image (or a colour range test) gives the navigability image I_nav (255 navigable, 0 not); the
+organized camera cloud carries it, moved into the LiDAR frame, as the navigability cloud P_v. The N-SGP
+regresses iota in {0, 255} over (a, b) and a cell is navigable where its mean exceeds Omega_v_th; the
+D-SGP regresses rho_v - r over the points nearer than rho_d and predicts depth where the camera had none.
+VG-Nav asks the N-SGP whether each G-LNP inside the camera's FoV is navigable; V-Nav builds its own
+candidates (V-LNPs) from the D-SGP without any geometric check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .config import GeometryParams, SegmenterParams, VisualParams
+from .errors import FrameError
+from .frame import Frame
+from .grids import GridPrediction
+from .lnp import LNPSet, make_lnps
+from .transforms import apply, to_spherical
+
+NAVIGABLE = 255
+
+
+@dataclass(frozen=True)
+class NavImage:
+    """I_nav (H, W) uint8 in {0, 255}, how it was made, and class names asked for but absent."""
+
+    image: np.ndarray
+    method: str
+    unknown_classes: tuple[str, ...]
+
+
+def navigability_image(frame: Frame, params: SegmenterParams) -> NavImage:
+    """I_nav from the frame's label image and navigable classes, or from an RGB / HSV range test."""
+    method = params.method
+    if method == "auto":
+        method = "labels" if frame.labels is not None else "rgb_range"
+    if method == "labels":
+        if frame.labels is None:
+            raise FrameError("segmenter 'labels' needs a label image; this frame has none (use rgb_range)")
+        names = list(frame.class_names)
+        wanted = set(params.navigable_classes)
+        lut = np.zeros(len(names) + 1, np.uint8)
+        lut[[i for i, name in enumerate(names) if name in wanted]] = NAVIGABLE
+        ids = np.where((frame.labels >= 0) & (frame.labels < len(names)), frame.labels, len(names))
+        unknown = tuple(sorted(wanted - set(names)))
+        return NavImage(lut[ids], "labels", unknown)
+    if frame.rgb is None:
+        raise FrameError(f"segmenter '{method}' needs an RGB image; this frame has none")
+    if method == "rgb_range":
+        low = (params.min_red, params.min_green, params.min_blue)
+        high = (params.max_red, params.max_green, params.max_blue)
+        mask = cv2.inRange(np.ascontiguousarray(frame.rgb), low, high)
+    else:
+        hsv = cv2.cvtColor(np.ascontiguousarray(frame.rgb), cv2.COLOR_RGB2HSV)
+        low = (params.min_hue, params.min_saturation, params.min_value)
+        high = (params.max_hue, params.max_saturation, params.max_value)
+        mask = cv2.inRange(hsv, low, high)
+    if params.close_px > 0:
+        kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (params.close_px, params.close_px))
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, kernel)
+    return NavImage(mask, method, ())
+
+
+@dataclass(frozen=True)
+class CameraCloud:
+    """The camera's valid points in the LiDAR frame, after the range filter and stride."""
+
+    points: np.ndarray     # (n, 3) m, LiDAR frame
+    azimuth: np.ndarray    # (n,) rad
+    elevation: np.ndarray  # (n,) rad
+    rng: np.ndarray        # (n,) m
+    pixels: np.ndarray     # (n,) flat pixel index into the (H, W) image
+    n_valid: int           # points inside the range filter before the stride
+
+
+def camera_cloud(frame: Frame, params: VisualParams) -> CameraCloud:
+    """Camera points in the LiDAR frame with r_min < r < r_max, every k-th (as the reference)."""
+    cloud = frame.camera_cloud()
+    if cloud is None:
+        raise FrameError("frame has no camera cloud (neither an organized cloud nor depth + intrinsics)")
+    flat = cloud.reshape(-1, 3)
+    finite = np.flatnonzero(np.all(np.isfinite(flat), axis=1))
+    points = apply(frame.T_lidar_camera, flat[finite].astype(np.float64))
+    azimuth, elevation, rng = to_spherical(points)
+    keep = np.flatnonzero((rng > params.cloud_r_min_m) & (rng < params.cloud_r_max_m))
+    n_valid = int(keep.size)
+    keep = keep[::params.cloud_stride]
+    return CameraCloud(points[keep].astype(np.float32), azimuth[keep], elevation[keep], rng[keep],
+                       finite[keep], n_valid)
+
+
+def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
+    """iota (n,) in {0, 255}: the navigability image sampled at each camera point's pixel."""
+    return nav.image.ravel()[cloud.pixels].astype(np.float64)
+
+
+def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_threshold: float,
+                       strip_width_rad: float) -> np.ndarray:
+    """Per direction a_i (rad): mean over the N-SGP grid columns in its strip of the number of navigable rows.
+
+    The strip is |column azimuth - a_i| <= strip_width / 2 (rad); a direction beyond the grid's edge takes the
+    nearest column. A row is navigable where the N-SGP mean exceeds `nav_threshold` (of 0..255).
+    """
+    navigable_rows = (n_grid.mean > nav_threshold).sum(axis=0).astype(np.float64)          # (cols,)
+    distance = np.abs(n_grid.azimuth[None, :] - azimuths[:, None])                          # (k, cols)
+    in_strip = distance <= strip_width_rad / 2 + 1e-9
+    nearest = np.argmin(distance, axis=1)
+    in_strip[np.arange(azimuths.size), nearest] |= ~in_strip.any(axis=1)
+    return (in_strip * navigable_rows[None, :]).sum(axis=1) / in_strip.sum(axis=1)
+
+
+def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, point_test: bool) -> LNPSet:
+    """VG-LNPs: the G-LNPs with in_fov, navigable and nav_score set from the N-SGP."""
+    in_fov = np.abs(lnps.azimuth) < params.fov_half_azimuth_rad
+    threshold = params.nav_threshold if point_test else params.nav_rows_threshold
+    navigable = np.where(in_fov, nav_score > threshold, True)
+    return lnps.with_(kind="VG", in_fov=in_fov, navigable=navigable,
+                      nav_score=np.where(in_fov, nav_score, np.nan))
+
+
+def find_v_lnps(d_grid: GridPrediction, n_grid: GridPrediction, *, azimuths: np.ndarray,
+                geometry: GeometryParams, params: VisualParams, T_world_lidar: np.ndarray) -> LNPSet:
+    """V-LNPs: per candidate azimuth in the FoV, the farthest certain D-SGP cell inside the safe elevations.
+
+    Certain: D-SGP variance below V_d_th and predicted range rho_v - mean within rho_d. No geometric check:
+    a grassy slope is as good as flat grass. Navigability is the N-SGP mean at that cell.
+    """
+    in_fov = azimuths[np.abs(azimuths) < params.fov_half_azimuth_rad]
+    rng = params.rho_v_m - d_grid.mean                                                      # (rows, cols)
+    certain = (d_grid.var < params.d_var_threshold) & (rng > 0) & (rng <= params.rho_d_m)
+    safe = (d_grid.elevation >= geometry.b_min_s_rad) & (d_grid.elevation <= geometry.b_max_s_rad)
+    usable = certain & safe[:, None]
+    cols = np.argmin(np.abs(d_grid.azimuth[None, :] - in_fov[:, None]), axis=1)             # (k,)
+    chosen_a, chosen_row, chosen_col = [], [], []
+    for a, col in zip(in_fov, cols, strict=True):
+        rows = np.flatnonzero(usable[:, col])
+        if rows.size:
+            chosen_a.append(a)
+            chosen_row.append(rows[np.argmax(rng[rows, col])])
+            chosen_col.append(col)
+    row_idx, col_idx = np.asarray(chosen_row, int), np.asarray(chosen_col, int)
+    lnps = make_lnps("V", np.asarray(chosen_a, float), d_grid.elevation[row_idx], rng[row_idx, col_idx],
+                     T_world_lidar)
+    score = n_grid.mean[row_idx, col_idx]
+    return lnps.with_(in_fov=np.ones(len(lnps), bool), navigable=score > params.nav_threshold, nav_score=score)

@@ -1,0 +1,78 @@
+"""The config model: defaults are the reference's, ranges are enforced with the range in the message."""
+
+from __future__ import annotations
+
+import pytest
+
+from core.config import (
+    Config,
+    ConfigError,
+    config_from_dict,
+    diff_from_defaults,
+    get_path,
+    iter_params,
+    load_config,
+    save_config,
+    section_hash,
+    with_changes,
+)
+
+
+def test_reference_defaults():
+    c = Config()
+    assert c.geometry.rho_g_m == 8.0 and c.geometry.azimuth_stride == 3 and c.geometry.num_inducing == 400
+    assert (c.geometry.var_km, c.geometry.var_kv, c.geometry.subgoal_distance_m) == (0.5, 0.03, 5.0)
+    k = c.geometry.kernel
+    assert (k.lengthscale_azimuth_rad, k.lengthscale_elevation_rad, k.variance, k.alpha) == (0.09, 0.11, 0.7, 10.0)
+    assert (k.white_variance, k.noise_variance) == (0.005, 1.0)
+    n = c.visual.n_kernel
+    assert (n.lengthscale_azimuth_rad, n.lengthscale_elevation_rad) == (0.11, 0.15)
+    assert c.visual.n_num_inducing == 300 and c.visual.nav_threshold == 120 and c.visual.nav_rows_threshold == 16.5
+    assert (c.planner.k_dst, c.planner.k_dir, c.planner.k_nav) == (0.99, 0.0, 0.5)
+    assert (c.motion.k_a, c.motion.k_c, c.motion.k_heading) == (0.2, 0.5, -0.1)
+
+
+def test_every_parameter_has_help_and_numeric_ones_a_range():
+    for spec in iter_params():
+        assert spec.help, spec.path
+        if spec.annotation in (int, float) and spec.path != "version":
+            assert spec.ge is not None and spec.le is not None, spec.path
+
+
+def test_out_of_range_names_field_and_range():
+    with pytest.raises(ConfigError) as err:
+        with_changes(Config(), {"planner.k_nav": 0.3})
+    assert "planner.k_nav" in str(err.value) and "[0.5, 0.99]" in str(err.value)
+    with pytest.raises(ConfigError, match=r"geometry.rho_g_m.*\[0.5, 100.0\] m"):
+        config_from_dict({"geometry": {"rho_g_m": -1}})
+
+
+def test_unknown_and_crossed_parameters_rejected():
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        config_from_dict({"geometry": {"rho_gg": 3}})
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        with_changes(Config(), {"planner.nope": 1})
+    with pytest.raises(ConfigError, match="b_max_s_rad"):
+        with_changes(Config(), {"geometry.b_min_s_rad": 0.3, "geometry.b_max_s_rad": 0.1})
+
+
+def test_with_changes_leaves_original_and_diff(tmp_path):
+    base = Config()
+    changed = with_changes(base, {"planner.k_nav": 0.7, "geometry.kernel.alpha": 2.0})
+    assert base.planner.k_nav == 0.5 and changed.planner.k_nav == 0.7
+    assert diff_from_defaults(changed) == {"planner.k_nav": (0.5, 0.7), "geometry.kernel.alpha": (10.0, 2.0)}
+    assert get_path(changed, "geometry.kernel.alpha") == 2.0
+    assert section_hash(base, "planner") != section_hash(changed, "planner")
+    assert section_hash(base, "visual") == section_hash(changed, "visual")
+    path = tmp_path / "cfg.yaml"
+    save_config(changed, path)
+    assert load_config(path) == changed
+
+
+def test_load_errors_name_the_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("geometry: [1, 2")
+    with pytest.raises(ConfigError, match="bad.yaml: not valid YAML"):
+        load_config(bad)
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "missing.yaml")

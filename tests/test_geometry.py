@@ -1,0 +1,72 @@
+"""Occupancy surface, variance threshold and the G-LNP rule on hand-built inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core import geometry
+from core.config import GeometryParams
+from core.errors import EngineError, FrameError
+from core.grids import GridPrediction, grid_axes
+from core.transforms import from_spherical
+
+
+def test_occupancy_keeps_inside_rho_g_and_strides_azimuth():
+    a = np.repeat(np.linspace(-3, 3, 12), 2)
+    r = np.tile([2.0, 9.0], 12)                          # every second point beyond rho_g = 8
+    pts = from_spherical(a, np.zeros_like(a), r)
+    occ = geometry.occupancy_surface(pts, GeometryParams(azimuth_stride=3, seam_margin_rad=0.0))
+    assert occ.n_kept == 4                                # 12 azimuths / 3, one point each inside 8 m
+    np.testing.assert_allclose(occ.occupancy, 8.0 - 2.0)
+    np.testing.assert_allclose(np.sort(occ.azimuth), np.linspace(-3, 3, 12)[::3])
+
+
+def test_seam_copies_cross_pi():
+    a = np.array([3.1, -3.1, 0.0])
+    occ = geometry.occupancy_surface(from_spherical(a, np.zeros(3), np.full(3, 3.0)),
+                                     GeometryParams(azimuth_stride=1, seam_margin_rad=0.2))
+    assert occ.n_seam == 2
+    np.testing.assert_allclose(np.sort(occ.azimuth), np.sort([3.1, -3.1, 0.0, 3.1 - 2 * np.pi, -3.1 + 2 * np.pi]))
+
+
+def test_bad_clouds():
+    with pytest.raises(FrameError, match="empty"):
+        geometry.occupancy_surface(np.zeros((0, 3)), GeometryParams())
+    with pytest.raises(FrameError, match="no finite points"):
+        geometry.occupancy_surface(np.full((5, 3), np.nan), GeometryParams())
+    with pytest.raises(EngineError, match="nearest is at 20.00 m"):
+        geometry.occupancy_surface(np.array([[20.0, 0, 0]]), GeometryParams())
+
+
+def test_variance_threshold_formula():
+    var = np.array([[0.1, 0.2], [0.3, 0.6]])
+    grid = GridPrediction(np.zeros(2), np.zeros(2), np.zeros((2, 2)), var)
+    p = GeometryParams(var_km=0.5, var_kv=0.03)
+    assert geometry.variance_threshold(grid, p) == pytest.approx(0.5 * var.mean() + 0.03 * var.var(ddof=1))
+    assert geometry.variance_threshold(grid, GeometryParams(var_threshold_mode="absolute", var_abs=0.42)) == 0.42
+
+
+def test_lowest_free_rows():
+    free = np.array([[0, 0, 1, 1, 0],       # rows lowest first; columns are directions
+                     [0, 1, 0, 1, 0],
+                     [1, 1, 1, 1, 0],
+                     [1, 1, 1, 1, 1]], bool)
+    np.testing.assert_array_equal(geometry.lowest_free_rows(free), [2, 1, 2, -1, 3])
+
+
+def test_g_lnps_respect_safe_bounds():
+    p = GeometryParams()
+    azimuth, elevation = grid_axes(p.lnp_grid)          # 7 rows: -0.229 ... 0.371
+    var = np.zeros((elevation.size, azimuth.size))
+    var[2:, 0] = 1.0      # free from -0.029 up: inside [b_min_s, b_max_s]
+    var[5:, 1] = 1.0      # free only from 0.271: occupied too high (wall or steep slope)
+    var[1:, 2] = 1.0      # free from -0.129: a drop below b_min_s
+    var[:, 3] = 0.0       # all occupied
+    var[3:, 4:] = 1.0     # flat ground elsewhere: free from 0.071
+    grid = GridPrediction(azimuth, elevation, np.zeros_like(var), var)
+    lnps, _, _ = geometry.find_g_lnps(grid, 0.5, p, np.eye(4))
+    cols = [int(np.argmin(np.abs(azimuth - a))) for a in lnps.azimuth]
+    assert 0 in cols and 1 not in cols and 2 not in cols and 3 not in cols and len(cols) == azimuth.size - 3
+    assert np.all(lnps.rho == p.subgoal_distance_m)
+    np.testing.assert_allclose(np.linalg.norm(lnps.xyz_lidar, axis=1), 5.0)
