@@ -163,6 +163,9 @@ def load_yaml(text: str, *, source: str) -> Any:
         mark = exc.problem_mark or exc.context_mark
         where = f"line {mark.line + 1}: " if mark is not None else ""
         what = " ".join(str(part) for part in (exc.context, exc.problem) if part)
+        if what.startswith("could not determine a constructor for the tag"):
+            what = (f"unsupported tag {what.rsplit(' ', 1)[-1]}: no Python object is built from a parameter "
+                    "file; only dynamic_reconfigure's Config is read")
         raise ConfigError(f"{source}: not valid YAML ({where}{what})") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
