@@ -1,0 +1,300 @@
+"""The one session the 3D scene, the GUI panels and the REST API share.
+
+It owns the loaded source and frame index, the current Config with undo/redo, the staged pipeline with its
+cache, the last good result and the last error, and an autosave of config and state (atomic writes, so a
+kill -9 never loses a tuned parameter). Changes are cheap calls from any thread (viser runs callbacks in a
+thread pool); the heavy work runs in one worker thread that always computes the newest request, coalescing
+queued changes and dropping results that a newer change has made stale (a generation counter).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, load_config, with_changes
+from core.errors import ConfigError, VGNavError
+from core.frame import Frame
+from core.pipeline import FrameResult, Pipeline
+
+log = logging.getLogger(__name__)
+
+STATE_FILE = "session.json"
+CONFIG_FILE = "config.yaml"
+MAX_UNDO = 200
+
+
+class Source(Protocol):
+    """What the session needs of a frame source (core.io sources, the live simulator)."""
+
+    def __len__(self) -> int: ...
+    def __getitem__(self, index: int) -> Frame: ...
+    def describe(self) -> dict[str, Any]: ...
+
+
+@dataclass(frozen=True)
+class Update:
+    """What listeners receive: a new result (or an error) for a generation, and what changed."""
+
+    generation: int
+    result: FrameResult | None      # the last good result (unchanged when `error` is set)
+    error: str | None               # why this generation failed, or None
+    config_changed: bool            # the config differs from the previous update's
+    frame_changed: bool
+
+
+Listener = Callable[[Update], None]
+
+
+class Session:
+    """Loaded frames, the current config, the pipeline cache, undo/redo and autosave; thread-safe."""
+
+    def __init__(self, source: Source, *, source_name: str = "", config: Config | None = None,
+                 state_dir: str | Path | None = None, frame_index: int = 0, frame_cache: int = 4) -> None:
+        self._lock = threading.RLock()
+        self._wake = threading.Condition(self._lock)
+        self.state_dir = Path(state_dir) if state_dir is not None else None
+        self.source, self.source_name = source, source_name
+        self._config = config if config is not None else Config()
+        self._frame_index = 0
+        self._frames: OrderedDict[int, Frame] = OrderedDict()
+        self._frame_cache = frame_cache
+        self._undo: list[Config] = []
+        self._redo: list[Config] = []
+        self._pipeline = Pipeline(self._config)
+        self._listeners: list[Listener] = []
+        self._generation = 0            # bumped by every change
+        self._done_generation = 0       # the newest generation whose run finished (ok or error)
+        self._published: tuple[Config, int] | None = None
+        self.result: FrameResult | None = None
+        self.error: str | None = None
+        self.busy = False
+        self._stop = False
+        self._worker = threading.Thread(target=self._work, name="vgnav-session", daemon=True)
+        self.select_frame(frame_index)
+        self._worker.start()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def config(self) -> Config:
+        """The current config (immutable use: change it through set_config / update)."""
+        return self._config
+
+    @property
+    def frame_index(self) -> int:
+        """Index of the current frame in the source."""
+        return self._frame_index
+
+    @property
+    def generation(self) -> int:
+        """Counter of changes; results carry the generation they were computed for."""
+        return self._generation
+
+    @property
+    def num_frames(self) -> int:
+        """Number of frames in the source."""
+        return len(self.source)
+
+    def frame(self, index: int | None = None) -> Frame:
+        """The frame at `index` (default: the current one), from a small LRU cache."""
+        index = self._frame_index if index is None else index
+        with self._lock:
+            if index in self._frames:
+                self._frames.move_to_end(index)
+                return self._frames[index]
+        frame = self.source[index]
+        with self._lock:
+            self._frames[index] = frame
+            while len(self._frames) > self._frame_cache:
+                self._frames.popitem(last=False)
+        return frame
+
+    def subscribe(self, listener: Listener) -> Callable[[], None]:
+        """Call `listener(update)` after every finished run (from the worker thread); returns an unsubscribe."""
+        with self._lock:
+            self._listeners.append(listener)
+        return lambda: self._listeners.remove(listener) if listener in self._listeners else None
+
+    # ---------------------------------------------------------------- changes
+    def set_config(self, config: Config, *, record: bool = True) -> int:
+        """Make `config` current (undoable), save it, and schedule a recompute; returns the generation."""
+        if not isinstance(config, Config):
+            raise ConfigError(f"expected a Config, got {type(config).__name__}")
+        with self._lock:
+            if config == self._config:
+                return self._generation
+            if record:
+                self._undo.append(self._config)
+                del self._undo[:-MAX_UNDO]
+                self._redo.clear()
+            self._config = config
+            self._save()
+            return self._bump()
+
+    def update(self, changes: dict[str, Any]) -> int:
+        """Apply dotted-path changes, e.g. {"planner.k_nav": 0.7}; all or nothing (ConfigError names the field)."""
+        with self._lock:
+            return self.set_config(with_changes(self._config, changes))
+
+    def replace_config(self, data: dict[str, Any]) -> int:
+        """Make a whole config dict current (validated; missing sections take defaults)."""
+        return self.set_config(config_from_dict(data, source="config"))
+
+    def reset(self, path: str | None = None) -> int:
+        """Reset one parameter (dotted path) or, with None, every parameter to the reference default."""
+        if path is None:
+            return self.set_config(Config())
+        return self.update({path: get_path(Config(), path)})
+
+    def undo(self) -> bool:
+        """Go back one config change; False when there is nothing to undo."""
+        with self._lock:
+            if not self._undo:
+                return False
+            self._redo.append(self._config)
+            self._config = self._undo.pop()
+            self._save()
+            self._bump()
+            return True
+
+    def redo(self) -> bool:
+        """Re-apply an undone change; False when there is nothing to redo."""
+        with self._lock:
+            if not self._redo:
+                return False
+            self._undo.append(self._config)
+            self._config = self._redo.pop()
+            self._save()
+            self._bump()
+            return True
+
+    @property
+    def can_undo(self) -> bool:
+        """True when undo() would change something."""
+        return bool(self._undo)
+
+    @property
+    def can_redo(self) -> bool:
+        """True when redo() would change something."""
+        return bool(self._redo)
+
+    def select_frame(self, index: int) -> int:
+        """Make frame `index` current and schedule a recompute; IndexError names the valid range."""
+        with self._lock:
+            count = len(self.source)
+            if not 0 <= index < count:
+                raise ConfigError(f"frame {index} is out of range: the source has frames 0 .. {count - 1}")
+            self._frame_index = int(index)
+            self._save()
+            return self._bump()
+
+    def set_source(self, source: Source, *, name: str = "", frame_index: int = 0) -> int:
+        """Replace the loaded source (a bag, a folder, the simulator) and select one of its frames."""
+        with self._lock:
+            if len(source) == 0:
+                raise ConfigError(f"{name or 'source'} has no frames")
+            self.source, self.source_name = source, name
+            self._frames.clear()
+            self._pipeline.clear()
+            return self.select_frame(frame_index)
+
+    # ------------------------------------------------------------------ runs
+    def wait(self, generation: int | None = None, timeout: float = 30.0) -> Update:
+        """Block until the run for `generation` (default: the newest) or a newer one has finished."""
+        deadline = time.monotonic() + timeout
+        with self._lock:
+            target = self._generation if generation is None else generation
+            while self._done_generation < target:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"no result for generation {target} within {timeout} s")
+                self._wake.wait(left)
+            return Update(self._done_generation, self.result, self.error, False, False)
+
+    def run_now(self, *, frame_index: int | None = None, config: Config | None = None) -> FrameResult:
+        """Compute synchronously on the caller's thread with a private pipeline (compare views, batch runs)."""
+        frame = self.frame(self._frame_index if frame_index is None else frame_index)
+        return Pipeline(config or self._config).run(frame)
+
+    def close(self) -> None:
+        """Stop the worker thread."""
+        with self._lock:
+            self._stop = True
+            self._wake.notify_all()
+        self._worker.join(timeout=5)
+
+    def _bump(self) -> int:
+        self._generation += 1
+        self._wake.notify_all()
+        return self._generation
+
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                while not self._stop and self._done_generation >= self._generation:
+                    self._wake.wait()
+                if self._stop:
+                    return
+                generation, config, index = self._generation, self._config, self._frame_index
+                self.busy = True
+            error, result = None, None
+            try:
+                result = self._pipeline.run(self.frame(index), config)
+            except VGNavError as exc:
+                error = str(exc)
+            except Exception as exc:   # an engine bug must not kill the server: report it, keep the last result
+                log.exception("pipeline failed on frame %s", index)
+                error = f"internal error: {type(exc).__name__}: {exc}"
+            with self._lock:
+                self.busy = False
+                stale = generation < self._generation
+                self._done_generation = max(self._done_generation, generation)
+                if error is None:
+                    self.result = result
+                self.error = error
+                self._wake.notify_all()
+                if stale and error is None:
+                    continue           # a newer change is queued: do not publish a result it has outdated
+                previous = self._published
+                self._published = (config, index)
+                update = Update(generation, self.result, error, previous is None or previous[0] != config,
+                                previous is None or previous[1] != index)
+                listeners = list(self._listeners)
+            for listener in listeners:
+                try:
+                    listener(update)
+                except Exception:
+                    log.exception("session listener failed")
+
+    # --------------------------------------------------------------- autosave
+    def _save(self) -> None:
+        if self.state_dir is None:
+            return
+        atomic_write_text(self.state_dir / CONFIG_FILE, config_to_yaml(self._config))
+        state = {"source": self.source_name, "frame_index": self._frame_index}
+        atomic_write_text(self.state_dir / STATE_FILE, json.dumps(state, indent=2))
+
+
+def restore_state(state_dir: str | Path) -> tuple[Config | None, dict[str, Any]]:
+    """The autosaved config and state of a previous session in `state_dir` (None / {} when there is none)."""
+    state_dir = Path(state_dir)
+    config = None
+    if (state_dir / CONFIG_FILE).exists():
+        try:
+            config = load_config(state_dir / CONFIG_FILE)
+        except ConfigError as exc:
+            log.warning("ignoring the autosaved config: %s", exc)
+    state: dict[str, Any] = {}
+    if (state_dir / STATE_FILE).exists():
+        try:
+            state = json.loads((state_dir / STATE_FILE).read_text())
+        except (OSError, ValueError) as exc:
+            log.warning("ignoring the autosaved session state: %s", exc)
+    return config, state

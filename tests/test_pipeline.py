@@ -1,0 +1,147 @@
+"""End to end on synthetic frames: each step of the method, the cache, the fallbacks and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from core.config import Config, with_changes
+from core.errors import EngineError, FrameError
+from core.frame import Frame
+from core.grids import grid_axes
+from core.pipeline import Pipeline
+from core.synthetic import Scene, make_frame
+
+
+def _run(frame, **changes):
+    return Pipeline(with_changes(Config(), changes)).run(frame)
+
+
+def _near(azimuths, lo, hi):
+    return np.any((azimuths > lo) & (azimuths < hi))
+
+
+def test_features_block_their_directions(frame):
+    r = _run(frame, **{"planner.mode": "G"})
+    a = r.g_lnps.azimuth
+    assert _near(a, -0.3, 0.3)                      # flat ground ahead is navigable
+    assert not _near(a, -0.95, -0.75)               # the wall
+    assert not _near(a, 1.0, 1.7)                   # the 30 deg slope (steeper than b_max_s)
+    assert not _near(a, 2.9, 3.2) and not _near(a, -3.2, -2.9)   # the ditch behind, across the seam
+    assert np.all((r.g_lnps.elevation >= -0.08) & (r.g_lnps.elevation <= 0.12))
+
+
+def test_wall_straight_ahead_leaves_no_lnp_ahead():
+    r = _run(make_frame(yaw=-0.85), **{"planner.mode": "G"})    # turn to face the wall
+    assert not _near(r.g_lnps.azimuth, -0.12, 0.12)
+    assert _near(r.g_lnps.azimuth, 0.6, 1.0)        # the open ground beside it remains
+
+
+def test_slope_ahead_steeper_than_bound_leaves_none_but_gentle_slope_does():
+    steep = _run(make_frame(yaw=1.3), **{"planner.mode": "G"})   # face the 30 deg slope
+    assert not _near(steep.g_lnps.azimuth, -0.2, 0.2)
+    gentle = _run(make_frame(Scene(slope_deg=3.0), yaw=1.3), **{"planner.mode": "G"})
+    assert _near(gentle.g_lnps.azimuth, -0.2, 0.2)
+
+
+def test_mud_ahead_vg_avoids_while_g_drives_on(frame):
+    g = _run(frame, **{"planner.mode": "G"})
+    vg = _run(frame, **{"planner.mode": "VG"})
+    scene: Scene = frame.meta["scene"]
+    assert abs(g.selected.azimuth) < 0.15
+    assert scene.labels(*g.selected.xyz_world[:2]) == 1             # G-Nav heads into the mud
+    assert vg.vg_lnps.status[vg.selected.index] in ("navigable", "outside-fov")
+    assert scene.labels(*vg.selected.xyz_world[:2]) == 0             # VG-Nav's target is on grass
+    ahead = np.abs(vg.vg_lnps.azimuth) < 0.15
+    assert np.all(vg.vg_lnps.status[ahead] == "non-navigable")
+    assert np.all(vg.vg_lnps.cost[ahead] == 1.0)
+
+
+def test_without_mud_vg_goes_straight(frame_no_mud):
+    vg = _run(frame_no_mud, **{"planner.mode": "VG"})
+    assert abs(vg.selected.azimuth) < 0.15 and vg.vg_lnps.navigable.all()
+
+
+def test_k_nav_above_half_prefers_visible_navigable():
+    side_goal = make_frame(Scene(mud_ahead=False), goal=(3.0, -8.0))   # the goal lies right, outside the FoV
+    half = _run(side_goal, **{"planner.mode": "VG", "planner.k_nav": 0.5})
+    high = _run(side_goal, **{"planner.mode": "VG", "planner.k_nav": 0.9})
+    assert half.vg_lnps.status[half.selected.index] == "outside-fov"
+    lnps = half.vg_lnps
+    inside, outside = lnps.in_fov & lnps.navigable, ~lnps.in_fov
+    np.testing.assert_allclose(lnps.cost[inside], 0.5 * lnps.c_g[inside])
+    np.testing.assert_allclose(lnps.cost[outside], 0.5 * lnps.c_g[outside])
+    assert high.vg_lnps.status[high.selected.index] == "navigable"
+    np.testing.assert_allclose(high.vg_lnps.cost[high.vg_lnps.in_fov & high.vg_lnps.navigable],
+                               0.1 * high.vg_lnps.c_g[high.vg_lnps.in_fov & high.vg_lnps.navigable])
+
+
+def test_variance_threshold_follows_formula(frame):
+    r = _run(frame, **{"geometry.var_km": 0.7, "geometry.var_kv": 0.2})
+    var = r.threshold_grid.var.astype(np.float64)
+    assert r.v_th == pytest.approx(0.7 * var.mean() + 0.2 * var.var(ddof=1), rel=1e-6)
+    np.testing.assert_array_equal(r.free, r.lnp_grid.var > r.v_th)
+    assert r.threshold_grid.shape == (len(grid_axes(Config().geometry.threshold_grid)[1]), 63)
+
+
+def test_k_nav_change_recomputes_only_the_planner(frame):
+    p = Pipeline(Config())
+    first = p.run(frame)
+    assert all(first.recomputed.values())
+    second = p.run(frame, with_changes(p.config, {"planner.k_nav": 0.8}))
+    assert second.recomputed == {**{k: False for k in first.recomputed}, "plan": True}
+    toggle = p.run(frame, with_changes(p.config, {"visual.segmenter.navigable_classes": ["grass", "mud"]}))
+    assert [k for k, v in toggle.recomputed.items() if v] == ["nav_image", "nav_cloud", "n_sgp", "vg_lnps", "plan"]
+    kernel = p.run(frame, with_changes(p.config, {"geometry.kernel.lengthscale_azimuth_rad": 0.12}))
+    assert [k for k, v in kernel.recomputed.items() if v] == ["g_sgp", "g_predict", "g_lnps", "vg_lnps", "plan"]
+
+
+def test_mode_v_climbs_without_geometry_check():
+    r = _run(make_frame(Scene(mud_ahead=False), yaw=1.3), **{"planner.mode": "V"})   # facing the steep slope
+    assert r.v_lnps is not None and len(r.v_lnps) > 0
+    assert r.selected.kind in ("lnp", "goal") and abs(r.selected.azimuth) < 0.55
+    g = _run(make_frame(Scene(mud_ahead=False), yaw=1.3), **{"planner.mode": "G"})
+    assert abs(g.selected.azimuth) > 0.2            # G-Nav turns away from the slope
+
+
+def test_goal_mode_and_reached(frame_no_mud):
+    near_goal = make_frame(Scene(mud_ahead=False), goal=(3.0, 0.0))
+    r = _run(near_goal, **{"planner.mode": "G"})
+    assert r.selected.kind == "goal" and r.selected.rho == pytest.approx(3.0, abs=0.01)
+    reached = _run(make_frame(Scene(mud_ahead=False), goal=(0.3, 0.0)))
+    assert reached.selected.kind == "reached" and (reached.command.v, reached.command.w) == (0.0, 0.0)
+    behind_wall = _run(make_frame(yaw=-0.85, goal=(3.7 + 2.0, -4.5)), **{"planner.mode": "G"})
+    assert behind_wall.selected.kind == "lnp"       # the wall hides the goal: no goal mode
+
+
+def test_no_camera_falls_back_to_g():
+    r = _run(make_frame(camera=False), **{"planner.mode": "VG"})
+    assert r.mode_used == "G" and any("no camera" in w for w in r.warnings)
+    assert r.selected.kind == "lnp"
+
+
+def test_unknown_classes_are_reported(frame):
+    r = _run(frame, **{"visual.segmenter.navigable_classes": ["grass", "asphalt"]})
+    assert any("asphalt" in w for w in r.warnings)
+
+
+def test_rgb_segmenter_matches_labels_on_synthetic_colours(frame):
+    r = _run(frame, **{"visual.segmenter.method": "rgb_range", "visual.segmenter.close_px": 0})
+    truth = np.where(frame.labels == 0, 255, 0)
+    valid = np.isfinite(frame.depth)
+    assert (r.nav_image.image[valid] == truth[valid]).mean() > 0.98
+
+
+def test_fewer_points_than_inducing_points():
+    pts = np.array([[3.0, y, -0.322] for y in np.linspace(-1, 1, 50)], np.float32)
+    r = _run(Frame(pts), **{"planner.mode": "G", "geometry.azimuth_stride": 1})
+    assert r.g_gp.num_inducing == 50 and any("inducing" in w for w in r.warnings)
+
+
+def test_bad_frames():
+    with pytest.raises(FrameError, match="no finite points"):
+        _run(Frame(np.full((10, 3), np.nan, np.float32)))
+    with pytest.raises(EngineError, match="rho_g"):
+        _run(Frame(np.array([[30.0, 0.0, 0.0]], np.float32)))
+    with pytest.raises(FrameError, match="differs"):
+        Frame(np.zeros((3, 3)), camera_points=np.zeros((4, 5, 3)), labels=np.zeros((4, 6)), class_names=["a"])
