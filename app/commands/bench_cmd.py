@@ -1,0 +1,31 @@
+"""`vgnav bench`: the engine benchmark (per-stage medians, accuracy readout)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `bench` command."""
+    parser = subparsers.add_parser("bench", help="benchmark the engine: per-stage medians and G-SGP accuracy",
+                                   description="Benchmark the engine on one 16-beam frame: medians over repeated "
+                                               "runs of each stage, a cold VG-Nav and G-Nav frame, a cost-only "
+                                               "update, and the G-SGP reconstruction error.")
+    add_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The benchmark's options (shared by `vgnav bench` and benchmarks/bench_engine.py)."""
+    parser.add_argument("--repeats", type=int, default=20, help="timed repetitions after 3 warm-up runs")
+    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
+    parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda")
+    parser.add_argument("--dtype", default="float32", choices=("float32", "float64"), help="float type")
+    parser.add_argument("--json", action="store_true", help="print one JSON object {measure: median_ms, ...}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark."""
+    from app.benchmark import execute
+
+    return execute(args)
