@@ -132,5 +132,8 @@ def open_source(path: str | os.PathLike[str] | None = None, *, lidar_topic: str 
                 raise SourceError(f"{', '.join(k.replace('_', '-') for k in named)} apply to bags only; this is a "
                                   f"{loader.description}", path=str(path))
             return loader.open(target, config=config)
+    if target.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".json"):
+        raise SourceError("an image or sidecar alone is not a frame: open the LiDAR file beside it (files with the "
+                          "same stem join it) or the folder of numbered frames", path=str(path))
     kinds = "; ".join(loader.description for loader in LOADERS)
     raise SourceError(f"not a source this workbench reads (it reads: {kinds})", path=str(path))
