@@ -34,6 +34,7 @@ def _error(text: str, **kwargs: object) -> str:
     ("gmtry_nav_mode: 2\n", ["gmtry_nav_mode (planner.mode) = 2: expected true/false (or 0/1)"]),
     ("velodyne_frame: 3\n", ["velodyne_frame (ros.lidar_frame) = 3: expected a string"]),
     ("k_nav: .nan\n", ["k_nav (planner.k_nav) = nan: expected a finite number"]),
+    ("gl_x: 1" + "0" * 400 + "\n", ["gl_x (planner.goal_x_m) = 1000", "too large for a number"]),
     ("KP: [1, 2]\n", ["KP (motion.k_a) = [1, 2]: expected a number"]),
     ("min_threshold_red: 3\nk_nav: 0.7\n", ["min_threshold_red: unknown key (a segmenter threshold"]),
 ])
@@ -59,6 +60,9 @@ def test_all_problems_are_reported_at_once_and_none_applied() -> None:
     ("", "the file is empty"),
     ("k_nav: 0.5\nk_nav: 0.7\n", "duplicate key 'k_nav'"),
     ("a: 1\n---\nb: 2\n", "not valid YAML"),
+    ("pcl_skp: " + "1" * 5000 + "\n", "a value cannot be read"),
+    ("k_nav: 2001-13-45\n", "a value cannot be read"),
+    ("k_nav: " + "[" * 20000 + "\n", "not valid YAML"),
 ])
 def test_unreadable_files(text: str, expected: str) -> None:
     assert expected in _error(text)

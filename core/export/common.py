@@ -11,7 +11,7 @@ import difflib
 import json
 import math
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cache
 from typing import Any, Literal
 
@@ -51,9 +51,13 @@ class KeyMap:
         if self.kind == "float":
             if isinstance(raw, bool) or not isinstance(raw, (int, float)):
                 raise ValueError("expected a number")
-            if not math.isfinite(raw):
+            try:
+                value = float(raw)
+            except OverflowError:
+                raise ValueError("too large for a number") from None
+            if not math.isfinite(value):
                 raise ValueError("expected a finite number")
-            return float(raw)
+            return value
         if self.kind == "int":
             if isinstance(raw, bool) or not isinstance(raw, int):
                 raise ValueError("expected an integer")
@@ -107,7 +111,6 @@ class Imported:
     set_paths: tuple[str, ...]              # our parameters the file set
     missing: dict[str, str]                 # the target's keys absent from the file -> our path (kept from base)
     ignored_keys: tuple[str, ...] = ()      # keys known to the target that the workbench does not use
-    notes: tuple[str, ...] = field(default=())
 
     @property
     def unset_paths(self) -> tuple[str, ...]:
@@ -169,6 +172,8 @@ def load_yaml(text: str, *, source: str) -> Any:
         raise ConfigError(f"{source}: not valid YAML ({where}{what})") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{source}: not valid YAML ({' '.join(str(exc).split())})") from None
+    except (ValueError, RecursionError) as exc:          # e.g. a 5,000-digit integer, 2001-13-45, [[[[...]]]]
+        raise ConfigError(f"{source}: not valid YAML (a value cannot be read: {str(exc)[:80]})") from None
 
 
 def yaml_scalar(value: Any) -> str:
