@@ -243,7 +243,8 @@ class RosbagSource(Source):
         roles = {s.topic: role for role, s in self._streams.items()}
         duration = self.bag.duration_s
         topics = {topic: {"type": msgtype, "count": self.bag.counts.get(topic, 0), "role": roles.get(topic),
-                          "rate_hz": round(self.bag.counts.get(topic, 0) / duration, 3) if duration > 0 else None}
+                          "rate_hz": round((self.bag.counts.get(topic, 0) - 1) / duration, 3)
+                          if duration > 0 and self.bag.counts.get(topic, 0) > 1 else None}
                   for topic, msgtype in sorted(self.bag.types.items())}
         streams = {}
         for role, s in self._streams.items():
