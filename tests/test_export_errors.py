@@ -68,6 +68,13 @@ def test_unreadable_files(text: str, expected: str) -> None:
     assert expected in _error(text)
 
 
+def test_yaml_merge_keys_are_read() -> None:
+    text = "common: &c {k_nav: 0.7}\n"
+    assert "common: unknown key" in _error(text)
+    imported = import_config("vg_nav:\n  ros__parameters:\n    <<: {k_nav: 0.7}\n    KP: 0.3\n")
+    assert (imported.config.planner.k_nav, imported.config.motion.k_a) == (0.7, 0.3)
+
+
 def test_python_tags_are_refused_not_run(tmp_path: Path) -> None:
     marker = tmp_path / "ran"
     text = f"k_nav: !!python/object/apply:os.system ['touch {marker}']\n"
