@@ -1,0 +1,107 @@
+"""Generate the shipped sample data: one short sequence as .npz frames, a ROS 1 bag and a ROS 2 bag.
+
+    python samples/make_samples.py            # rewrites samples/sequence, sample_ros1.bag, sample_ros2/
+
+What it writes (deterministic: the same bytes on every run):
+  samples/sequence/frame_000000.npz ...   our frame format (core.io.npz), what `open_source("sample")` opens
+  samples/sample_ros1.bag                 the same frames as a ROS 1 bag (lz4 chunks)
+  samples/sample_ros2/                    the same frames as a ROS 2 bag (mcap, zstd chunks)
+Topics are core.io.writer.DEFAULT_TOPICS (the reference simulation's names); colour is stored as png and depth
+as 16UC1 millimetres, both lossless for these frames (depth is quantized to 1 mm and "no return" is 0 in every
+format), so all three hold exactly the same frames. The camera cloud is not stored: it follows from depth and
+the intrinsics (`Frame.camera_cloud()`). Label class names in the bags come from the config
+(`sensors.class_names`; ids 0 and 1 are grass and mud there too). Everything in samples/ must stay <= 10 MB.
+
+The frames come from `source_frames()`, the one function to swap: today the synthetic scene of
+core.synthetic (a drive forward past the wall, the slope and the mud strip); later the grass-mud simulator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent
+sys.path.insert(0, str(ROOT.parent))
+
+from core.frame import Frame  # noqa: E402
+from core.io import NpzSequence, open_source, save_sequence, write_ros1_bag, write_ros2_bag  # noqa: E402
+
+COUNT = 8              # frames
+PERIOD_S = 0.5         # 2 Hz: a 10 Hz drive kept every 5th frame
+START_S = 100.0
+BUDGET_BYTES = 10_000_000
+OUTPUTS = ("sequence", "sample_ros1.bag", "sample_ros2")
+
+
+def source_frames(count: int = COUNT) -> list[Frame]:
+    """The raw frames of the sample drive (swap this for the simulator's frames)."""
+    from core.synthetic import make_frame
+
+    return [make_frame(x=0.35 * i, y=0.0, yaw=0.05 * math.sin(i), goal=(10.0, 0.0), range_noise_m=0.01, seed=i)
+            for i in range(count)]
+
+
+def prepare(frame: Frame, index: int) -> Frame:
+    """A frame as shipped: stamped, depth in whole mm (0 = no return), no stored camera cloud."""
+    depth = frame.depth
+    if depth is not None:
+        mm = np.rint(np.where(np.isfinite(depth) & (depth > 0), depth, 0.0) * 1000.0)
+        depth = (mm / 1000.0).astype(np.float32)
+    meta = {"lidar_shape": list(frame.meta["lidar_shape"])} if "lidar_shape" in frame.meta else {}
+    return dataclasses.replace(frame, stamp=START_S + PERIOD_S * index, depth=depth, camera_points=None,
+                               index=index, source="samples/make_samples.py", meta=meta)
+
+
+def check_same(frames: list[Frame], path: Path) -> None:
+    """Fail unless the source at `path` yields `frames`: arrays exactly, transforms to 1e-12, stamps to 1 ns."""
+    with open_source(path, progress=False) as source:
+        assert len(source) == len(frames), (path, len(source))
+        for want, got in zip(frames, source, strict=True):
+            for name in ("lidar_points", "rgb", "depth", "labels", "intrinsics", "goal"):
+                a, b = getattr(want, name), getattr(got, name)
+                assert np.array_equal(a, b, equal_nan=True), (path, got.index, name)
+            for name in ("pose", "T_base_lidar", "T_base_camera"):  # through quaternions: float64 round-off
+                assert np.allclose(getattr(want, name), getattr(got, name), rtol=0, atol=1e-12), (path, name)
+            assert abs(want.stamp - got.stamp) < 1e-9, (path, got.index)
+
+
+def folder_bytes(path: Path) -> int:
+    """Total size of the files under `path` (or of the file)."""
+    return path.stat().st_size if path.is_file() else sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def main() -> int:
+    """Regenerate the samples, check every format reads back the same frames, and check the size budget."""
+    for name in OUTPUTS:
+        target = ROOT / name
+        if target.is_dir():
+            shutil.rmtree(target)
+        elif target.exists():
+            target.unlink()
+    frames = [prepare(frame, i) for i, frame in enumerate(source_frames())]
+    save_sequence(frames, ROOT / "sequence")
+    options = {"color_format": "png", "depth_encoding": "16UC1", "compress": True}
+    write_ros1_bag(frames, ROOT / "sample_ros1.bag", **options)
+    write_ros2_bag(frames, ROOT / "sample_ros2", storage="mcap", **options)
+    for name in OUTPUTS:
+        check_same(frames, ROOT / name)
+    assert len(NpzSequence(ROOT / "sequence")) == len(frames)
+    sizes = {name: folder_bytes(ROOT / name) for name in OUTPUTS}
+    total = folder_bytes(ROOT)
+    for name, size in sizes.items():
+        print(f"{name:<18} {size / 1e6:6.2f} MB")
+    print(f"samples/ in all   {total / 1e6:6.2f} MB (budget {BUDGET_BYTES / 1e6:.0f} MB)")
+    if total > BUDGET_BYTES:
+        print("samples/ is over its size budget", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
