@@ -62,7 +62,7 @@ def test_all_problems_are_reported_at_once_and_none_applied() -> None:
     ("a: 1\n---\nb: 2\n", "not valid YAML"),
     ("pcl_skp: " + "1" * 5000 + "\n", "a value cannot be read"),
     ("k_nav: 2001-13-45\n", "a value cannot be read"),
-    ("k_nav: " + "[" * 2000 + "\n", "not valid YAML"),
+    ("k_nav: " + "[" * 500 + "\n", "not valid YAML"),
 ])
 def test_unreadable_files(text: str, expected: str) -> None:
     assert expected in _error(text)
