@@ -6,10 +6,12 @@ reads and writes YAML with `load_config` / `save_config`, and the robot exports 
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import tempfile
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,34 +67,56 @@ class ParamSpec:
 
     path: str                 # dotted, e.g. "planner.k_nav"
     annotation: Any           # the Python type (float, int, bool, str, list[str], Literal[...])
-    default: Any
+    value: Any                # the value in the config iterated
+    default: Any              # the reference default (the value in Config())
     help: str
     unit: str
-    ge: float | None
-    le: float | None
+    ge: float | None          # lower bound (exclusive when lower_open)
+    le: float | None          # upper bound (exclusive when upper_open)
     step: float | None
     ros1: str | None
     choices: tuple[Any, ...] | None   # for Literal fields
+    lower_open: bool = False
+    upper_open: bool = False
 
     @property
     def section(self) -> str:
         """The top-level section the parameter belongs to."""
         return self.path.split(".", 1)[0]
 
+    def range_text(self) -> str:
+        """The allowed interval with its unit, e.g. '(0.0, 3.0] rad'; '' when unbounded."""
+        if self.ge is None and self.le is None:
+            return ""
+        low = "(" if self.lower_open else "["
+        high = ")" if self.upper_open else "]"
+        return f"{low}{self.ge}, {self.le}{high}" + (f" {self.unit}" if self.unit else "")
 
-def _bounds(info: FieldInfo) -> tuple[float | None, float | None]:
-    ge = le = None
+
+def _bounds(info: FieldInfo) -> tuple[float | None, float | None, bool, bool]:
+    low = high = None
+    low_open = high_open = False
     for meta in info.metadata:
-        ge = getattr(meta, "ge", None) if getattr(meta, "ge", None) is not None else ge
-        ge = getattr(meta, "gt", None) if getattr(meta, "gt", None) is not None else ge
-        le = getattr(meta, "le", None) if getattr(meta, "le", None) is not None else le
-        le = getattr(meta, "lt", None) if getattr(meta, "lt", None) is not None else le
-    return ge, le
+        for name, is_low, is_open in (("ge", True, False), ("gt", True, True), ("le", False, False),
+                                      ("lt", False, True)):
+            bound = getattr(meta, name, None)
+            if bound is None:
+                continue
+            if is_low:
+                low, low_open = bound, is_open
+            else:
+                high, high_open = bound, is_open
+    return low, high, low_open, high_open
+
+
+_DEFAULTS: dict[str, Any] = {}
 
 
 def iter_params(model: BaseModel | None = None, prefix: str = "") -> Iterator[ParamSpec]:
-    """Every leaf parameter of `model` (default: `Config()`), with its current value as default."""
+    """Every leaf parameter of `model` (default: `Config()`): its value, reference default, range, help."""
     model = Config() if model is None else model
+    if not _DEFAULTS:
+        _DEFAULTS.update(_leaf_values(Config()))
     for name, info in type(model).model_fields.items():
         value = getattr(model, name)
         path = f"{prefix}{name}"
@@ -100,11 +124,23 @@ def iter_params(model: BaseModel | None = None, prefix: str = "") -> Iterator[Pa
             yield from iter_params(value, prefix=f"{path}.")
             continue
         extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
-        ge, le = _bounds(info)
+        low, high, low_open, high_open = _bounds(info)
         choices = get_args(info.annotation) if "Literal" in str(info.annotation) else None
-        yield ParamSpec(path=path, annotation=info.annotation, default=value, help=info.description or "",
-                        unit=str(extra.get("unit", "")), ge=ge, le=le, step=extra.get("step"),
-                        ros1=extra.get("ros1"), choices=choices)
+        yield ParamSpec(path=path, annotation=info.annotation, value=value, default=_DEFAULTS.get(path, value),
+                        help=info.description or "", unit=str(extra.get("unit", "")), ge=low, le=high,
+                        step=extra.get("step"), ros1=extra.get("ros1"), choices=choices, lower_open=low_open,
+                        upper_open=high_open)
+
+
+def _leaf_values(model: BaseModel, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for name in type(model).model_fields:
+        value = getattr(model, name)
+        if isinstance(value, BaseModel):
+            out.update(_leaf_values(value, f"{prefix}{name}."))
+        else:
+            out[f"{prefix}{name}"] = value
+    return out
 
 
 def get_path(config: BaseModel, path: str) -> Any:
@@ -128,9 +164,8 @@ def _describe_error(err: dict[str, Any], specs: dict[str, ParamSpec]) -> str:
     if err.get("type") == "extra_forbidden":
         return f"{path}: unknown parameter"
     text = f"{path} = {got!r}: {err.get('msg', 'invalid')}"
-    if spec is not None and (spec.ge is not None or spec.le is not None):
-        unit = f" {spec.unit}" if spec.unit else ""
-        text += f" (allowed range [{spec.ge}, {spec.le}]{unit})"
+    if spec is not None and spec.range_text():
+        text += f" (allowed range {spec.range_text()})"
     elif spec is not None and spec.choices:
         text += f" (allowed: {', '.join(map(str, spec.choices))})"
     return text
@@ -166,9 +201,7 @@ def with_changes(config: Config, changes: dict[str, Any]) -> Config:
 
 def diff_from_defaults(config: Config) -> dict[str, tuple[Any, Any]]:
     """{path: (default, current)} for every parameter that differs from the reference default."""
-    defaults = {spec.path: spec.default for spec in iter_params(Config())}
-    return {spec.path: (defaults[spec.path], spec.default)
-            for spec in iter_params(config) if spec.default != defaults[spec.path]}
+    return {spec.path: (spec.default, spec.value) for spec in iter_params(config) if spec.value != spec.default}
 
 
 def section_hash(config: Config, *paths: str) -> str:
@@ -197,6 +230,10 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write a file so that a crash leaves either the old or the new content, never a torn one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    for stale in path.parent.glob(f".{path.name}.*.tmp"):   # left by a writer killed mid-write
+        with contextlib.suppress(OSError):
+            if time.time() - stale.stat().st_mtime > 60:
+                stale.unlink()
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w") as handle:

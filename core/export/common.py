@@ -16,8 +16,7 @@ from functools import cache
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ValidationError
-from pydantic.fields import FieldInfo
+from pydantic import ValidationError
 
 from ..config import Config, iter_params
 from ..errors import ConfigError
@@ -211,9 +210,9 @@ def header(title: Iterable[str], config: Config, not_carried: Sequence[str], *,
         values = {spec.path: spec for spec in iter_params(config)}
         for path in not_carried:
             spec = values[path]
-            text = f"#   {path} = {_shown(spec.default)}" + (f" {spec.unit}" if spec.unit else "")
+            text = f"#   {path} = {_shown(spec.value)}" + (f" {spec.unit}" if spec.unit else "")
             if path.rsplit(".", 1)[-1] in _ELEVATION_FIELDS:
-                text += f" (the reference's polar angle pi/2 - b = {math.pi / 2 - spec.default:.4f} rad)"
+                text += f" (the reference's polar angle pi/2 - b = {math.pi / 2 - spec.value:.4f} rad)"
             if elsewhere and path in elsewhere:
                 text += f" ({elsewhere[path]})"
             lines.append(text)
@@ -222,40 +221,14 @@ def header(title: Iterable[str], config: Config, not_carried: Sequence[str], *,
 
 # ---- validation -----------------------------------------------------------------------------------------
 
-def _field_info(path: str) -> FieldInfo | None:
-    model: type[BaseModel] = Config
-    info: FieldInfo | None = None
-    for part in path.split("."):
-        info = model.model_fields.get(part)
-        if info is None:
-            return None
-        annotation = info.annotation
-        if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-            model = annotation
-    return info
-
-
 def allowed(path: str) -> str:
-    """Our parameter's allowed values as text: an interval "[0.5, 0.99]" / "(0, 100]" or the choices."""
+    """Our parameter's allowed values as text: an interval "allowed range (0.0, 100.0] m" or the choices."""
     spec = next((s for s in iter_params(Config()) if s.path == path), None)
-    info = _field_info(path)
-    if spec is None or info is None:
+    if spec is None:
         return ""
     if spec.choices:
         return "allowed: " + ", ".join(map(str, spec.choices))
-    low = high = None
-    left, right = "[", "]"
-    for meta in info.metadata:
-        for name, bracket in (("ge", "["), ("gt", "(")):
-            if getattr(meta, name, None) is not None:
-                low, left = getattr(meta, name), bracket
-        for name, bracket in (("le", "]"), ("lt", ")")):
-            if getattr(meta, name, None) is not None:
-                high, right = getattr(meta, name), bracket
-    if low is None and high is None:
-        return ""
-    unit = f" {spec.unit}" if spec.unit else ""
-    return f"allowed range {left}{'-inf' if low is None else low}, {'inf' if high is None else high}{right}{unit}"
+    return f"allowed range {spec.range_text()}" if spec.range_text() else ""
 
 
 def _short(value: Any) -> str:
