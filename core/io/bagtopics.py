@@ -31,22 +31,25 @@ ROLE_TYPES: dict[str, tuple[str, ...]] = {
     "color": (IMAGE, COMPRESSED), "labels": (IMAGE, COMPRESSED), "pose": (ODOMETRY, POSE_STAMPED, POSE_COV, TF),
     "goal": (POINT_STAMPED, POSE_STAMPED), "tf_static": (TF,),
 }
-# The option that names each role (for messages).
-ROLE_OPTIONS = {"lidar": "--lidar-topic", "camera_cloud": "--camera-topic", "depth": "--camera-topic",
-                "color": "--color-topic", "camera_info": "--info-topic", "labels": "--label-topic",
-                "pose": "--pose-topic"}
-_HINTS = {
-    "lidar": r"velodyne|lidar|vlp|ouster|os1|hesai|livox|points|scan|pcl|cloud",
-    "labels": r"label|seg|semantic|class|mask",
-    "depth": r"depth",
-    "color": r"colou?r|rgb|image",
-    "pose": r"ground_truth|odom|pose|state",
-    "goal": r"goal",
+# Name hints per role, strongest first: a topic matching an earlier pattern wins.
+_HINTS: dict[str, tuple[str, ...]] = {
+    "lidar": (r"velodyne|lidar|vlp|ouster|os1|hesai|livox|mid/points", r"points|scan|pcl|cloud"),
+    "labels": (r"label|seg|semantic|class|mask",),
+    "depth": (r"depth",),
+    "color": (r"colou?r|rgb", r"image"),
+    "pose": (r"ground_truth", r"odom", r"pose|state"),
+    "goal": (r"goal",),
 }
 
 
+def _hint_rank(role: str, topic: str) -> int:
+    """0 when the role's strongest name hint matches the topic, 1 for the next, ...; len(hints) for none."""
+    patterns = _HINTS.get(role, ())
+    return next((i for i, p in enumerate(patterns) if re.search(p, topic, flags=re.IGNORECASE)), len(patterns))
+
+
 def _hinted(role: str, topic: str) -> bool:
-    return re.search(_HINTS[role], topic, flags=re.IGNORECASE) is not None
+    return _hint_rank(role, topic) < len(_HINTS[role])
 
 
 @dataclass
@@ -92,8 +95,7 @@ def choose_topics(types: Mapping[str, str], counts: Mapping[str, int], peek: Cal
         candidates = [t for t in candidates if t not in taken]
         if not candidates or role in choice.topics:
             return
-        hint = _HINTS.get(role)
-        best = sorted(candidates, key=lambda t: (not (hint and _hinted(role, t)), -counts.get(t, 0), t))[0]
+        best = sorted(candidates, key=lambda t: (_hint_rank(role, t), -counts.get(t, 0), t))[0]
         put(role, best, "by type", candidates)
 
     of_type = {msgtype: sorted(t for t, m in types.items() if m == msgtype) for msgtype in set(types.values())}

@@ -1,0 +1,356 @@
+"""Bad input: every problem is a SourceError naming the file, topic or frame and what was wrong; `vgnav frames`
+exits 2 with one line on stderr and no traceback; a partly broken bag yields its readable frames."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sqlite3
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_io_bags import H, K, Msgs, W, bag_path, tiny_frame, write_bag, write_frames
+
+import app.cli
+from core.io import SourceError, open_source
+from core.io.pointcloud2 import encode_cloud
+
+
+def frames_cli(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, *argv: str) -> tuple[int, str,
+                                                                                                           str]:
+    """Run `vgnav frames ...` through the real dispatcher (only this command registered)."""
+    monkeypatch.setattr(app.cli, "COMMANDS", ("frames",))
+    code = app.cli.main(["frames", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_user_error(code: int, err: str, *needles: str) -> None:
+    """Exit status 2, one error line (after any progress lines), the needles in it, no traceback."""
+    assert code == 2
+    assert "Traceback" not in err
+    lines = [line for line in err.splitlines() if not line.startswith("indexing ")]
+    assert len(lines) == 1 and lines[0].startswith("vgnav frames: error: "), err
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+def big_frames(count: int) -> list:
+    """Frames of 25k points (300 kB each), so an MCAP bag of them has several 1 MiB chunks."""
+    rng = np.random.default_rng(0)
+    return [dataclasses.replace(tiny_frame(i, organized=False), lidar_points=rng.normal(0, 9, (25_000, 3)))
+            for i in range(count)]
+
+
+# -- damaged containers -----------------------------------------------------------------------------------------
+def test_truncated_ros1_bag_says_reindex(tmp_path: Path, capsys, monkeypatch) -> None:
+    path = write_frames([tiny_frame(i) for i in range(3)], tmp_path / "run.bag", "ros1")
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(SourceError, match=r"run\.bag.*(truncated|not indexed).*rosbag reindex"):
+        open_source(path, progress=False)
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(path))[::2], "run.bag", "reindex")
+
+
+def test_unindexed_ros1_bag_says_it_needs_reindexing(tmp_path: Path) -> None:
+    path = write_frames([tiny_frame(0)], tmp_path / "open.bag", "ros1")
+    data = bytearray(path.read_bytes())
+    at = data.index(b"index_pos=") + len(b"index_pos=")
+    data[at: at + 8] = bytes(8)
+    path.write_bytes(bytes(data))
+    with pytest.raises(SourceError, match=r"file .*open\.bag: cannot open bag: the ROS 1 bag is not indexed.*"
+                                          r"rosbag reindex"):
+        open_source(path, progress=False)
+
+
+@pytest.mark.parametrize(("content", "needle"), [(b"", "empty"), (b"not a bag at all\n" * 10, "bad magic")])
+def test_garbage_bag_files(tmp_path: Path, content: bytes, needle: str) -> None:
+    path = tmp_path / "junk.bag"
+    path.write_bytes(content)
+    with pytest.raises(SourceError, match=rf"junk\.bag.*{needle}"):
+        open_source(path, progress=False)
+
+
+def test_corrupt_sqlite_database(tmp_path: Path) -> None:
+    path = write_frames([tiny_frame(0)], tmp_path / "b2", "sqlite3")
+    (path / "b2.db3").write_bytes(b"\x00garbage" * 100)
+    with pytest.raises(SourceError, match=r"b2.*not a readable ROS 2 sqlite3 database"):
+        open_source(path, progress=False)
+
+
+def test_mcap_without_footer_yields_the_complete_chunks(tmp_path: Path, capsys, monkeypatch) -> None:
+    frames = big_frames(8)
+    path = write_frames(frames, tmp_path / "cut", "mcap")
+    mcap = path / "cut.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: int(len(data) * 0.7)])
+    with open_source(path, progress=False) as src:
+        assert 1 <= len(src) < 8
+        for i in range(len(src)):
+            np.testing.assert_array_equal(src[i].lidar_points, frames[i].lidar_points.astype(np.float32))
+        warnings = " ".join(src.describe()["warnings"])
+    assert "cut.mcap: MCAP footer/summary missing" in warnings and "read " in warnings
+    code, out, _ = frames_cli(capsys, monkeypatch, str(path), "--json")
+    assert code == 0 and json.loads(out)["frames"] == len(src)
+
+
+def test_mcap_without_summary_reads_by_scanning(tmp_path: Path) -> None:
+    frames = [tiny_frame(i) for i in range(3)]
+    path = write_frames(frames, tmp_path / "nosum", "mcap")
+    mcap = path / "nosum.mcap"
+    data = mcap.read_bytes()
+    assert data[-37] == 0x02  # the footer record: op, length 20, summary start, summary offset start, crc, magic
+    mcap.write_bytes(data[:-37] + struct.pack("<BQQQI8s", 0x02, 20, 0, 0, 0, b"\x89MCAP0\r\n"))
+    with open_source(path, progress=False) as src:
+        assert len(src) == 3
+        np.testing.assert_array_equal(src[2].rgb, frames[2].rgb)
+        assert any("no chunk index" in w for w in src.describe()["warnings"])
+
+
+def test_ros2_bag_without_message_definitions_uses_the_standard_types(tmp_path: Path) -> None:
+    frames = [tiny_frame(i) for i in range(2)]
+    path = write_frames(frames, tmp_path / "old", "sqlite3")
+    with sqlite3.connect(path / "old.db3") as db:
+        db.execute("DELETE FROM message_definitions")
+    with open_source(path, progress=False) as src:
+        np.testing.assert_array_equal(src[1].depth, frames[1].depth)
+        assert any("no message definitions" in w and "standard ROS 2 Humble" in w
+                   for w in src.describe()["warnings"])
+
+
+# -- damaged or odd messages ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_corrupt_and_empty_messages_are_skipped_and_reported(tmp_path: Path, fmt: str) -> None:
+    m = Msgs(fmt)
+    messages = [("/points", "sensor_msgs/msg/PointCloud2", 10**9 * (i + 1),
+                 m.cloud(10**9 * (i + 1), np.full((4, 3), float(i)))) for i in range(4)]
+    messages[1] = ("/points", "sensor_msgs/msg/PointCloud2", 2 * 10**9, b"\x01\x02\x03")
+    messages[2] = ("/points", "sensor_msgs/msg/PointCloud2", 3 * 10**9, m.cloud(3 * 10**9, np.zeros((0, 3))))
+    path = write_bag(bag_path(tmp_path, fmt), fmt, messages)
+    with open_source(path, progress=False) as src:
+        assert [float(f.lidar_points[0, 0]) for f in src] == [0.0, 3.0]
+        report = src.describe()
+    assert report["streams"]["lidar"]["corrupt"] == 1 and report["streams"]["lidar"]["empty"] == 1
+    assert any("topic /points: skipped 1 corrupt message" in w for w in report["warnings"])
+    assert any("topic /points: skipped 1 empty message" in w for w in report["warnings"])
+
+
+def test_a_bag_of_only_empty_clouds(tmp_path: Path) -> None:
+    m = Msgs("mcap")
+    path = write_bag(tmp_path / "e", "mcap", [("/points", "sensor_msgs/msg/PointCloud2", 10**9,
+                                               m.cloud(10**9, np.zeros((0, 3))))])
+    with pytest.raises(SourceError, match=r"topic /points: no readable LiDAR messages: .*1 empty message"):
+        open_source(path, progress=False)
+
+
+@pytest.mark.parametrize(("mutate", "needle"), [
+    (lambda c: dataclasses.replace(c, data=c.data[:-5]), "data holds 91 bytes, its layout needs 96"),
+    (lambda c: dataclasses.replace(c, point_step=8, row_step=32), "field 'z' at offset 8 (4 bytes) does not fit in "
+                                                                  "point_step 8"),
+    (lambda c: dataclasses.replace(c, row_step=40), "row_step 40 is smaller than width x point_step"),
+])
+def test_inconsistent_pointcloud2_layout_names_topic_and_frame(tmp_path: Path, mutate, needle: str) -> None:
+    m = Msgs("sqlite3")
+    cloud = mutate(encode_cloud(np.zeros((2, 4, 3))))
+    path = write_bag(tmp_path / "b", "sqlite3", [("/points", "sensor_msgs/msg/PointCloud2", 10**9,
+                                                  m.cloud_from(10**9, cloud))])
+    with open_source(path, progress=False) as src, pytest.raises(SourceError) as info:
+        src[0]
+    assert f"file {path}, topic /points, frame 0: PointCloud2 " in str(info.value) and needle in str(info.value)
+
+
+def test_nan_and_inf_points(tmp_path: Path) -> None:
+    m = Msgs("ros1")
+    some = np.arange(15, dtype=float).reshape(5, 3)
+    some[1, 0], some[3, 2] = np.nan, np.inf
+    path = write_bag(tmp_path / "n.bag", "ros1", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, some)),
+        ("/points", "sensor_msgs/msg/PointCloud2", 2 * 10**9, m.cloud(2 * 10**9, np.full((5, 3), np.nan)))])
+    with open_source(path, progress=False) as src:
+        frame = src[0]
+        np.testing.assert_array_equal(frame.lidar_points, some.astype(np.float32))  # kept as recorded
+        assert frame.meta["lidar_nonfinite"] == 2
+        with pytest.raises(SourceError, match=r"n\.bag, topic /points, frame 1: LiDAR cloud has no finite points"):
+            src[1]
+
+
+def test_no_lidar_topic_lists_the_types_seen(tmp_path: Path, capsys, monkeypatch) -> None:
+    m = Msgs("mcap")
+    path = write_bag(tmp_path / "cam", "mcap", [
+        ("/cam/image", "sensor_msgs/msg/Image", 10**9, m.image(10**9, np.zeros((H, W, 3), np.uint8), "rgb8")),
+        ("/rs/points", "sensor_msgs/msg/PointCloud2", 10**9,
+         m.cloud(10**9, np.zeros((H, W, 3)), rgb=np.zeros((H, W, 3))))])
+    with pytest.raises(SourceError, match=r"no LiDAR topic .*/cam/image \(sensor_msgs/msg/Image\), /rs/points "
+                                          r"\(sensor_msgs/msg/PointCloud2\); name one with --lidar-topic"):
+        open_source(path, progress=False)
+    code, _, err = frames_cli(capsys, monkeypatch, str(path))
+    assert_user_error(code, err, "no LiDAR topic", "/cam/image (sensor_msgs/msg/Image)")
+    # naming the topic loads it (the user's choice, even with an rgb field)
+    with open_source(path, lidar_topic="/rs/points", progress=False) as src:
+        assert src[0].lidar_points.shape == (H * W, 3)
+
+
+def test_named_topics_that_do_not_exist_or_have_the_wrong_type(tmp_path: Path, capsys, monkeypatch) -> None:
+    path = write_frames([tiny_frame(0)], tmp_path / "b.bag", "ros1")
+    with pytest.raises(SourceError, match=r"--pose-topic /odom: no such topic; the bag has: /goal"):
+        open_source(path, pose_topic="/odom", progress=False)
+    code, _, err = frames_cli(capsys, monkeypatch, str(path), "--camera-topic", "/ground_truth/state")
+    assert_user_error(code, err, "--camera-topic /ground_truth/state is nav_msgs/msg/Odometry, expected")
+
+
+def test_missing_camera_says_which_types_it_saw(tmp_path: Path, capsys, monkeypatch) -> None:
+    m = Msgs("ros1")
+    path = write_bag(tmp_path / "b.bag", "ros1", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/cam/yuv", "sensor_msgs/msg/Image", 10**9, m.image(10**9, np.zeros((H, W, 2), np.uint8), "yuv422"))])
+    code, out, _ = frames_cli(capsys, monkeypatch, str(path))
+    assert code == 0
+    assert "missing: camera: no organized PointCloud2 with rgb and no depth Image" in out
+    assert "/cam/yuv (Image)" in out and "missing: pose:" in out
+    with pytest.raises(SourceError, match=r"topic /cam/yuv: image encoding 'yuv422' is not supported for color"):
+        open_source(path, color_topic="/cam/yuv", progress=False)
+
+
+def test_label_image_in_an_unsupported_encoding(tmp_path: Path) -> None:
+    m = Msgs("sqlite3")
+    path = write_bag(tmp_path / "b", "sqlite3", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/labels", "sensor_msgs/msg/Image", 10**9, m.image(10**9, np.zeros((H, W), np.float32), "32FC1"))])
+    with pytest.raises(SourceError, match=r"topic /labels: image encoding '32FC1' is not supported for labels"):
+        open_source(path, label_topic="/labels", progress=False)
+
+
+def test_image_of_another_size_than_the_cloud(tmp_path: Path, capsys, monkeypatch) -> None:
+    m = Msgs("mcap")
+    path = write_bag(tmp_path / "b", "mcap", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/rs/depth/color/points", "sensor_msgs/msg/PointCloud2", 10**9,
+         m.cloud(10**9, np.ones((H, W, 3)), rgb=np.zeros((H, W, 3)))),
+        ("/rs/color/image_raw", "sensor_msgs/msg/Image", 10**9,
+         m.image(10**9, np.zeros((H + 1, W, 3), np.uint8), "rgb8"))])
+    code, _, err = frames_cli(capsys, monkeypatch, str(path))
+    assert_user_error(code, err, "topic /rs/color/image_raw: image of another size than the camera: "
+                                 "/rs/color/image_raw is 6 x 5, /rs/depth/color/points is 6 x 4 (width x height)")
+
+
+def test_depth_without_camera_info_is_ignored_with_a_warning(tmp_path: Path) -> None:
+    m = Msgs("ros1")
+    path = write_bag(tmp_path / "b.bag", "ros1", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/depth", "sensor_msgs/msg/Image", 10**9, m.image(10**9, np.ones((H, W), np.float32), "32FC1"))])
+    with open_source(path, progress=False) as src:
+        assert src[0].depth is None
+        assert any("topic /depth: depth images without a CameraInfo" in w for w in src.describe()["warnings"])
+
+
+def test_organized_camera_cloud_is_required(tmp_path: Path) -> None:
+    m = Msgs("ros1")
+    path = write_bag(tmp_path / "b.bag", "ros1", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/cam", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((6, 3)), rgb=np.zeros((6, 3))))])
+    with pytest.raises(SourceError, match=r"topic /cam: the camera cloud must be organized"):
+        open_source(path, camera_topic="/cam", progress=False)
+
+
+def test_camera_info_with_a_bad_matrix_is_corrupt(tmp_path: Path) -> None:
+    m = Msgs("mcap")
+    path = write_bag(tmp_path / "b", "mcap", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/d/image", "sensor_msgs/msg/Image", 10**9, m.image(10**9, np.ones((H, W), np.float32), "32FC1")),
+        ("/d/camera_info", "sensor_msgs/msg/CameraInfo", 10**9, m.info(10**9, np.zeros((3, 3)), H, W))])
+    with open_source(path, progress=False) as src:
+        warnings = " ".join(src.describe()["warnings"])
+    assert "topic /d/camera_info: skipped 1 corrupt message(s) (first: FrameError: CameraInfo K is not" in warnings
+
+
+# -- files -------------------------------------------------------------------------------------------------------
+def test_sidecar_with_a_wrong_field(tmp_path: Path, capsys, monkeypatch) -> None:
+    np.zeros((4, 4), "<f4").tofile(tmp_path / "000000.bin")
+    (tmp_path / "000000.json").write_text(json.dumps({"pose": [[1, 0, 0], [0, 1, 0]], "stamp": 1.0}))
+    with open_source(tmp_path) as src, pytest.raises(SourceError) as info:
+        src[0]
+    assert "000000.json: sidecar field 'pose.0.3': Field required" in str(info.value)
+    assert "expected a 4 x 4 matrix or {position, orientation}" in str(info.value)
+    (tmp_path / "000000.json").write_text(json.dumps({"goal_xy": [1, 2]}))
+    code, _, err = frames_cli(capsys, monkeypatch, str(tmp_path))
+    assert_user_error(code, err, "000000.json: sidecar unknown field 'goal_xy' (known: stamp, pose, goal")
+
+
+@pytest.mark.parametrize(("name", "content", "needle"), [
+    ("scan.bin", b"\x00" * 20, "not a multiple of 16"),
+    ("scan.npy", None, "expected an N x 3"),
+    ("scan.npz", b"PK not a zip", "cannot read as .npz"),
+    ("scan.pcd", b"garbage", "no points read"),
+])
+def test_bad_lidar_files(tmp_path: Path, name: str, content: bytes | None, needle: str) -> None:
+    path = tmp_path / name
+    if content is None:
+        np.save(path, np.zeros((4, 2)))
+    else:
+        path.write_bytes(content)
+    with open_source(path) as src, pytest.raises(SourceError, match=needle) as info:
+        src[0]
+    assert name in str(info.value)
+
+
+def test_image_beside_a_scan_of_another_size(tmp_path: Path) -> None:
+    import cv2
+
+    np.zeros((4, 4), "<f4").tofile(tmp_path / "7.bin")
+    cv2.imwrite(str(tmp_path / "7.png"), np.zeros((4, 5, 3), np.uint8))
+    cv2.imwrite(str(tmp_path / "7_labels.png"), np.zeros((3, 5), np.uint8))
+    with open_source(tmp_path) as src, pytest.raises(SourceError, match=r"7\.bin, frame 0: labels: image size 5 x 3 "
+                                                                        r"differs from the camera's 5 x 4"):
+        src[0]
+
+
+def test_label_image_with_three_channels(tmp_path: Path) -> None:
+    import cv2
+
+    np.zeros((4, 4), "<f4").tofile(tmp_path / "a.bin")
+    cv2.imwrite(str(tmp_path / "a_labels.png"), np.zeros((3, 5, 3), np.uint8))
+    with open_source(tmp_path / "a.bin") as src, pytest.raises(SourceError, match=r"a_labels\.png: label image must "
+                                                                                   r"be one channel"):
+        src[0]
+
+
+def test_paths_that_are_not_sources(tmp_path: Path, capsys, monkeypatch) -> None:
+    with pytest.raises(SourceError, match=r"nowhere\.bag: no such file or folder"):
+        open_source(tmp_path / "nowhere.bag")
+    (tmp_path / "x.png").write_bytes(b"")
+    with pytest.raises(SourceError, match=r"an image or sidecar alone is not a frame"):
+        open_source(tmp_path / "x.png")
+    with pytest.raises(SourceError, match=r"no numbered frame files"):
+        open_source(tmp_path)
+    np.zeros((4, 4), "<f4").tofile(tmp_path / "1.bin")
+    with pytest.raises(SourceError, match=r"lidar-topic apply to bags only"):
+        open_source(tmp_path, lidar_topic="/points")
+    code, _, err = frames_cli(capsys, monkeypatch, str(tmp_path / "missing.mcap"))
+    assert_user_error(code, err, "missing.mcap: no such file or folder")
+
+
+def test_npz_that_is_not_our_format(tmp_path: Path) -> None:
+    from core.io import load_frame
+
+    np.savez(tmp_path / "other.npz", something=np.zeros(3))
+    with pytest.raises(SourceError, match=r"other\.npz: not a vgnav-frame file.*arrays: something"):
+        load_frame(tmp_path / "other.npz")
+    with open_source(tmp_path / "other.npz") as src, pytest.raises(SourceError, match=r"expected an N x 3"):
+        src[0]
+    np.savez(tmp_path / "frame.npz", format=np.array("vgnav-frame"), version=np.array(1))
+    with pytest.raises(SourceError, match=r"frame\.npz: missing array 'lidar_points'"):
+        load_frame(tmp_path / "frame.npz")
+
+
+def test_intrinsics_used_by_depth_frames_are_the_camera_info(tmp_path: Path) -> None:
+    m = Msgs("sqlite3")
+    path = write_bag(tmp_path / "b", "sqlite3", [
+        ("/points", "sensor_msgs/msg/PointCloud2", 10**9, m.cloud(10**9, np.ones((3, 3)))),
+        ("/d/image", "sensor_msgs/msg/Image", 10**9, m.image(10**9, np.ones((H, W), np.float32), "32FC1")),
+        ("/d/camera_info", "sensor_msgs/msg/CameraInfo", 10**9, m.info(10**9, K, H, W))])
+    with open_source(path, progress=False) as src:
+        frame = src[0]
+    np.testing.assert_array_equal(frame.intrinsics, K)
+    assert frame.camera_cloud().shape == (H, W, 3)
