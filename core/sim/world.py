@@ -1,0 +1,337 @@
+"""The simulated world: plateau-hill terrain, a mud class layer and oak trunks, read from our world file.
+
+Terrain height (world.json's formula; units m, rad):
+
+    h(x, y) = clip(sum_k H_k sigma(-R_k (q_k - 1) / w_k), 0, h_max)
+
+where:
+    sigma(z) = 1 / (1 + exp(-z)), the logistic function
+    R_k = sqrt(a_k b_k), the hill's mean radius; (a_k, b_k) its semi-axes
+    q_k = sqrt(u^2 + v^2), the normalised elliptic radius, with
+    u = ( cos(yaw_k)(x - cx_k) + sin(yaw_k)(y - cy_k)) / a_k
+    v = (-sin(yaw_k)(x - cx_k) + cos(yaw_k)(y - cy_k)) / b_k
+    H_k the hill height, w_k the width of its edge, h_max the plateau height (2 m).
+
+The slope is atan(|grad h|), from the analytic gradient (zero where the clip is active). Mud patches are
+flat rectangles lying on the flat ground (visual only: geometrically the ground is unchanged there); where a
+hill rises inside a rectangle above the patch surface, its grass shows. Trunks are upright cylinders.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ..errors import ConfigError
+
+DEFAULT_WORLD = Path(__file__).resolve().parents[2] / "samples" / "worlds" / "grass_mud.yaml"
+
+Pair = tuple[float, float]
+_MUD_CELL_M = 0.25          # cell of the mud lookup raster (exact test on patch edges only)
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class HillSpec(_Spec):
+    """One plateau hill of the height formula."""
+
+    center_m: Pair
+    semi_axes_m: tuple[float, float] = Field(description="(a, b) semi-axes along the hill's yawed x and y.")
+    yaw_rad: float
+    height_m: float = Field(gt=0.0)
+    edge_width_m: float = Field(gt=0.0)
+
+
+class TerrainSpec(_Spec):
+    """Extent, plateau height and hills of the terrain."""
+
+    x_range_m: Pair
+    y_range_m: Pair
+    max_height_m: float = Field(gt=0.0)
+    class_name: str
+    hills: list[HillSpec]
+
+
+class MudPatchSpec(_Spec):
+    """A flat mud rectangle lying on the terrain."""
+
+    center_m: Pair
+    yaw_rad: float
+    size_m: tuple[float, float] = Field(description="(along the yawed x axis, along the yawed y axis).")
+
+
+class MudSpec(_Spec):
+    """The mud class layer: flat patches at surface_height_m; a hill rising above that inside a patch shows grass."""
+
+    class_name: str
+    surface_height_m: float = Field(0.05, description="Height of the flat patches above the 0 m ground.")
+    patches: list[MudPatchSpec]
+
+
+class TrunkSpec(_Spec):
+    """One tree trunk standing at base_z_m."""
+
+    center_m: Pair
+    base_z_m: float = 0.0
+
+
+class TreesSpec(_Spec):
+    """Oak trees as upright trunk cylinders."""
+
+    class_name: str
+    radius_m: float = Field(gt=0.0)
+    height_m: float = Field(gt=0.0)
+    trunks: list[TrunkSpec]
+
+
+class RobotSpec(_Spec):
+    """The Jackal's footprint and sensor mounts."""
+
+    model: str = ""
+    footprint_m: tuple[float, float] = Field(description="(length along x, width along y).")
+    base_to_lidar_m: tuple[float, float, float]
+    base_to_camera_m: tuple[float, float, float]
+    base_height_m: float = Field(ge=0.0, description="Height of the base frame above the ground.")
+    lidar: str = ""
+    camera: str = ""
+    sim_max_speed_mps: float = Field(gt=0.0)
+    real_max_speed_mps: float = Field(gt=0.0)
+
+
+class PoseSpec(_Spec):
+    """A planar pose; yaw is optional for goals."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+
+class ScenarioSpec(_Spec):
+    """A start pose and a goal."""
+
+    start: PoseSpec
+    goal: PoseSpec
+    note: str = ""
+
+
+class PaperTableSpec(_Spec):
+    """The paper's Table I, as printed."""
+
+    trials_per_method: int
+    columns: list[str]
+    rows: dict[str, list[str]]
+
+
+class WorldSpec(_Spec):
+    """A world file: terrain, mud, trees, robot, scenarios and the paper's results."""
+
+    name: str
+    source: str = ""
+    terrain: TerrainSpec
+    mud: MudSpec
+    trees: TreesSpec
+    robot: RobotSpec
+    scenarios: dict[str, ScenarioSpec]
+    paper_table_1: PaperTableSpec | None = None
+
+
+def _rotations(yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return np.cos(yaw), np.sin(yaw)
+
+
+class World:
+    """A validated world with vectorised height, slope, class and obstacle queries (all in metres)."""
+
+    def __init__(self, spec: WorldSpec, *, path: str = "") -> None:
+        self.spec = spec
+        self.path = path
+        hills = spec.terrain.hills
+        self._hc = np.array([h.center_m for h in hills], dtype=float).reshape(-1, 2)
+        self._hab = np.array([h.semi_axes_m for h in hills], dtype=float).reshape(-1, 2)
+        self._hcos, self._hsin = _rotations(np.array([h.yaw_rad for h in hills], dtype=float))
+        self._hH = np.array([h.height_m for h in hills], dtype=float)
+        self._hw = np.array([h.edge_width_m for h in hills], dtype=float)
+        self._hR = np.sqrt(self._hab[:, 0] * self._hab[:, 1])
+        patches = spec.mud.patches
+        self._mc = np.array([p.center_m for p in patches], dtype=float).reshape(-1, 2)
+        self._mcos, self._msin = _rotations(np.array([p.yaw_rad for p in patches], dtype=float))
+        self._mhalf = np.array([p.size_m for p in patches], dtype=float).reshape(-1, 2) / 2.0
+        self._mud_raster: np.ndarray | None = None
+        self.trunk_centers = np.array([t.center_m for t in spec.trees.trunks], dtype=float).reshape(-1, 2)
+        self.trunk_base_z = np.array([t.base_z_m for t in spec.trees.trunks], dtype=float)
+
+    # -- terrain -----------------------------------------------------------------------------------------
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the terrain, m."""
+        (x0, x1), (y0, y1) = self.spec.terrain.x_range_m, self.spec.terrain.y_range_m
+        return x0, x1, y0, y1
+
+    def _hill_terms(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        dx = x[..., None] - self._hc[:, 0]
+        dy = y[..., None] - self._hc[:, 1]
+        u = (self._hcos * dx + self._hsin * dy) / self._hab[:, 0]
+        v = (-self._hsin * dx + self._hcos * dy) / self._hab[:, 1]
+        q = np.sqrt(u * u + v * v)
+        s = 0.5 * (1.0 + np.tanh(-0.5 * self._hR * (q - 1.0) / self._hw))   # sigma(-R (q - 1) / w), no overflow
+        return dx, dy, u, v, q, s
+
+    def height(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Terrain height h(x, y) (m) at world points (m), any matching shapes."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        *_, s = self._hill_terms(x, y)
+        return np.clip((self._hH * s).sum(-1), 0.0, self.spec.terrain.max_height_m)
+
+    def gradient(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Analytic (dh/dx, dh/dy) (m/m) of the terrain; zero where the plateau clip is active."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        _, _, u, v, q, s = self._hill_terms(x, y)
+        # d/dq of H sigma(-R (q - 1) / w) = -H s (1 - s) R / w; dq/du = u / q, dq/dv = v / q.
+        dh_dq = -self._hH * s * (1.0 - s) * self._hR / self._hw
+        q_safe = np.maximum(q, 1e-9)
+        dq_dx = (u / q_safe) * self._hcos / self._hab[:, 0] - (v / q_safe) * self._hsin / self._hab[:, 1]
+        dq_dy = (u / q_safe) * self._hsin / self._hab[:, 0] + (v / q_safe) * self._hcos / self._hab[:, 1]
+        total = (self._hH * s).sum(-1)
+        active = (total > 0.0) & (total < self.spec.terrain.max_height_m)
+        return np.where(active, (dh_dq * dq_dx).sum(-1), 0.0), np.where(active, (dh_dq * dq_dy).sum(-1), 0.0)
+
+    def slope_deg(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Terrain slope atan(|grad h|) in degrees at world points (m)."""
+        gx, gy = self.gradient(x, y)
+        return np.degrees(np.arctan(np.hypot(gx, gy)))
+
+    def normal(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Unit upward surface normals (..., 3) of the terrain."""
+        gx, gy = self.gradient(x, y)
+        n = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+    # -- class layers and obstacles ------------------------------------------------------------------------
+    def _in_patch(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        dx = x[..., None] - self._mc[:, 0]
+        dy = y[..., None] - self._mc[:, 1]
+        along = self._mcos * dx + self._msin * dy
+        across = -self._msin * dx + self._mcos * dy
+        return ((np.abs(along) <= self._mhalf[:, 0]) & (np.abs(across) <= self._mhalf[:, 1])).any(-1)
+
+    def _mud_cells(self) -> np.ndarray:
+        """Per _MUD_CELL_M cell of the map: 0 clear of patches, 1 wholly inside one, 2 on a patch edge."""
+        if self._mud_raster is None:
+            x0, x1, y0, y1 = self.bounds
+            cx = x0 + (np.arange(int(np.ceil((x1 - x0) / _MUD_CELL_M))) + 0.5) * _MUD_CELL_M
+            cy = y0 + (np.arange(int(np.ceil((y1 - y0) / _MUD_CELL_M))) + 0.5) * _MUD_CELL_M
+            gx, gy = np.meshgrid(cx, cy)                                   # [rows, cols]
+            dx, dy = gx[..., None] - self._mc[:, 0], gy[..., None] - self._mc[:, 1]
+            along = np.abs(self._mcos * dx + self._msin * dy) - self._mhalf[:, 0]
+            across = np.abs(-self._msin * dx + self._mcos * dy) - self._mhalf[:, 1]
+            # Signed distance from each cell centre to each rectangle (negative inside).
+            outside = np.hypot(np.maximum(along, 0), np.maximum(across, 0))
+            distance = np.where(outside > 0, outside, np.maximum(along, across))
+            half_diagonal = _MUD_CELL_M / np.sqrt(2)
+            cells = np.full(gx.shape, 2, dtype=np.uint8)
+            cells[(distance > half_diagonal).all(-1)] = 0
+            cells[(distance < -half_diagonal).any(-1)] = 1
+            self._mud_raster = cells
+        return self._mud_raster
+
+    def in_mud(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """True where the ground at world (x, y) (m) is mud: inside a patch (boundary included) and not higher
+        than the patches' surface (where a hill rises inside a patch, its grass shows)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if len(self._mc) == 0:
+            return np.zeros(x.shape, dtype=bool)
+        x0, _, y0, _ = self.bounds
+        cells = self._mud_cells()
+        col = np.floor((x - x0) / _MUD_CELL_M).astype(np.int64)
+        row = np.floor((y - y0) / _MUD_CELL_M).astype(np.int64)
+        on_map = (col >= 0) & (col < cells.shape[1]) & (row >= 0) & (row < cells.shape[0])
+        state = np.where(on_map, cells[np.clip(row, 0, cells.shape[0] - 1), np.clip(col, 0, cells.shape[1] - 1)],
+                         2)
+        result = np.asarray(state == 1)
+        edge = np.asarray(state == 2)
+        result[edge] = self._in_patch(x[edge], y[edge])
+        result[result] = self.height(x[result], y[result]) <= self.spec.mud.surface_height_m
+        return result
+
+    def mud_corners(self) -> np.ndarray:
+        """(P, 4, 2) corners of every mud patch in world x, y (m), counter-clockwise."""
+        signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=float)
+        local = signs[None] * self._mhalf[:, None, :]
+        x = self._mc[:, None, 0] + self._mcos[:, None] * local[..., 0] - self._msin[:, None] * local[..., 1]
+        y = self._mc[:, None, 1] + self._msin[:, None] * local[..., 0] + self._mcos[:, None] * local[..., 1]
+        return np.stack([x, y], axis=-1)
+
+    def trunk_clearance(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Horizontal distance (m) from world points to the nearest trunk surface (negative inside)."""
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if len(self.trunk_centers) == 0:
+            return np.full(np.broadcast(x, y).shape, np.inf)
+        d = np.hypot(x[..., None] - self.trunk_centers[:, 0], y[..., None] - self.trunk_centers[:, 1])
+        return d.min(-1) - self.spec.trees.radius_m
+
+    def inside(self, x: np.ndarray | float, y: np.ndarray | float, margin_m: float = 0.0) -> np.ndarray:
+        """True where world points lie on the map, at least margin_m from its edge."""
+        x0, x1, y0, y1 = self.bounds
+        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        return (x >= x0 + margin_m) & (x <= x1 - margin_m) & (y >= y0 + margin_m) & (y <= y1 - margin_m)
+
+    def class_ids(self, class_names: tuple[str, ...] | list[str]) -> dict[str, int]:
+        """Label ids of the world's ground, mud and tree classes in `class_names` order."""
+        ids = {}
+        for layer in ("terrain", "mud", "trees"):
+            name = getattr(self.spec, layer).class_name
+            if name not in class_names:
+                raise ConfigError(f"sensors.class_names {list(class_names)} lacks the world's class {name!r}")
+            ids[layer] = list(class_names).index(name)
+        return ids
+
+    def scenario(self, name: str) -> ScenarioSpec:
+        """The named start/goal scenario; ConfigError naming the known ones otherwise."""
+        if name not in self.spec.scenarios:
+            known = ", ".join(sorted(self.spec.scenarios)) or "none"
+            raise ConfigError(f"unknown scenario {name!r} in world {self.spec.name!r} (known: {known})")
+        return self.spec.scenarios[name]
+
+
+def _describe(exc: ValidationError) -> str:
+    parts = []
+    for err in exc.errors():
+        where = ".".join(str(p) for p in err.get("loc", ()))
+        if err.get("type") == "extra_forbidden":
+            parts.append(f"{where}: unknown field")
+        elif err.get("type") == "missing":
+            parts.append(f"{where}: missing field")
+        else:
+            parts.append(f"{where} = {err.get('input')!r}: {err.get('msg', 'invalid')}")
+    return "; ".join(parts)
+
+
+def world_from_dict(data: Any, *, source: str = "world") -> World:
+    """Validate a world mapping into a World; ConfigError naming every wrong field otherwise."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping, got {type(data).__name__}")
+    try:
+        return World(WorldSpec.model_validate(data), path=source)
+    except ValidationError as exc:
+        raise ConfigError(f"{source}: {_describe(exc)}") from None
+
+
+def load_world(path: str | os.PathLike[str] | None = None) -> World:
+    """Read a world file (YAML or JSON in our format; default: the shipped grass-mud world)."""
+    path = Path(DEFAULT_WORLD if path is None else path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read world file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML/JSON ({exc})") from None
+    return world_from_dict(data, source=str(path))

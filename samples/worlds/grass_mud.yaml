@@ -1,0 +1,89 @@
+# The grass-mud world of the paper's simulation (IROS 2024, Table I), in the workbench's world format.
+# Facts carried over from the reconstruction of the paper's Gazebo world (shared worlds/grass_mud/world.json):
+# six plateau hills, seven 8 x 10 m mud patches (visual only), oak trunks, the Jackal's mounts, the paper's
+# start and goal. Units: metres, radians. Read and validated by core/sim/world.py (unknown keys are errors).
+name: grass_mud
+source: "reconstructed from the Gazebo world of the paper's grass-mud simulation (heightmap terrain, 7 mud patches of 8 x 10 m, oak trees)"
+terrain:
+  # h(x, y) = clip(sum_k H_k / (1 + exp(R_k (q_k - 1) / w_k)), 0, max_height), R_k = sqrt(a_k b_k),
+  # q_k = |((x, y) - c_k) rotated by -yaw_k, divided by (a_k, b_k)|; flat at 0 elsewhere.
+  x_range_m: [-32.5, 32.5]
+  y_range_m: [-32.5, 32.5]
+  max_height_m: 2.0
+  class_name: grass
+  # The six hills are a least-squares fit to the original world's 65 x 65 heightmap (a data file kept outside
+  # the project): mean height error 0.047 m, slope > 15 deg mask agreement 95.6 %.
+  hills:
+    - {center_m: [-18.51, 25.13], semi_axes_m: [15.12, 7.4], yaw_rad: 0.391, height_m: 2.02, edge_width_m: 1.199}
+    - {center_m: [6.84, 28.07], semi_axes_m: [5.27, 4.82], yaw_rad: 0.181, height_m: 2.021, edge_width_m: 1.242}
+    - {center_m: [-1.01, 9.29], semi_axes_m: [8.15, 7.63], yaw_rad: -0.239, height_m: 1.939, edge_width_m: 1.213}
+    - {center_m: [-21.4, -0.89], semi_axes_m: [8.14, 7.59], yaw_rad: -0.193, height_m: 1.966, edge_width_m: 1.313}
+    - {center_m: [27.44, -10.09], semi_axes_m: [7.58, 8.21], yaw_rad: -5.528, height_m: 2.341, edge_width_m: 1.142}
+    - {center_m: [10.89, -19.39], semi_axes_m: [7.36, 8.08], yaw_rad: 0.081, height_m: 1.992, edge_width_m: 0.648}
+mud:
+  # Flat rectangles lying on the flat ground: a class layer only, geometrically the ground is unchanged.
+  # size_m is (along the patch's yawed x axis, along its y axis). Where a hill rises inside a rectangle above
+  # surface_height_m (our modelling choice, not a fact of the original world), its grass shows.
+  class_name: mud
+  surface_height_m: 0.05
+  patches:
+    - {center_m: [-7.39, -8.264], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
+    - {center_m: [-0.691, -7.088], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
+    - {center_m: [-3.804, 1.077], yaw_rad: 2.5461, size_m: [8.0, 10.0]}
+    - {center_m: [-4.841, -0.507], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
+    - {center_m: [-13.076, 10.38], yaw_rad: 2.0376, size_m: [8.0, 10.0]}
+    - {center_m: [-2.554, -1.138], yaw_rad: 0.1341, size_m: [8.0, 10.0]}
+    - {center_m: [12.916, -8.317], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
+trees:
+  # Oak trees approximated by upright trunk cylinders standing on base_z_m.
+  class_name: tree
+  radius_m: 0.35
+  height_m: 5.0
+  trunks:
+    - {center_m: [15.186, -30.199], base_z_m: 0.0}
+    - {center_m: [4.631, -31.251], base_z_m: 0.0}
+    - {center_m: [-26.225, -7.463], base_z_m: 0.732}
+    - {center_m: [-29.312, -0.751], base_z_m: 0.0}
+    - {center_m: [-18.698, 20.894], base_z_m: 0.0}
+    - {center_m: [-29.357, -12.106], base_z_m: 0.0}
+    - {center_m: [14.521, -19.594], base_z_m: 0.0}
+    - {center_m: [-27.719, 23.107], base_z_m: 0.0}
+    - {center_m: [-23.728, 27.887], base_z_m: 0.0}
+    - {center_m: [-26.325, 17.339], base_z_m: 0.0}
+    - {center_m: [-28.536, 13.342], base_z_m: 0.0}
+    - {center_m: [31.133, 2.977], base_z_m: 0.0}
+    - {center_m: [2.393, -5.187], base_z_m: 0.0}
+    - {center_m: [-1.895, 31.112], base_z_m: 0.0}
+    - {center_m: [11.432, -24.113], base_z_m: 0.0}
+    - {center_m: [10.141, -27.855], base_z_m: 0.0}
+    - {center_m: [17.739, -24.559], base_z_m: 0.0}
+    - {center_m: [31.245, 28.844], base_z_m: 0.0}
+    - {center_m: [30.01, 23.495], base_z_m: 0.0}
+    - {center_m: [25.507, 27.35], base_z_m: 0.0}
+robot:
+  model: "Clearpath Jackal (differential drive)"
+  footprint_m: [0.51, 0.43]
+  base_to_lidar_m: [0.0, 0.0, 0.322]
+  base_to_camera_m: [0.22, 0.0, 0.184]
+  base_height_m: 0.07
+  lidar: "Velodyne VLP-16: 16 beams at elevations -15..+15 deg every 2 deg, 360 deg azimuth, ~0.2 deg azimuth step at 10 Hz, 100 m range"
+  camera: "Intel RealSense D435 front RGB-D: colour stream about 69 x 42 deg field of view; aligned depth"
+  sim_max_speed_mps: 1.0
+  real_max_speed_mps: 0.5
+scenarios:
+  paper_hsg:
+    start: {x_m: 15.0, y_m: -4.0, yaw_rad: -1.5707963}
+    goal: {x_m: -4.0, y_m: -16.0, yaw_rad: 3.1415927}
+    note: "the paper's start and goal poses (x, y, yaw); the robot initially faces the high-slope grass (HSG) and a mud area lies on the straight path to the goal"
+  paper_flat:
+    start: {x_m: 15.0, y_m: -4.0, yaw_rad: 3.1415927}
+    goal: {x_m: -4.0, y_m: -16.0, yaw_rad: 3.1415927}
+    note: "same start position re-oriented to face flat terrain (the paper's V-Nav:Flat case; the paper gives no heading, this one faces west over flat grass)"
+paper_table_1:
+  trials_per_method: 15
+  columns: [path_m, avg_vmax_mps, avoid_mud, avoid_slope]
+  rows:
+    G-Nav: ["22.54 +/- 0.15", "1.06 +/- 0.10", "0%", "100%"]
+    V-Nav:HSG: ["-", "-", "-", "0%"]
+    V-Nav:Flat: ["33.01 +/- 0.30", "0.30 +/- 0.01", "80%", "-"]
+    VG-Nav: ["29.21 +/- 0.46", "1.03 +/- 0.06", "100%", "100%"]
