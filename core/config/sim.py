@@ -61,7 +61,8 @@ class SimParams(Section):
     max_angular_accel_radps2: float = param(2.0, gt=0.0, le=100.0, step=0.1, unit="rad/s^2", group="robot",
                                             help="Angular acceleration limit of the simulated Jackal.")
     climb_limit_deg: float = param(20.0, gt=0.0, le=90.0, step=1.0, unit="deg", group="robot",
-                                   help="The simulated robot cannot advance uphill onto ground steeper than this.")
+                                   help="The simulated robot cannot climb ground steeper than this along its direction "
+                                        "of travel (it can still turn, back off or cross the slope).")
     control_rate_hz: float = param(10.0, ge=1.0, le=200.0, step=1.0, unit="Hz", group="robot",
                                    help="Control rate in simulated time: the robot's command is updated, from "
                                         "the latest selected LNP, this often.")
