@@ -354,3 +354,28 @@ def test_intrinsics_used_by_depth_frames_are_the_camera_info(tmp_path: Path) -> 
         frame = src[0]
     np.testing.assert_array_equal(frame.intrinsics, K)
     assert frame.camera_cloud().shape == (H, W, 3)
+
+
+def test_topics_with_other_names_load_after_naming_them(tmp_path: Path, capsys, monkeypatch) -> None:
+    m = Msgs("ros1")
+    messages = []
+    for i in range(2):
+        ns = 10**9 * (1 + i)
+        messages += [("/a", "sensor_msgs/msg/PointCloud2", ns, m.cloud(ns, np.zeros((8, 3)))),
+                     ("/b", "sensor_msgs/msg/PointCloud2", ns, m.cloud(ns, np.ones((5, 3)))),
+                     ("/img1", "sensor_msgs/msg/Image", ns, m.image(ns, np.ones((H, W), np.uint16), "16UC1")),
+                     ("/img2", "sensor_msgs/msg/Image", ns, m.image(ns, np.full((H, W), 2, np.uint16), "16UC1")),
+                     ("/k", "sensor_msgs/msg/CameraInfo", ns, m.info(ns, K, H, W))]
+    path = write_bag(tmp_path / "odd.bag", "ros1", messages)
+    code, out, _ = frames_cli(capsys, monkeypatch, str(path), "--json")
+    report = json.loads(out)
+    assert code == 0 and report["streams"]["lidar"]["topic"] == "/a" and report["frame"]["lidar_points"] == 8
+    assert report["streams"]["lidar"]["alternatives"] == ["/b"]
+    code, out, _ = frames_cli(capsys, monkeypatch, str(path), "--lidar-topic", "/b", "--camera-topic", "/img2",
+                              "--info-topic", "/k", "--json")
+    report = json.loads(out)
+    assert code == 0 and report["frame"]["lidar_points"] == 5
+    assert {r: s["chosen"] for r, s in report["streams"].items()} == {"lidar": "named", "depth": "named",
+                                                                     "camera_info": "named"}
+    with open_source(path, lidar_topic="/b", camera_topic="/img2", progress=False) as src:
+        np.testing.assert_array_equal(src[1].depth, np.full((H, W), 0.002, np.float32))
