@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import MessageDefinitionFormat
+from rosbags.rosbag2 import Reader as Reader2
+from rosbags.rosbag2.reader import DirectoryReader
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import Stores, get_typestore
 
@@ -97,14 +99,12 @@ def _mcap_file(path: Path) -> Path | None:
 
 def mcap_storages(reader: AnyReader) -> list[McapReader]:
     """The MCAP storage readers under an open AnyReader (none for ROS 1 and sqlite3)."""
-    found = []
+    found: list[McapReader] = []
     for bag in reader.readers:
-        storage = getattr(bag, "storage", None)
-        for part in getattr(storage, "storages", [storage]):
-            if isinstance(part, McapReader):
-                found.append(part)
+        if isinstance(bag, Reader2):
+            parts = bag.storage.storages if isinstance(bag.storage, DirectoryReader) else [bag.storage]
+            found += [part for part in parts if isinstance(part, McapReader)]
     return found
-
 
 
 class BagIndex:

@@ -87,8 +87,8 @@ class RosbagSource(Source):
                                   topic=stream.topic)
         info = streams.get("camera_info")
         if "depth" in streams and "camera_cloud" not in streams and (info is None or not info.count):
-            self.bag.warnings.append(f"topic {streams['depth'].topic}: depth images without a CameraInfo topic cannot "
-                                 f"make a camera cloud; ignored (name one with --info-topic)")
+            self.bag.warnings.append(f"topic {streams['depth'].topic}: depth images without a CameraInfo topic "
+                                     f"cannot make a camera cloud; ignored (name one with --info-topic)")
             del streams["depth"]
 
     def _extrinsics(self) -> None:
@@ -109,8 +109,8 @@ class RosbagSource(Source):
             self.extrinsics[name] = {"frame_id": frame_id, "source": source,
                                      "matrix": transform if transform is not None else fallback()}
         if self.extrinsics["lidar"]["source"] == "config" and "tf_static" in self._streams:
-            self.bag.warnings.append(f"/tf_static has no path {self.base_frame} -> {lidar_frame}: LiDAR extrinsics "
-                                 f"from the config")
+            self.bag.warnings.append(f"/tf_static has no path {self.base_frame} -> {lidar_frame}: LiDAR "
+                                     f"extrinsics from the config")
 
     def _pose_at(self, t_ns: int) -> np.ndarray | None:
         stream = self._streams.get("pose")
