@@ -141,7 +141,7 @@ def bench_big_bag(big_mb: float) -> None:
                 child.start()
                 frames, open_ms, read_ms, peak_mb, rss_mb, points = queue.get()
                 child.join()
-                print(f"{fmt:<5} {label:<5} bag {disk / 1e6:6.0f} MB ({frames} frames, written in {written:4.1f} s): "
+                print(f"{fmt:<7} {label:<5} bag {disk / 1e6:6.0f} MB ({frames} frames, written in {written:4.1f} s): "
                       f"open+index {open_ms:7.0f} ms, read frame {count // 2} ({points} points) {read_ms:6.1f} ms, "
                       f"peak traced {peak_mb:6.1f} MB, peak RSS {rss_mb:6.0f} MB")
                 if path.is_file():
