@@ -1,0 +1,347 @@
+"""The REST API over the one shared Session (FastAPI): config, frames, result, fit, export/import, upload, health.
+
+    app = create_app(session, token=None, data_dir="data", viser_port=8081)   # uvicorn.run(app, ...)
+
+The API and the viser scene change the same Session, so a PUT here shows in the scene and a slider move shows
+here. Every refusal is a 4xx with a message naming the field (and, for parameters, the allowed range); see
+app/api_errors.py. Security (token, Host, cross-site) is app/api_guard.py; uploads app/api_upload.py; the
+viser page and websocket forwarding app/proxy.py. Docs: /docs (a local page, nothing fetched from outside),
+/openapi.json.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import threading
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from fastapi import FastAPI, Query, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.middleware.cors import CORSMiddleware
+from fastapi.responses import FileResponse, PlainTextResponse, Response
+from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel, Field, ValidationError
+
+from core.config import Config
+from core.export import Format, import_config
+from core.export import export_config as export_text
+
+from . import api_routes_data
+from .api_errors import ApiError, ErrorOut, FieldError, config_validation_error, install_error_handlers
+from .api_guard import LOOPBACK_HOSTS, Guard
+from .api_upload import DEFAULT_UPLOAD_LIMIT
+from .results_json import ResultOut, result_to_dict
+from .session import Session
+
+FRONTEND = Path(__file__).resolve().parents[1] / "frontend_static"
+MAX_JSON_BYTES = 1 << 20
+ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 403, 409, 413, 422)}
+CONFIG_BODY = {"requestBody": {"required": True, "content": {
+    "application/json": {"schema": {"$ref": "#/components/schemas/Config"}}}}}
+
+
+class ConfigUpdate(BaseModel):
+    """The config after a change and the generation whose result will show it."""
+
+    generation: int
+    config: Config
+
+
+class HealthOut(BaseModel):
+    """Server and session state."""
+
+    status: Literal["ok"] = "ok"
+    generation: int = Field(description="changes made so far; results carry the generation they show")
+    done_generation: int = Field(description="the newest generation whose run has finished")
+    busy: bool
+    error: str | None = Field(description="why the newest run failed, or null")
+    source: str
+    frame_index: int
+    frames: int
+    can_undo: bool
+    can_redo: bool
+    scene: bool = Field(description="the viser scene is served under /scene/")
+
+
+class ResultEnvelope(BaseModel):
+    """The last good result, the generation it belongs to, and whether a newer one is being computed."""
+
+    generation: int
+    done_generation: int
+    pending: bool
+    error: str | None
+    result: ResultOut | None
+
+
+class FitOut(BaseModel):
+    """The fit's ELBO (nats) before and after, every iterate, and the kernel values applied to geometry.kernel."""
+
+    elbo_before: float
+    elbo_after: float
+    history: list[float]
+    applied: dict[str, float]
+    notes: list[str] = Field(description="values clipped to their ranges, what was not kept")
+    generation: int
+
+
+class ImportOut(BaseModel):
+    """What an imported parameter file set."""
+
+    format: str
+    set: list[str]
+    missing: dict[str, str]
+    ignored_keys: list[str]
+    generation: int
+
+
+class UndoOut(BaseModel):
+    """Whether undo/redo changed the config, and the generation."""
+
+    changed: bool
+    generation: int
+
+
+def _merge(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in patch.items():
+        out[key] = _merge(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
+    return out
+
+
+def _leaves(patch: dict[str, Any], base: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in patch.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            out.update(_leaves(value, base[key], f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+async def read_body(request: Request, *, limit: int = MAX_JSON_BYTES) -> bytes:
+    """The raw request body (at most `limit` bytes, else ApiError 413)."""
+    declared = request.headers.get("content-length")
+    if declared and declared.isdigit() and int(declared) > limit:
+        raise ApiError(413, f"body of {declared} bytes is over the limit of {limit} bytes")
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise ApiError(413, f"body is over the limit of {limit} bytes")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+async def read_json(request: Request) -> Any:
+    """The request's JSON body, or ApiError naming the problem."""
+    raw = await read_body(request)
+    try:
+        return json.loads(raw)
+    except (ValueError, RecursionError) as exc:
+        raise ApiError(400, f"body: not valid JSON ({str(exc)[:120]})",
+                       [FieldError(field="body", message="not valid JSON")]) from None
+
+
+def validate_config(data: Any) -> Config:
+    """A Config from a JSON object, or a 422 naming every invalid parameter with its allowed range."""
+    if not isinstance(data, dict):
+        raise ApiError(422, f"body: expected an object of config sections, got {type(data).__name__}",
+                       [FieldError(field="body", message="expected an object")])
+    try:
+        return Config.model_validate(data)
+    except ValidationError as exc:
+        raise config_validation_error(exc) from None
+
+
+class Api:
+    """The routes' shared state: the session, the result cache, the fit lock."""
+
+    def __init__(self, session: Session, *, data_dir: Path, upload_limit: int, scene: bool) -> None:
+        self.session, self.data_dir, self.upload_limit, self.scene = session, data_dir, upload_limit, scene
+        self._cache: tuple[object, bool, bytes] | None = None
+        self._cache_lock = threading.Lock()
+        self.fit_lock = threading.Lock()
+
+    def result_bytes(self, result: object, surfaces: bool) -> bytes:
+        """The JSON of `result`, encoded once per result object and flag (polling clients share it)."""
+        with self._cache_lock:
+            cached = self._cache
+            if cached is not None and cached[0] is result and cached[1] == surfaces:
+                return cached[2]
+        blob = json.dumps(result_to_dict(result, surfaces=surfaces), allow_nan=False,  # type: ignore[arg-type]
+                          separators=(",", ":")).encode()
+        with self._cache_lock:
+            self._cache = (result, surfaces, blob)
+        return blob
+
+    def health(self) -> HealthOut:
+        s = self.session
+        update = s.wait(0, timeout=0)
+        return HealthOut(generation=s.generation, done_generation=update.generation, busy=s.busy, error=s.error,
+                         source=s.source_name, frame_index=s.frame_index, frames=s.num_frames,
+                         can_undo=s.can_undo, can_redo=s.can_redo, scene=self.scene)
+
+
+def _config_routes(app: FastAPI, api: Api) -> None:
+    session = api.session
+
+    @app.get("/api/config", response_model=Config, tags=["config"])
+    def get_config() -> Config:
+        """The current config (every parameter, nested by section)."""
+        return session.config
+
+    @app.get("/api/config/schema", tags=["config"])
+    def get_config_schema() -> dict[str, Any]:
+        """The config's JSON schema: ranges (minimum/maximum), units (`unit`), help (`description`), ROS 1 keys."""
+        return Config.model_json_schema()
+
+    @app.put("/api/config", response_model=ConfigUpdate, responses=ERRORS, openapi_extra=CONFIG_BODY, tags=["config"])
+    async def put_config(request: Request) -> ConfigUpdate:
+        """Replace the whole config (sections left out take the reference defaults); all or nothing."""
+        config = validate_config(await read_json(request))
+        generation = await run_in_threadpool(session.set_config, config)
+        return ConfigUpdate(generation=generation, config=session.config)
+
+    @app.patch("/api/config", response_model=ConfigUpdate, responses=ERRORS, openapi_extra=CONFIG_BODY,
+               tags=["config"])
+    async def patch_config(request: Request) -> ConfigUpdate:
+        """Change some parameters: a partial object of the config's nested shape, e.g. {"planner": {"k_nav": 0.7}}."""
+        patch = await read_json(request)
+        if not isinstance(patch, dict):
+            raise ApiError(422, f"body: expected an object of config sections, got {type(patch).__name__}",
+                           [FieldError(field="body", message="expected an object")])
+        current = session.config.model_dump()
+        validate_config(_merge(current, patch))          # names every problem against the current config
+        generation = await run_in_threadpool(session.update, _leaves(patch, current))
+        return ConfigUpdate(generation=generation, config=session.config)
+
+    @app.post("/api/config/undo", response_model=UndoOut, tags=["config"])
+    def undo() -> UndoOut:
+        """Go back one config change."""
+        changed = session.undo()
+        return UndoOut(changed=changed, generation=session.generation)
+
+    @app.post("/api/config/redo", response_model=UndoOut, tags=["config"])
+    def redo() -> UndoOut:
+        """Re-apply an undone config change."""
+        changed = session.redo()
+        return UndoOut(changed=changed, generation=session.generation)
+
+
+def _result_routes(app: FastAPI, api: Api) -> None:
+    session = api.session
+
+    @app.get("/api/result", response_model=ResultEnvelope, responses=ERRORS, tags=["result"])
+    def get_result(
+            surfaces: Annotated[bool, Query(description="add the predicted surfaces as arrays")] = False,
+            wait: Annotated[bool, Query(description="wait for the newest generation's run to finish")] = False,
+            generation: Annotated[int | None, Query(ge=0, description="wait until this generation has run")] = None,
+            timeout: Annotated[float, Query(ge=0.0, le=120.0, description="longest wait, s")] = 30.0) -> Response:
+        """The current frame's LNPs, costs, selection, command and timings (the last good result)."""
+        target = session.generation if wait else generation
+        if target is not None:
+            with contextlib.suppress(TimeoutError):              # answered with pending = true
+                session.wait(min(target, session.generation), timeout=timeout)
+        update = session.wait(0, timeout=0)
+        result, error = update.result, update.error
+        head = {"generation": update.generation, "done_generation": update.generation,
+                "pending": session.generation > update.generation, "error": error}
+        body = json.dumps(head, separators=(",", ":"))[:-1].encode()
+        body += b',"result":' + (api.result_bytes(result, surfaces) if result is not None else b"null") + b"}"
+        return Response(body, media_type="application/json")
+
+    @app.post("/api/fit", response_model=FitOut, responses=ERRORS, tags=["result"])
+    def fit() -> FitOut:
+        """ELBO fit of the G-SGP's kernel on the current frame with the config's geometry.fit settings (change
+        them with PATCH /api/config first); the fitted values become geometry.kernel, one undoable change."""
+        if not api.fit_lock.acquire(blocking=False):
+            raise ApiError(409, "a fit is running already")
+        try:
+            report = session.fit_g_hyperparameters()
+        finally:
+            api.fit_lock.release()
+        return FitOut(elbo_before=report.elbo_before, elbo_after=report.elbo_after, history=report.history,
+                      applied=report.changes, notes=report.notes, generation=session.generation)
+
+
+def _exchange_routes(app: FastAPI, api: Api) -> None:
+    session = api.session
+
+    @app.get("/api/export", response_class=PlainTextResponse, responses=ERRORS, tags=["export"])
+    def export(format: Annotated[Format, Query(description="ros1, ros2, reconfigure or config")],
+               node: Annotated[str, Query(min_length=1, max_length=200, description="ROS 2 node name")] = "vg_nav",
+               ) -> Response:
+        """The current config as a robot parameter file (a download)."""
+        exported = export_text(session.config, format, node=node)
+        name = {"ros1": "vg_nav.yaml", "ros2": f"{node}_params.yaml", "reconfigure": "segmenter_dynparam.yaml",
+                "config": "vgnav_config.yaml"}[format]
+        safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
+        return PlainTextResponse(exported.text, media_type="application/x-yaml",
+                                 headers={"Content-Disposition": f'attachment; filename="{safe}"'})
+
+    @app.post("/api/import", response_model=ImportOut, responses=ERRORS, tags=["export"],
+              openapi_extra={"requestBody": {"required": True, "content": {
+                  "application/x-yaml": {"schema": {"type": "string"}},
+                  "text/plain": {"schema": {"type": "string"}}}}})
+    async def import_file(request: Request,
+                          format: Annotated[Format | None, Query(description="default: detected")] = None,
+                          node: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
+                          filename: Annotated[str, Query(max_length=200)] = "upload") -> ImportOut:
+        """Apply a robot parameter file (ROS 1, ROS 2, dynparam dump, our config YAML) to the current config;
+        the whole file is validated first and nothing is applied when any value is wrong."""
+        raw = await read_body(request)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise ApiError(422, f"{filename}: not a text file (not UTF-8)",
+                           [FieldError(field="body", message="not UTF-8")]) from None
+        imported = await run_in_threadpool(lambda: import_config(text, fmt=format, base=session.config, node=node,
+                                                                 source=filename))
+        generation = await run_in_threadpool(session.set_config, imported.config)
+        return ImportOut(format=imported.format, set=list(imported.set_paths), missing=dict(imported.missing),
+                         ignored_keys=list(imported.ignored_keys), generation=generation)
+
+
+def create_app(session: Session, *, token: str | None = None, data_dir: str | Path = "data",
+               cors_origins: tuple[str, ...] | list[str] = (), upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT,
+               viser_port: int | None = None, allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS) -> FastAPI:
+    """The FastAPI app over `session`: API under /api, dashboard at /, docs at /docs, viser under /scene/."""
+    data = Path(data_dir)
+    data.mkdir(parents=True, exist_ok=True)
+    app = FastAPI(title="VG-Nav Workbench API", version="1", docs_url=None, redoc_url=None,
+                  description="The VG-Nav Workbench session over HTTP. Errors: 4xx with {detail, errors[]}.")
+    api = Api(session, data_dir=data, upload_limit=upload_limit_bytes, scene=viser_port is not None)
+    app.state.api = api
+    install_error_handlers(app)
+
+    @app.get("/api/health", response_model=HealthOut, tags=["session"])
+    def health() -> HealthOut:
+        """Server and session state: generation, busy, last error, source and frame."""
+        return api.health()
+
+    _config_routes(app, api)
+    _result_routes(app, api)
+    _exchange_routes(app, api)
+    api_routes_data.add_routes(app, api)
+    if viser_port is not None:
+        from .proxy import add_scene_proxy
+
+        add_scene_proxy(app, viser_port)
+
+    @app.get("/", include_in_schema=False)
+    def index() -> FileResponse:
+        return FileResponse(FRONTEND / "index.html")
+
+    @app.get("/docs", include_in_schema=False)
+    def docs() -> FileResponse:
+        return FileResponse(FRONTEND / "docs.html")
+
+    app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
+    app.add_middleware(Guard, token=token, allowed_hosts=allowed_hosts, trusted_origins=cors_origins)
+    if cors_origins:
+        app.add_middleware(CORSMiddleware, allow_origins=list(cors_origins), allow_credentials=True,
+                           allow_methods=["GET", "PUT", "PATCH", "POST"], allow_headers=["Authorization",
+                                                                                         "Content-Type"])
+    return app
