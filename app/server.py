@@ -1,0 +1,142 @@
+"""Run the workbench's servers: viser privately on 127.0.0.1, FastAPI (API, dashboard, /scene/ proxy) on host:port.
+
+    serve(session)                                  # http://127.0.0.1:8080/, blocks until Ctrl-C
+    serve(session, host="0.0.0.0", port=8080)       # exposed: a token is generated and printed
+    handle = start_server(session, port=0)          # in a thread (tests, notebooks): handle.url, handle.stop()
+
+Safe by default: both servers bind 127.0.0.1. A host that is not a loopback address requires a token (generated
+when not given), checked on every API call and on the scene's page and websocket; viser itself is never
+exposed, the browser reaches it through the FastAPI server's /scene/ routes.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import logging
+import secrets
+import socket
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import uvicorn
+
+from .api import create_app
+from .api_upload import DEFAULT_UPLOAD_LIMIT
+from .session import Session
+
+log = logging.getLogger(__name__)
+
+
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and 'localhost'; any other address or name counts as exposed."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host.strip("[]")).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class ServerHandle:
+    """A running workbench server: its URL (with the token when there is one), port, and stop()."""
+
+    url: str
+    port: int
+    token: str | None
+    scene_port: int | None
+    _server: uvicorn.Server
+    _thread: threading.Thread | None = None
+    _scene: Any = None
+    _stopped: bool = field(default=False, repr=False)
+
+    def stop(self) -> None:
+        """Stop the HTTP server and the viser scene (the session stays open: its owner closes it)."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self._server.should_exit = True
+        if self._thread is not None:
+            self._thread.join(timeout=10)
+        if self._scene is not None:
+            self._scene.stop()
+
+
+def _bind(host: str, port: int) -> socket.socket:
+    family = socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.bind((host.strip("[]"), port))
+    sock.set_inheritable(True)
+    return sock
+
+
+def _start_scene(session: Session) -> Any:
+    try:
+        from .workbench import start_workbench
+    except ModuleNotFoundError:                         # the 3D workbench is not part of this build yet
+        log.warning("app.workbench is not available: serving the API and dashboard without the 3D scene")
+        return None
+    return start_workbench(session, host="127.0.0.1", port=0)
+
+
+def _prepare(session: Session, *, host: str, port: int, token: str | None, data_dir: str | Path,
+             cors_origins: tuple[str, ...], upload_limit_bytes: int, scene: bool,
+             ) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
+    if not is_loopback(host) and not token:
+        token = secrets.token_urlsafe(24)
+    scene_handle = _start_scene(session) if scene else None
+    scene_port = None if scene_handle is None else int(scene_handle.port)
+    app = create_app(session, token=token, data_dir=data_dir, cors_origins=cors_origins,
+                     upload_limit_bytes=upload_limit_bytes, viser_port=scene_port)
+    sock = _bind(host, port)
+    bound = sock.getsockname()[1]
+    config = uvicorn.Config(app, log_level="warning", lifespan="off", ws_max_size=16 << 20, timeout_graceful_shutdown=3)
+    server = uvicorn.Server(config)
+    shown = socket.gethostname() if host in ("0.0.0.0", "::") else host
+    shown = f"[{shown}]" if ":" in shown else shown
+    url = f"http://{shown}:{bound}/" + (f"?token={token}" if token else "")
+    handle = ServerHandle(url=url, port=bound, token=token, scene_port=scene_port, _server=server,
+                          _scene=scene_handle)
+    return handle, server, sock
+
+
+def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
+                 data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
+                 upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True) -> ServerHandle:
+    """Start the servers in a background thread (port 0 picks a free one); returns once they accept."""
+    handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
+                                    cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene)
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="vgnav-http", daemon=True)
+    handle._thread = thread
+    thread.start()
+    deadline = time.monotonic() + 20
+    while not server.started and thread.is_alive() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    if not server.started:
+        handle.stop()
+        raise RuntimeError("the HTTP server did not start")
+    return handle
+
+
+def serve(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
+          data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
+          upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True) -> None:
+    """Serve the workbench until interrupted, printing its URL (with the token when exposed)."""
+    handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
+                                    cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene)
+    print(f"VG-Nav Workbench: {handle.url}", flush=True)
+    print(f"  API docs {handle.url.split('?')[0]}docs   3D scene "
+          f"{handle.url.split('?')[0]}scene/" if handle.scene_port else "  (no 3D scene)", flush=True)
+    if handle.token:
+        print(f"  exposed on {host}: every request needs the token (open the URL above once, or send "
+              f"'Authorization: Bearer {handle.token}')", file=sys.stderr, flush=True)
+    try:
+        server.run(sockets=[sock])
+    finally:
+        if handle._scene is not None:
+            handle._scene.stop()
