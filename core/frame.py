@@ -131,6 +131,13 @@ class Frame:
             return self.camera_points
         if self.depth is None or self.intrinsics is None:
             return None
+        cached = self.__dict__.get("_depth_cloud")
+        if cached is None:
+            cached = _frozen(self._cloud_from_depth())
+            self.__dict__["_depth_cloud"] = cached   # frames are immutable: compute once
+        return cached
+
+    def _cloud_from_depth(self) -> np.ndarray:
         height, width = self.depth.shape
         fx, fy, cx, cy = self.intrinsics[0, 0], self.intrinsics[1, 1], self.intrinsics[0, 2], self.intrinsics[1, 2]
         u, v = np.meshgrid(np.arange(width, dtype=np.float32), np.arange(height, dtype=np.float32))

@@ -51,6 +51,25 @@ class GridPrediction:
         """(rows * cols, 2) grid points [a, b] in the same order as mean.ravel()."""
         return grid_points(self.azimuth, self.elevation)
 
+    def mean_at(self, azimuth: float, elevation: float) -> float:
+        """The mean bilinearly interpolated at (a, b) rad; azimuth wraps on full-circle grids, b is clamped."""
+        a, b = self.azimuth, self.elevation
+        step = a[1] - a[0] if a.size > 1 else 1.0
+        full_circle = a.size > 1 and abs(a.size * step - 2 * math.pi) < 1e-6
+        x = ((azimuth - a[0]) % (2 * math.pi) if full_circle else np.clip(azimuth - a[0], 0, a[-1] - a[0])) / step
+        i0 = int(np.floor(x))
+        fx = x - i0
+        i1 = (i0 + 1) % a.size if full_circle else min(i0 + 1, a.size - 1)
+        i0 = i0 % a.size if full_circle else min(i0, a.size - 1)
+        y = np.interp(elevation, b, np.arange(b.size, dtype=float)) if b.size > 1 else 0.0
+        j0 = int(np.floor(y))
+        fy = y - j0
+        j1 = min(j0 + 1, b.size - 1)
+        m = self.mean
+        top = (1 - fx) * m[j1, i0] + fx * m[j1, i1]
+        bottom = (1 - fx) * m[j0, i0] + fx * m[j0, i1]
+        return float((1 - fy) * bottom + fy * top)
+
 
 def split_predictions(grids: list[tuple[np.ndarray, np.ndarray]], mean: np.ndarray,
                       var: np.ndarray | None) -> list[GridPrediction]:

@@ -195,9 +195,9 @@ class Pipeline:
             self._visual(run, result, need_d=(mode == "V" or cfg.visual.d_sgp_always), need_n=mode != "G")
 
         # --- costs, selection, command
-        deps = {"G": ("g_lnps", "g_sgp"), "VG": ("vg_lnps", "g_sgp", "n_sgp"),
-                "V": ("v_lnps", "g_sgp", "n_sgp")}[mode]
-        plan = run.stage("plan", deps, lambda: self._plan(result, g_gp, mode))
+        deps = {"G": ("g_lnps", "g_predict"), "VG": ("vg_lnps", "g_predict", "n_sgp"),
+                "V": ("v_lnps", "g_predict", "n_sgp")}[mode]
+        plan = run.stage("plan", deps, lambda: self._plan(result, mode))
         result.g_lnps, result.vg_lnps, result.v_lnps, result.lnps, result.selected, result.command, \
             result.goal_xy = plan
         result.timings, result.recomputed = run.timings, run.recomputed
@@ -285,7 +285,7 @@ class Pipeline:
 
                 result.v_lnps = run.stage("v_lnps", ("d_sgp", "n_sgp"), v_stage)
 
-    def _plan(self, result: FrameResult, g_gp: SGPR, mode: str) -> tuple:
+    def _plan(self, result: FrameResult, mode: str) -> tuple:
         cfg, frame = result.config, result.frame
         p = cfg.planner
         goal_xy = frame.goal if (p.use_frame_goal and frame.goal is not None) else np.array([p.goal_x_m, p.goal_y_m])
@@ -297,7 +297,7 @@ class Pipeline:
             v_lnps = planner.mode_cost(planner.goal_cost(result.v_lnps, goal_xy, p), p)
         lnps = {"G": g_lnps, "VG": vg_lnps, "V": v_lnps}[mode]
         a_goal, d_goal = planner.goal_in_lidar(goal_xy, frame.T_world_lidar)
-        selection = self._goal_selection(result, g_gp, mode, goal_xy, a_goal, d_goal)
+        selection = self._goal_selection(result, mode, goal_xy, a_goal, d_goal)
         if selection is None:
             selection = planner.select_lnp(lnps)
         if selection.kind in ("lnp", "goal"):
@@ -306,7 +306,8 @@ class Pipeline:
             command = planner.stop()
         return g_lnps, vg_lnps, v_lnps, lnps, selection, command, np.asarray(goal_xy, float)
 
-    def _goal_selection(self, result: FrameResult, g_gp: SGPR, mode: str, goal_xy: np.ndarray, a_goal: float,
+    @staticmethod
+    def _goal_selection(result: FrameResult, mode: str, goal_xy: np.ndarray, a_goal: float,
                         d_goal: float) -> Selection | None:
         cfg = result.config
         p, vis = cfg.planner, cfg.visual
@@ -321,7 +322,7 @@ class Pipeline:
             clear = in_fov and d_goal <= vis.rho_d_m
             reason = "goal in view, nearer than rho_d"
         else:
-            free_range = cfg.geometry.rho_g_m - float(g_gp.predict_mean(np.array([[a_goal, 0.0]]))[0])
+            free_range = cfg.geometry.rho_g_m - result.surface.mean_at(a_goal, 0.0)
             clear = d_goal < free_range
             reason = f"goal nearer ({d_goal:.2f} m) than the free range {free_range:.2f} m in its direction"
         if clear and mode != "G" and in_fov and result.n_grid is not None:

@@ -84,14 +84,18 @@ def camera_cloud(frame: Frame, params: VisualParams) -> CameraCloud:
     if cloud is None:
         raise FrameError("frame has no camera cloud (neither an organized cloud nor depth + intrinsics)")
     flat = cloud.reshape(-1, 3)
-    finite = np.flatnonzero(np.all(np.isfinite(flat), axis=1))
-    points = apply(frame.T_lidar_camera, flat[finite].astype(np.float64))
-    azimuth, elevation, rng = to_spherical(points)
-    keep = np.flatnonzero((rng > params.cloud_r_min_m) & (rng < params.cloud_r_max_m))
+    finite = np.flatnonzero(np.isfinite(flat @ np.ones(3, flat.dtype)))   # a NaN/Inf in x, y or z spoils the sum
+    p = flat[finite]
+    T = frame.T_lidar_camera
+    # |R p + t|^2 = |p|^2 + 2 (R^T t) . p + |t|^2: the LiDAR-frame range without transforming every point
+    rt = (T[:3, :3].T @ T[:3, 3]).astype(np.float32)
+    r2 = np.einsum("ij,ij->i", p, p) + 2.0 * (p @ rt) + np.float32(T[:3, 3] @ T[:3, 3])
+    keep = np.flatnonzero((r2 > params.cloud_r_min_m ** 2) & (r2 < params.cloud_r_max_m ** 2))
     n_valid = int(keep.size)
     keep = keep[::params.cloud_stride]
-    return CameraCloud(points[keep].astype(np.float32), azimuth[keep], elevation[keep], rng[keep],
-                       finite[keep], n_valid)
+    points = apply(T, p[keep].astype(np.float64))
+    azimuth, elevation, rng = to_spherical(points)
+    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], n_valid)
 
 
 def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:

@@ -70,3 +70,13 @@ def test_g_lnps_respect_safe_bounds():
     assert 0 in cols and 1 not in cols and 2 not in cols and 3 not in cols and len(cols) == azimuth.size - 3
     assert np.all(lnps.rho == p.subgoal_distance_m)
     np.testing.assert_allclose(np.linalg.norm(lnps.xyz_lidar, axis=1), 5.0)
+
+
+def test_grid_interpolation_wraps_azimuth():
+    azimuth, elevation = -np.pi + np.pi / 2 * np.arange(4), np.array([0.0, 1.0])
+    mean = np.array([[0.0, 1.0, 2.0, 3.0], [10.0, 11.0, 12.0, 13.0]])   # rows b = 0, 1; cols a = -pi..pi/2
+    grid = GridPrediction(azimuth, elevation, mean, None)
+    assert grid.mean_at(-np.pi / 2, 0.0) == pytest.approx(1.0)
+    assert grid.mean_at(-np.pi / 4, 0.5) == pytest.approx(6.5)
+    assert grid.mean_at(3 * np.pi / 4, 0.0) == pytest.approx(1.5)     # between a = pi/2 (3) and a = pi (0)
+    assert grid.mean_at(0.0, 5.0) == pytest.approx(12.0)               # elevation clamped to the top row
