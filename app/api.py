@@ -37,6 +37,10 @@ from .session import Session
 
 FRONTEND = Path(__file__).resolve().parents[1] / "frontend_static"
 MAX_JSON_BYTES = 1 << 20
+# The dashboard and docs load only their own files: scripts, styles, frames and requests from this origin.
+PAGE_HEADERS = {"Content-Security-Policy": "default-src 'self'; img-src 'self' data:; object-src 'none'; "
+                                           "base-uri 'none'; frame-ancestors 'self'",
+                "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer"}
 ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 403, 409, 413, 422)}
 CONFIG_BODY = {"requestBody": {"required": True, "content": {
     "application/json": {"schema": {"$ref": "#/components/schemas/Config"}}}}}
@@ -332,11 +336,11 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:
-        return FileResponse(FRONTEND / "index.html")
+        return FileResponse(FRONTEND / "index.html", headers=PAGE_HEADERS)
 
     @app.get("/docs", include_in_schema=False)
     def docs() -> FileResponse:
-        return FileResponse(FRONTEND / "docs.html")
+        return FileResponse(FRONTEND / "docs.html", headers=PAGE_HEADERS)
 
     app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
     app.add_middleware(Guard, token=token, allowed_hosts=allowed_hosts, trusted_origins=cors_origins)

@@ -12,7 +12,6 @@ exposed, the browser reaches it through the FastAPI server's /scene/ routes.
 from __future__ import annotations
 
 import ipaddress
-import logging
 import secrets
 import socket
 import sys
@@ -27,8 +26,6 @@ import uvicorn
 from .api import create_app
 from .api_upload import DEFAULT_UPLOAD_LIMIT
 from .session import Session
-
-log = logging.getLogger(__name__)
 
 
 def is_loopback(host: str) -> bool:
@@ -48,11 +45,15 @@ class ServerHandle:
     url: str
     port: int
     token: str | None
-    scene_port: int | None
+    scene: Any                      # the viser workbench (app.workbench.WorkbenchHandle), or None
     _server: uvicorn.Server
     _thread: threading.Thread | None = None
-    _scene: Any = None
     _stopped: bool = field(default=False, repr=False)
+
+    @property
+    def scene_port(self) -> int | None:
+        """The private 127.0.0.1 port of the viser server, or None without a scene."""
+        return None if self.scene is None else int(self.scene.port)
 
     def stop(self) -> None:
         """Stop the HTTP server and the viser scene (the session stays open: its owner closes it)."""
@@ -62,8 +63,8 @@ class ServerHandle:
         self._server.should_exit = True
         if self._thread is not None:
             self._thread.join(timeout=10)
-        if self._scene is not None:
-            self._scene.stop()
+        if self.scene is not None:
+            self.scene.stop()
 
 
 def _bind(host: str, port: int) -> socket.socket:
@@ -75,42 +76,42 @@ def _bind(host: str, port: int) -> socket.socket:
     return sock
 
 
-def _start_scene(session: Session) -> Any:
-    try:
-        from .workbench import start_workbench
-    except ModuleNotFoundError:                         # the 3D workbench is not part of this build yet
-        log.warning("app.workbench is not available: serving the API and dashboard without the 3D scene")
-        return None
-    return start_workbench(session, host="127.0.0.1", port=0)
+def _start_scene(session: Session, state_dir: str | Path | None) -> Any:
+    from .workbench import start_workbench
+
+    return start_workbench(session, host="127.0.0.1", port=0, state_dir=state_dir)
 
 
 def _prepare(session: Session, *, host: str, port: int, token: str | None, data_dir: str | Path,
-             cors_origins: tuple[str, ...], upload_limit_bytes: int, scene: bool,
+             cors_origins: tuple[str, ...], upload_limit_bytes: int, scene: bool, state_dir: str | Path | None,
              ) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
     if not is_loopback(host) and not token:
         token = secrets.token_urlsafe(24)
-    scene_handle = _start_scene(session) if scene else None
-    scene_port = None if scene_handle is None else int(scene_handle.port)
+    sock = _bind(host, port)                            # before viser starts: a busy port fails fast
+    scene_handle = _start_scene(session, state_dir) if scene else None
     app = create_app(session, token=token, data_dir=data_dir, cors_origins=cors_origins,
-                     upload_limit_bytes=upload_limit_bytes, viser_port=scene_port)
-    sock = _bind(host, port)
+                     upload_limit_bytes=upload_limit_bytes,
+                     viser_port=None if scene_handle is None else int(scene_handle.port))
     bound = sock.getsockname()[1]
     config = uvicorn.Config(app, log_level="warning", lifespan="off", ws_max_size=16 << 20, timeout_graceful_shutdown=3)
     server = uvicorn.Server(config)
     shown = socket.gethostname() if host in ("0.0.0.0", "::") else host
     shown = f"[{shown}]" if ":" in shown else shown
     url = f"http://{shown}:{bound}/" + (f"?token={token}" if token else "")
-    handle = ServerHandle(url=url, port=bound, token=token, scene_port=scene_port, _server=server,
-                          _scene=scene_handle)
+    handle = ServerHandle(url=url, port=bound, token=token, scene=scene_handle, _server=server)
     return handle, server, sock
 
 
 def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
                  data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
-                 upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True) -> ServerHandle:
-    """Start the servers in a background thread (port 0 picks a free one); returns once they accept."""
+                 upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
+                 state_dir: str | Path | None = None) -> ServerHandle:
+    """Start the servers in a background thread (port 0 picks a free one); returns once they accept.
+
+    `scene=False` serves the API and dashboard without the viser scene; `state_dir` goes to the workbench."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
-                                    cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene)
+                                    cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene,
+                                    state_dir=state_dir)
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="vgnav-http", daemon=True)
     handle._thread = thread
     thread.start()
@@ -125,10 +126,12 @@ def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080,
 
 def serve(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
           data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
-          upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True) -> None:
+          upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
+          state_dir: str | Path | None = None) -> None:
     """Serve the workbench until interrupted, printing its URL (with the token when exposed)."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
-                                    cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene)
+                                    cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene,
+                                    state_dir=state_dir)
     print(f"VG-Nav Workbench: {handle.url}", flush=True)
     print(f"  API docs {handle.url.split('?')[0]}docs   3D scene "
           f"{handle.url.split('?')[0]}scene/" if handle.scene_port else "  (no 3D scene)", flush=True)
@@ -138,5 +141,5 @@ def serve(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token:
     try:
         server.run(sockets=[sock])
     finally:
-        if handle._scene is not None:
-            handle._scene.stop()
+        if handle.scene is not None:
+            handle.scene.stop()
