@@ -1,0 +1,221 @@
+"""Safe by default, against real servers: token on every call and on the scene's websocket, no share tunnel,
+no path traversal, loopback-only binding, Host and cross-site checks."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+from pathlib import Path
+
+import httpx
+import msgspec
+import pytest
+import viser
+import websockets
+from api_support import local_addresses, reset, running, sample_session
+
+TOKEN = "test-token-0123456789"
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory: pytest.TempPathFactory):
+    """One session for the module."""
+    s = sample_session(tmp_path_factory.mktemp("state"))
+    yield s
+    s.close()
+
+
+@pytest.fixture(scope="module")
+def exposed(session, tmp_path_factory: pytest.TempPathFactory):
+    """An exposed server (all interfaces) with the viser scene behind it and a known token."""
+    with running(session, host="0.0.0.0", token=TOKEN, scene=True,
+                 data_dir=tmp_path_factory.mktemp("data")) as handle:
+        yield handle
+
+
+def _base(handle) -> str:
+    return f"http://127.0.0.1:{handle.port}"
+
+
+def _routes(handle) -> list[tuple[str, str]]:
+    spec = httpx.get(_base(handle) + "/openapi.json", headers={"Authorization": f"Bearer {TOKEN}"}).json()
+    return [(method.upper(), path) for path, item in spec["paths"].items() for method in item]
+
+
+async def _scene_messages(url: str, headers: dict[str, str], send: bytes | None = None, until: bytes = b"",
+                          seconds: float = 8.0) -> list[bytes]:
+    """Connect to the scene websocket, optionally send one message, collect what arrives (until `until`)."""
+    received: list[bytes] = []
+    async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"],
+                                  additional_headers=headers, max_size=None) as ws:
+        if send is not None:
+            await ws.send(send)
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + seconds
+        while loop.time() < deadline:
+            try:
+                message = await asyncio.wait_for(ws.recv(), deadline - loop.time())
+            except TimeoutError:
+                break
+            received.append(message if isinstance(message, bytes) else message.encode())
+            if until and until in received[-1]:
+                break
+    return received
+
+
+def test_every_route_refuses_a_request_without_the_token(exposed) -> None:
+    routes = _routes(exposed) + [("GET", "/"), ("GET", "/docs"), ("GET", "/openapi.json"),
+                                 ("GET", "/static/app.js"), ("GET", "/scene/")]
+    assert len(routes) > 15
+    for method, path in routes:
+        url = _base(exposed) + path.replace("{path}", "x")
+        for headers in ({}, {"Authorization": "Bearer wrong"}, {"Cookie": "vgnav_token=wrong"}):
+            response = httpx.request(method, url, headers=headers, content=b"{}")
+            assert response.status_code == 401, (method, path, headers, response.status_code)
+        response = httpx.request(method, url, params={"token": "wrong"}, content=b"{}")
+        assert response.status_code == 401
+    ok = httpx.get(_base(exposed) + "/api/health", headers={"Authorization": f"Bearer {TOKEN}"})
+    assert ok.status_code == 200 and ok.json()["scene"] is True
+
+
+def test_the_token_in_the_url_sets_a_strict_cookie(exposed) -> None:
+    response = httpx.get(_base(exposed) + f"/?token={TOKEN}", headers={"accept": "text/html"})
+    assert response.status_code == 303 and response.headers["location"] == "/"
+    cookie = response.headers["set-cookie"]
+    assert f"vgnav_token={TOKEN}" in cookie and "HttpOnly" in cookie and "samesite=strict" in cookie.lower()
+    page = httpx.get(_base(exposed) + "/", headers={"Cookie": f"vgnav_token={TOKEN}"})
+    assert page.status_code == 200 and "/static/app.js" in page.text
+
+
+def test_scene_websocket_upgrade_needs_the_token(exposed) -> None:
+    url = f"ws://127.0.0.1:{exposed.port}/scene"
+    for headers in ({}, {"Cookie": "vgnav_token=wrong"}, {"Authorization": "Bearer nope"}):
+        with pytest.raises(websockets.InvalidStatus) as refused:
+            asyncio.run(_scene_messages(url, headers))
+        assert refused.value.response.status_code in (401, 403)
+    received = asyncio.run(_scene_messages(url, {"Cookie": f"vgnav_token={TOKEN}"}, seconds=3))
+    assert received                                   # the scene's state came through the proxy
+
+
+def test_a_clients_share_url_request_opens_nothing(exposed, monkeypatch: pytest.MonkeyPatch,
+                                                   caplog: pytest.LogCaptureFixture) -> None:
+    import viser._viser as viser_module
+
+    opened: list[tuple] = []
+
+    class RecordingTunnel:
+        def __init__(self, *args, **kwargs) -> None:
+            opened.append(args)
+            raise AssertionError("a share tunnel was opened")
+
+    monkeypatch.setattr(viser_module, "ViserTunnel", RecordingTunnel)
+    request = msgspec.msgpack.encode({"type": "ShareUrlRequest"})
+    url = f"ws://127.0.0.1:{exposed.port}/scene"
+    with caplog.at_level("WARNING", logger="app.workbench"):
+        received = asyncio.run(_scene_messages(url, {"Authorization": f"Bearer {TOKEN}"}, send=request,
+                                               seconds=3))
+    assert any("asked for a share URL: refused" in r.getMessage() for r in caplog.records)   # it was handled
+    assert not any(b"ShareUrlUpdated" in m and b"https" in m for m in received)
+    server = exposed.scene.server
+    assert opened == [] and server._share_tunnel is None
+    assert server.request_share_url() is None                      # the server-side entry point is off too
+
+
+def test_a_generated_token_is_required_and_printed_in_the_url(session, tmp_path: Path) -> None:
+    with running(session, host="0.0.0.0", data_dir=tmp_path) as handle:
+        assert handle.token and len(handle.token) >= 24 and f"?token={handle.token}" in handle.url
+        assert httpx.get(_base(handle) + "/api/health").status_code == 401
+        assert httpx.get(_base(handle) + "/api/health", params={"token": handle.token}).status_code == 200
+
+
+def test_default_server_listens_on_loopback_only(session, tmp_path: Path) -> None:
+    others = local_addresses()
+    if not others:
+        pytest.skip("this machine has no address besides loopback")
+    with running(session, data_dir=tmp_path, scene=True) as handle:
+        assert handle.token is None and handle.url.startswith("http://127.0.0.1:")
+        assert httpx.get(_base(handle) + "/api/health").status_code == 200
+        for address in others:
+            for port in (handle.port, handle.scene_port):
+                with pytest.raises(OSError), socket.create_connection((address, port), timeout=2):
+                    pass
+
+
+def test_loopback_server_refuses_foreign_hosts_and_cross_site_writes(session, tmp_path: Path) -> None:
+    with running(session, data_dir=tmp_path) as handle:
+        base = _base(handle)
+        rebound = httpx.get(base + "/api/config", headers={"Host": f"attacker.example:{handle.port}"})
+        assert rebound.status_code == 403                       # DNS rebinding onto 127.0.0.1
+        cross = httpx.patch(base + "/api/config", json={"planner": {"k_nav": 0.9}},
+                            headers={"Origin": "http://attacker.example"})
+        assert cross.status_code == 403 and session.config.planner.k_nav == 0.5
+        form = httpx.post(base + "/api/import", content="k_nav: 0.9", headers={"Origin": "null",
+                                                                               "content-type": "text/plain"})
+        assert form.status_code == 403 and session.config.planner.k_nav == 0.5
+        same = httpx.patch(base + "/api/config", json={"planner": {"k_nav": 0.6}},
+                           headers={"Origin": f"http://127.0.0.1:{handle.port}"})
+        assert same.status_code == 200 and session.config.planner.k_nav == 0.6
+    reset(session)
+
+
+@pytest.mark.parametrize("name", ["../evil.bag", "a/../../evil.bag", "/etc/passwd", "..", "a\\..\\b.bag",
+                                  ".hidden.bag", "C:/x.bag", "a/./../b.bag", "ok/\x00.bag", "%2e%2e/x.bag/../.."])
+def test_upload_names_with_traversal_are_refused(session, tmp_path: Path, name: str) -> None:
+    data = tmp_path / "data"
+    with running(session, data_dir=data, upload_limit_bytes=1 << 20) as handle:
+        raw = httpx.post(_base(handle) + "/api/upload", params={"name": name}, content=b"x" * 10)
+        multi = httpx.post(_base(handle) + "/api/upload", files=[("file", (name, b"x" * 10))])
+    assert raw.status_code == 400 and multi.status_code == 400, (raw.text, multi.text)
+    assert not (tmp_path / "evil.bag").exists() and not Path("/evil.bag").exists()
+    assert [p for p in data.rglob("*") if p.is_file()] == []
+
+
+def test_frame_paths_outside_the_data_folder_are_refused(session, tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    data.mkdir()
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (data / "link").symlink_to(outside, target_is_directory=True)
+    with running(session, data_dir=data) as handle:
+        for path in ("../outside", "/tmp", "link", "link/../..", "a/../../outside"):
+            response = httpx.post(_base(handle) + "/api/source", json={"path": path})
+            assert response.status_code == 400, (path, response.text)
+        for path in ("/static/..%2f..%2fapp/api.py", "/static/../app/api.py", "/static/%2e%2e/%2e%2e/pyproject.toml"):
+            assert httpx.get(_base(handle) + path).status_code == 404
+    assert session.source_name == "sample"
+
+
+def _rss_bytes() -> int:
+    with open(f"/proc/{os.getpid()}/statm") as handle:
+        return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def test_upload_over_the_limit_fills_neither_memory_nor_disk(session, tmp_path: Path) -> None:
+    data, limit, chunk = tmp_path / "data", 4 << 20, b"\0" * (1 << 20)
+
+    def body(megabytes: int):
+        for _ in range(megabytes):
+            yield chunk
+
+    with running(session, data_dir=data, upload_limit_bytes=limit) as handle:
+        url = _base(handle) + "/api/upload"
+        with socket.create_connection(("127.0.0.1", handle.port), timeout=10) as raw:   # 10 GiB announced
+            raw.sendall(f"POST /api/upload?name=big.bag HTTP/1.1\r\nHost: 127.0.0.1:{handle.port}\r\n"
+                        f"Content-Length: {10 << 30}\r\n\r\n".encode() + b"\0" * 1000)
+            answer = raw.recv(4096)
+        assert answer.startswith(b"HTTP/1.1 413") and b"over the limit" in answer    # refused unread
+        before = _rss_bytes()
+        try:
+            streamed = httpx.post(url, params={"name": "big.bag"}, content=body(256), timeout=60)
+            status = streamed.status_code
+        except (httpx.WriteError, httpx.RemoteProtocolError, httpx.ReadError):
+            status = 413                                  # the server stopped reading and closed
+        grown = _rss_bytes() - before
+        multipart = httpx.post(url, files=[("file", ("big.bag", b"\0" * (limit + 1)))])
+        ok = httpx.post(url, params={"name": "small.bin", "open": "false"}, content=b"\0" * 1000)
+    assert status == 413 and multipart.status_code == 413
+    assert grown < 64 << 20                               # 256 MiB were sent; far less was ever held
+    files = [p for p in data.rglob("*") if p.is_file()]
+    assert ok.status_code == 200 and files == [data / "small.bin"]
+    assert sum(p.stat().st_size for p in files) == 1000
