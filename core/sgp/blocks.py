@@ -1,0 +1,194 @@
+"""The N-sized work of SGPR, blockwise: Kuf Kfu and Kuf y at fit, k_s^T w and k_s^T P k_s at predict.
+
+Inputs are scaled by 1 / (l sqrt(2 alpha)), so that 1 + r2 / (2 alpha) = 1 + |u - v|^2. For one block of rows
+(data or query points, [c, D]) against a window of inducing points ([m, D]) the kernel block is
+
+    K = s2 t^-alpha,   t = [u, 1, 1 + |u|^2] [-2 v, |v|^2, 1]^T           # [c, m], one GEMM with inner size D + 2
+
+where:
+    u, v    scaled inputs minus the block's centre (centring keeps the expansion's rounding small)
+    s2      folded into t as s2^(-1/alpha) on the v side, so K = t'^-alpha needs no extra pass
+    alpha   integer alpha (the reference's 10) uses square-and-multiply, otherwise pow
+
+Locality: rows and inducing points are sorted along one input dimension (the one spanning most lengthscales,
+azimuth for a scan). A block's window holds the inducing points within `reach` of the block along that
+dimension, `reach` being where k / s2 drops below `tol`; pairs farther apart are taken as zero. `tol = 0` makes
+every window the full set (the dense computation, in blocks). Blocks stay small so their elementwise passes
+run in cache.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from .kernel import RQKernel
+
+TINY_FLOAT32 = 1e-18
+"""float32 kernel values below this are flushed to 0: their products would be subnormal, which slows GEMMs on
+threads where torch.set_flush_denormal did not reach (BLAS worker threads)."""
+
+BLOCK_ELEMENTS = 1 << 18
+"""Largest kernel block (elements): 1 MiB in float32, so a block and its scratch stay in L2."""
+
+BLOCK_EXTENT = 0.75
+"""A block's rows span about this fraction of `reach` along the sort axis: narrower blocks waste less of their
+window on pairs beyond reach, wider ones pay less per-block overhead."""
+
+
+class CrossCovariance:
+    """Kernel blocks between a fixed, sorted set of inducing points Z [M, D] and any set of points [N, D]."""
+
+    def __init__(self, kernel: RQKernel, z: Tensor, *, tol: float, acc_dtype: torch.dtype = torch.float64,
+                 block_elements: int = BLOCK_ELEMENTS, block_extent: float = BLOCK_EXTENT) -> None:
+        self.kernel = kernel
+        self.acc_dtype = acc_dtype  # dtype of the products and sums over the data
+        self.scale = 1.0 / (torch.tensor(kernel.lengthscales, dtype=z.dtype, device=z.device)
+                            * math.sqrt(2.0 * kernel.alpha))  # [D]
+        v = z * self.scale  # [M, D]
+        self.axis = int(torch.argmax(v.max(0).values - v.min(0).values)) if len(v) > 1 else 0
+        self.order = torch.argsort(v[:, self.axis], stable=True)  # sorted position -> index into z
+        self.v = v[self.order].contiguous()  # [M, D], sorted along `axis`
+        self.keys = self.v[:, self.axis].contiguous()  # [M]
+        self.reach = kernel.cutoff(tol) / math.sqrt(2.0 * kernel.alpha)  # scaled units
+        self.fold = kernel.variance ** (-1.0 / kernel.alpha)  # s2^(-1/alpha)
+        self.power = int(kernel.alpha) if kernel.alpha == int(kernel.alpha) and kernel.alpha <= 64 else None
+        self.tiny = TINY_FLOAT32 if z.dtype == torch.float32 else 0.0
+        self.max_rows = max(64, block_elements // max(1, len(v)))
+        self.block_extent = block_extent
+
+    @property
+    def num_inducing(self) -> int:
+        """M."""
+        return len(self.v)
+
+    # ------------------------------------------------------------------ fit
+    def kuu(self) -> Tensor:
+        """k(Z, Z) [M, M] between all inducing points (sorted order, no white term), in `acc_dtype`."""
+        v = self.v.to(self.acc_dtype)
+        v = v - (v.max(0).values + v.min(0).values) / 2  # centred
+        t = torch.mm(_augment_left(v), (_augment_right(v) * self.fold).T)  # [M, M]
+        return self._power(t, torch.empty_like(t))
+
+    def stats(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
+        """Kuf Kfu [M, M] and Kuf y [M] (accumulated in `acc_dtype`) for data x [N, D], y [N], sorted Z order."""
+        u, order = self._sorted(x)
+        y = y[order].to(self.acc_dtype)
+        m = self.num_inducing
+        kuf_kfu = torch.zeros(m, m, dtype=self.acc_dtype, device=x.device)  # [M, M]
+        kuf_y = torch.zeros(m, dtype=self.acc_dtype, device=x.device)  # [M]
+        for rows, cols, kb in self._blocks(u, self.acc_dtype):  # kb: [c, m_w] Kfu rows of the block
+            kuf_kfu[cols, cols].addmm_(kb.T, kb)
+            kuf_y[cols].addmv_(kb.T, y[rows])
+        return kuf_kfu, kuf_y
+
+    # -------------------------------------------------------------- predict
+    def predict(self, x: Tensor, w: Tensor, p: Tensor | None, kss: float) -> tuple[Tensor, Tensor | None]:
+        """k_s^T w [S] and, if P [M, M] is given, kss - k_s^T P k_s [S] at x [S, D]; w, P in sorted Z order."""
+        if len(x) == 0:
+            return x.new_zeros(0, dtype=w.dtype), None if p is None else x.new_zeros(0, dtype=p.dtype)
+        u, order = self._sorted(x)
+        mean = torch.empty(len(x), dtype=w.dtype, device=x.device)  # [S], sorted order
+        var = None if p is None else torch.empty(len(x), dtype=p.dtype, device=x.device)
+        for rows, cols, kb in self._blocks(u, w.dtype):  # kb: [c, m_w] Ksu rows of the block
+            mean[rows] = kb @ w[cols]
+            if var is not None and p is not None:
+                var[rows] = kss - torch.linalg.vecdot(kb @ p[cols, cols], kb)
+        inverse = torch.empty_like(order)
+        inverse[order] = torch.arange(len(order), device=order.device)
+        return mean[inverse], None if var is None else var[inverse]
+
+    # ------------------------------------------------------------- internals
+    def _sorted(self, x: Tensor) -> tuple[Tensor, Tensor]:
+        u = x * self.scale  # [N, D]
+        order = torch.argsort(u[:, self.axis], stable=True)
+        return u[order].contiguous(), order
+
+    def _plan(self, u: Tensor) -> _Plan:
+        """Row blocks of the sorted scaled points u [N, D], their inducing windows, centres and flush flags."""
+        n, m, axis = len(u), self.num_inducing, self.axis
+        span = float(u[-1, axis] - u[0, axis])
+        rows = self.max_rows if math.isinf(self.reach) or span <= 0 else \
+            min(self.max_rows, max(64, math.ceil(n * self.block_extent * self.reach / span)))
+        starts = torch.arange(0, n, rows, device=u.device)  # [B]
+        ends = torch.clamp(starts + rows, max=n)  # [B]
+        first, last = u[starts, axis], u[ends - 1, axis]  # [B] block extent along `axis`
+        if math.isinf(self.reach):
+            lo, hi = torch.zeros_like(starts), torch.full_like(starts, m)
+        else:
+            lo = torch.searchsorted(self.keys, first - self.reach)
+            hi = torch.searchsorted(self.keys, last + self.reach, right=True)
+        box_lo = torch.minimum(u.min(0).values, self.v.min(0).values)  # [D] bounding box of both sets
+        box_hi = torch.maximum(u.max(0).values, self.v.max(0).values)
+        centre = ((box_lo + box_hi) / 2).repeat(len(starts), 1)  # [B, D]
+        centre[:, axis] = (first + last) / 2
+        # the largest |u - v|^2 inside each block bounds its smallest kernel value
+        extent = box_hi - box_lo  # [D]
+        cols_first = self.keys[torch.clamp(lo, max=m - 1)]
+        cols_last = self.keys[torch.clamp(hi - 1, min=0)]
+        along = torch.maximum(last, cols_last) - torch.minimum(first, cols_first)  # [B]
+        r2_max = (extent * extent).sum() - extent[axis] ** 2 + along * along  # [B]
+        k_min = self.kernel.variance * (1.0 + r2_max) ** -self.kernel.alpha  # [B]
+        flush = (k_min < self.tiny) if self.tiny else torch.zeros_like(k_min, dtype=torch.bool)
+        block_of_row = torch.arange(n, device=u.device) // rows  # [N]
+        left = _augment_left(u - centre[block_of_row])  # [N, D + 2]
+        right = _augment_right(self.v[None, :, :] - centre[:, None, :]) * self.fold  # [B, M, D + 2]
+        rows = torch.stack([starts, ends, lo, hi, flush.to(starts.dtype)], 1).tolist()
+        return _Plan([(slice(a, e), slice(i, j), bool(f)) for a, e, i, j, f in rows], left, right)
+
+    def _blocks(self, u: Tensor, dtype: torch.dtype | None = None) -> Iterator[tuple[slice, slice, Tensor]]:
+        """Yield (rows, window, kernel values [c, m_w] as `dtype`) per block; the tensor is reused by the next."""
+        plan = self._plan(u)
+        size = max(((r.stop - r.start) * (c.stop - c.start) for r, c, _ in plan.blocks), default=0)
+        buffers = torch.empty(2, size, dtype=u.dtype, device=u.device)
+        cast = None if dtype in (None, u.dtype) else torch.empty(size, dtype=dtype, device=u.device)
+        for b, (rows, cols, flush) in enumerate(plan.blocks):
+            if cols.stop <= cols.start:
+                continue
+            shape = (rows.stop - rows.start, cols.stop - cols.start)
+            t, scratch = (buffer[: shape[0] * shape[1]].view(shape) for buffer in buffers)
+            torch.mm(plan.left[rows], plan.right[b, cols].T, out=t)  # t' = t s2^(-1/alpha)
+            kb = self._power(t, scratch)
+            if flush:
+                torch.threshold_(kb, self.tiny, 0.0)
+            yield rows, cols, kb if cast is None else cast[: kb.numel()].view_as(kb).copy_(kb)
+
+    def _power(self, t: Tensor, scratch: Tensor) -> Tensor:
+        """t'^-alpha (= s2 t^-alpha) in t or in scratch; returns the one holding it."""
+        if self.power is None:
+            return t.pow_(-self.kernel.alpha)
+        return _integer_power(t, self.power, scratch).reciprocal_()
+
+
+@dataclass(frozen=True)
+class _Plan:
+    blocks: list[tuple[slice, slice, bool]]  # (rows, inducing window, flush tiny values) per block
+    left: Tensor    # [N, D + 2]     [u, 1, 1 + |u|^2], u centred on its block's centre
+    right: Tensor   # [B, M, D + 2]  s2^(-1/alpha) [-2 v, |v|^2, 1], v centred on each block's centre
+
+
+def _augment_left(u: Tensor) -> Tensor:
+    return torch.cat([u, torch.ones_like(u[..., :1]), 1.0 + (u * u).sum(-1, keepdim=True)], -1)
+
+
+def _augment_right(v: Tensor) -> Tensor:
+    return torch.cat([-2.0 * v, (v * v).sum(-1, keepdim=True), torch.ones_like(v[..., :1])], -1)
+
+
+def _integer_power(t: Tensor, p: int, scratch: Tensor) -> Tensor:
+    """t^p for an integer p >= 1 by left-to-right square-and-multiply; returns t itself (p = 1) or `scratch`."""
+    if p == 1:
+        return t
+    bits = bin(p)[3:]  # the bits after the leading one
+    torch.mul(t, t, out=scratch)
+    if bits[0] == "1":
+        scratch.mul_(t)
+    for bit in bits[1:]:
+        scratch.mul_(scratch)
+        if bit == "1":
+            scratch.mul_(t)
+    return scratch

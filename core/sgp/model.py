@@ -1,0 +1,217 @@
+"""SGPR: sparse variational GP regression with Titsias' collapsed bound, as GPflow's `SGPR` computes it.
+
+Model (GPflow: SGPR(data, RationalQuadratic(lengthscales, variance, alpha) + White(white), Z, noise_variance)):
+
+    f ~ GP(0, k_rq + white * delta),   y_i = f(x_i) + e_i,   e_i ~ N(0, noise)
+
+with inducing values u = f(Z). As in GPflow, the white term sits on Kuu's diagonal and in k(x, x), never in
+Kuf or k(Z, s); predicted variances of f include it. Work per fit is O(N M^2) (blockwise, `blocks.py`), the
+posterior factors are cached at fit and each predict is O(S M^2) with no factorisation.
+
+Precision: kernel blocks and their products run in the model's dtype; the M x M factorisation and the variance
+quadratic form run in float64 (cheap at M ~ 400), so float32 stays close to float64 (about 1e-5 relative).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from ..errors import EngineError
+from . import bound
+from .blocks import CrossCovariance
+from .inducing import INDUCING_METHODS, select_inducing
+from .kernel import RQKernel
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from ..config import KernelParams
+
+FACTOR_DTYPE = torch.float64
+"""dtype of the M x M algebra (Cholesky, Kuu^-1, P) and of the variance quadratic form, whatever the model dtype."""
+
+TRUNCATION = {torch.float32: 1e-6, torch.float64: 1e-16}
+"""Default `truncation` per dtype: kernel values below this fraction of s2 are taken as zero in Kuf and Kus."""
+
+
+def _dtype(value: torch.dtype | str) -> torch.dtype:
+    dtype = getattr(torch, value) if isinstance(value, str) else value
+    if dtype not in (torch.float32, torch.float64):
+        raise ValueError(f"dtype must be float32 or float64, not {value!r}")
+    return dtype
+
+
+class SGPR:
+    """Sparse GP regression (collapsed bound) with an RQ + white kernel, zero mean and Gaussian noise."""
+
+    def __init__(self, kernel: RQKernel, *, noise_variance: float = 1.0, white_variance: float = 0.0,
+                 num_inducing: int = 400, inducing: str = "stride", jitter: float = 1e-6,
+                 device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32, seed: int = 0,
+                 truncation: float | None = None) -> None:
+        """Set up the model; `jitter` is relative to s2, `truncation` None picks the dtype's default (0: dense)."""
+        if inducing not in INDUCING_METHODS:
+            raise ValueError(f"inducing must be one of {', '.join(INDUCING_METHODS)}, not {inducing!r}")
+        if not noise_variance > 0 or not white_variance >= 0 or not jitter >= 0 or num_inducing < 1:
+            raise ValueError("need noise_variance > 0, white_variance >= 0, jitter >= 0 and num_inducing >= 1")
+        self.kernel = kernel
+        self.noise_variance = float(noise_variance)
+        self.white_variance = float(white_variance)
+        self.num_inducing = int(num_inducing)
+        self.inducing = inducing
+        self.jitter = float(jitter)
+        self.device = torch.device(device)
+        self.dtype = _dtype(dtype)
+        self.seed = int(seed)
+        self.truncation = TRUNCATION[self.dtype] if truncation is None else float(truncation)
+        self._x: Tensor | None = None   # [N, D] training inputs
+        self._y: Tensor | None = None   # [N] training targets
+        self._z: Tensor | None = None   # [M, D] inducing inputs, in the order chosen
+        self._cross: CrossCovariance | None = None
+        self._stats: bound.DataStats | None = None
+        self._factors: bound.Factors | None = None
+        self._p: Tensor | None = None   # [M, M] P = Kuu^-1 - Sigma, sorted inducing order
+
+    @classmethod
+    def from_params(cls, kernel: KernelParams, *, num_inducing: int, inducing: str = "stride",
+                    device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32,
+                    jitter: float = 1e-6, seed: int = 0) -> SGPR:
+        """A model from the config's kernel section (lengthscales (azimuth, elevation) rad, s2, alpha, noise)."""
+        rq = RQKernel(lengthscales=(kernel.lengthscale_azimuth_rad, kernel.lengthscale_elevation_rad),
+                      variance=kernel.variance, alpha=kernel.alpha)
+        return cls(rq, noise_variance=kernel.noise_variance, white_variance=kernel.white_variance,
+                   num_inducing=num_inducing, inducing=inducing, jitter=jitter, device=device, dtype=dtype,
+                   seed=seed)
+
+    # ------------------------------------------------------------------ fit
+    def fit(self, x: Any, y: Any, inducing_points: Any = None) -> SGPR:
+        """Condition on data x [N, D], y [N] (numpy or torch); inducing points chosen, or given [M, D]; self."""
+        self._set_flush()
+        x, y = self._inputs(x, "X"), self._as_tensor(y, "y").reshape(-1)
+        if len(y) != len(x):
+            raise EngineError(f"SGPR.fit: X has {len(x)} rows but y has {len(y)} values")
+        if inducing_points is None:
+            z = select_inducing(x, self.num_inducing, self.inducing, lengthscales=self.kernel.lengthscales,
+                                seed=self.seed)
+        else:
+            z = self._inputs(inducing_points, "inducing_points")
+        self._x, self._y, self._z = x, y, z
+        self._condition()
+        return self
+
+    def _condition(self) -> None:
+        """Compute the data statistics, the bound's factors and the cached posterior for the current state."""
+        assert self._x is not None and self._y is not None and self._z is not None
+        cross = CrossCovariance(self.kernel, self._z, tol=self.truncation, acc_dtype=FACTOR_DTYPE)
+        kuf_kfu, kuf_y = cross.stats(self._x, self._y)
+        stats = bound.DataStats(
+            n=len(self._x), yy=(self._y.to(FACTOR_DTYPE) ** 2).sum(),
+            trace_kff=torch.tensor(len(self._x) * (self.kernel.variance + self.white_variance),
+                                   dtype=FACTOR_DTYPE, device=self.device),
+            kuf_y=kuf_y, kuf_kfu=kuf_kfu)
+        noise = torch.tensor(self.noise_variance, dtype=FACTOR_DTYPE, device=self.device)
+        factors = bound.factorize(self._with_white(cross.kuu()), stats, noise)
+        self._cross, self._stats, self._factors = cross, stats, factors
+        self._p = bound.variance_matrix(factors)
+
+    def _with_white(self, kzz: Tensor) -> Tensor:
+        """Kuu [M, M] = k(Z, Z) + (white + jitter s2) I, in place on k(Z, Z) [M, M]."""
+        kzz.diagonal().add_(self.white_variance + self.jitter * self.kernel.variance)
+        return kzz
+
+    # -------------------------------------------------------------- predict
+    def predict(self, xs: Any, *, as_numpy: bool = True) -> tuple[Any, Any]:
+        """Posterior mean [S] and variance [S] of the latent f (variance includes the white term) at xs [S, D]."""
+        self._set_flush()
+        cross = self._fitted()
+        kss = self.kernel.variance + self.white_variance
+        assert self._factors is not None
+        mean, var = cross.predict(self._inputs(xs, "Xs", allow_empty=True), self._factors.w, self._p, kss)
+        mean, var = mean.to(self.dtype), var.to(self.dtype).clamp_min_(0.0)
+        return (mean.cpu().numpy(), var.cpu().numpy()) if as_numpy else (mean, var)
+
+    def predict_mean(self, xs: Any, *, as_numpy: bool = True) -> Any:
+        """Posterior mean [S] of f at xs [S, D] only (no variance work)."""
+        self._set_flush()
+        cross = self._fitted()
+        assert self._factors is not None
+        mean = cross.predict(self._inputs(xs, "Xs", allow_empty=True), self._factors.w, None, 0.0)[0].to(self.dtype)
+        return mean.cpu().numpy() if as_numpy else mean
+
+    # ------------------------------------------------------------ reporting
+    def elbo(self) -> float:
+        """The collapsed evidence lower bound (nats) at the current hyperparameters and inducing points."""
+        self._fitted()
+        assert self._stats is not None and self._factors is not None
+        return float(bound.elbo(self._stats, self._factors))
+
+    def elbo_terms(self) -> dict[str, float]:
+        """The bound's terms (nats): const, logdet, quad and trace; they sum to `elbo()`."""
+        self._fitted()
+        s, f = self._stats, self._factors
+        assert s is not None and f is not None
+        return {"const": bound.const_term(s), "logdet": float(bound.logdet_term(s, f)),
+                "quad": float(bound.quad_term(s, f)), "trace": float(bound.trace_term(s, f))}
+
+    @property
+    def inducing_points(self) -> np.ndarray:
+        """The inducing inputs Z [M, D] in use (numpy, in the order chosen or given)."""
+        if self._z is None:
+            raise EngineError("SGPR: fit() has not been called")
+        return self._z.cpu().numpy()
+
+    @property
+    def num_inducing_used(self) -> int:
+        """M actually used: N when N <= num_inducing; the stride rule may give a few more than asked."""
+        return 0 if self._z is None else len(self._z)
+
+    @property
+    def hyperparameters(self) -> dict[str, Any]:
+        """Current lengthscales (tuple), variance, alpha, white_variance and noise_variance."""
+        return {"lengthscales": self.kernel.lengthscales, "variance": self.kernel.variance,
+                "alpha": self.kernel.alpha, "white_variance": self.white_variance,
+                "noise_variance": self.noise_variance}
+
+    # ------------------------------------------------------------- fitting
+    def optimize(self, iterations: int = 50, optimizer: str = "lbfgs", learning_rate: float = 0.05, *,
+                 fit_inducing: bool = False, fit_noise: bool = False,
+                 callback: Callable[[int, float], bool | None] | None = None) -> list[float]:
+        """Maximise the ELBO over log hyperparameters (and Z); returns the ELBO at the start and each iteration."""
+        from .optimize import maximize_elbo
+
+        self._fitted()
+        return maximize_elbo(self, iterations=iterations, optimizer=optimizer, learning_rate=learning_rate,
+                             fit_inducing=fit_inducing, fit_noise=fit_noise, callback=callback)
+
+    # ------------------------------------------------------------ internals
+    def _fitted(self) -> CrossCovariance:
+        if self._cross is None:
+            raise EngineError("SGPR: fit() has not been called")
+        return self._cross
+
+    def _set_flush(self) -> None:
+        if self.dtype == torch.float32 and self.device.type == "cpu":
+            torch.set_flush_denormal(True)
+
+    def _as_tensor(self, value: Any, name: str) -> Tensor:
+        try:
+            tensor = torch.as_tensor(value).to(device=self.device, dtype=self.dtype)
+        except (TypeError, ValueError, RuntimeError) as exc:
+            raise EngineError(f"SGPR: {name} cannot be read as a {self.dtype} tensor ({exc})") from None
+        if not bool(torch.isfinite(tensor).all()):
+            raise EngineError(f"SGPR: {name} holds non-finite values (NaN or Inf); drop them before fitting")
+        return tensor
+
+    def _inputs(self, value: Any, name: str, *, allow_empty: bool = False) -> Tensor:
+        tensor = self._as_tensor(value, name)
+        d = self.kernel.input_dim
+        if tensor.ndim == 1 and d == 1:
+            tensor = tensor[:, None]
+        if tensor.ndim != 2 or tensor.shape[1] != d:
+            raise EngineError(f"SGPR: {name} must have shape (n, {d}), got {tuple(tensor.shape)}")
+        if len(tensor) == 0 and not allow_empty:
+            raise EngineError(f"SGPR: {name} is empty (no data points to fit)")
+        return tensor.contiguous()
