@@ -31,7 +31,7 @@ class Jackal:
         self.params = params
         length, width = world.spec.robot.footprint_m
         self.half = (length / 2, width / 2)
-        self.radius_m = math.hypot(*self.half)            # clearance kept to trunks and the map edge
+        self.radius_m = world.robot_radius_m              # clearance kept to trunks and the map edge
         self.base_height_m = world.spec.robot.base_height_m
         self._climb_tan = math.tan(math.radians(params.climb_limit_deg))
 

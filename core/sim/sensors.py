@@ -28,7 +28,24 @@ MUD_RGB = (122.0, 96.0, 66.0)
 TREE_RGB = (92.0, 72.0, 54.0)
 SKY_RGB = (172.0, 204.0, 236.0)
 SUN_DIRECTION = np.array([0.35, 0.25, 0.90]) / np.linalg.norm([0.35, 0.25, 0.90])
-UNLABELLED = -1          # label id of sky pixels (no class)
+UNLABELLED = 255         # label id of sky pixels: no class (the usual "ignore" id; fits mono8 label images)
+_SUN32 = SUN_DIRECTION.astype(np.float32)
+_BASE_RGB = np.array([SKY_RGB, GRASS_RGB, MUD_RGB, TREE_RGB], dtype=np.float32)   # by code: sky, ground, mud, trunk
+_TEXTURE_TINT = np.array([0.9, 1.0, 0.7], dtype=np.float32)
+
+
+class NoisePool:
+    """Standard normal noise drawn once; each frame takes a window at a random offset (fast, seeded)."""
+
+    def __init__(self, size: int = 1 << 21, seed: int = 5) -> None:
+        self._values = np.random.default_rng(seed).standard_normal(size, dtype=np.float32)
+
+    def take(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """n standard normal values (float32), from an offset drawn from `rng`."""
+        if n > self._values.size:
+            return rng.standard_normal(n, dtype=np.float32)
+        start = int(rng.integers(0, self._values.size - n + 1))
+        return self._values[start:start + n]
 
 _VLP16_ELEVATIONS_DEG = np.arange(-15.0, 16.0, 2.0)
 
@@ -43,22 +60,23 @@ class Lidar:
         b, a = np.meshgrid(elevation, azimuth, indexing="ij")                     # [16, C]
         self.shape = (elevation.size, columns)
         self.directions = np.stack([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)],
-                                   axis=-1).reshape(-1, 3)                        # [16 C, 3] unit, LiDAR frame
+                                   axis=-1).reshape(-1, 3).astype(np.float32)     # [16 C, 3] unit, LiDAR frame
         self.noise_m = params.lidar_range_noise_m
         self.max_range_m = params.lidar_max_range_m
         self.threads = params.raycast_threads
+        self._noise = NoisePool(seed=3)
 
     def scan(self, scene: WorldScene, T_world_lidar: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """(16 C, 3) float32 points in the LiDAR frame (m), ring-major; NaN rows where nothing returns."""
-        rotation, origin = T_world_lidar[:3, :3], T_world_lidar[:3, 3]
+        rotation, origin = T_world_lidar[:3, :3].astype(np.float32), T_world_lidar[:3, 3].astype(np.float32)
         rays = np.empty((len(self.directions), 6), dtype=np.float32)
         rays[:, :3] = origin
-        rays[:, 3:] = self.directions @ rotation.T
-        t_hit = scene.cast(rays, self.threads)["t_hit"].astype(np.float64)
+        rays[:, 3:] = self.directions @ rotation.T              # (matmul into a strided view is 10x slower)
+        t_hit = scene.cast(rays, self.threads)["t_hit"]
         if self.noise_m > 0:
-            t_hit = t_hit + rng.normal(0.0, self.noise_m, t_hit.shape)
+            t_hit = t_hit + self._noise.take(rng, t_hit.size) * np.float32(self.noise_m)
         t_hit[~(t_hit <= self.max_range_m) | (t_hit <= 0)] = np.nan
-        return (self.directions * t_hit[:, None]).astype(np.float32)
+        return self.directions * t_hit[:, None]
 
 
 @dataclass(frozen=True)
@@ -92,7 +110,8 @@ class Camera:
         self.size = (h, w)
         self.intrinsics = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        self.directions = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)], -1).reshape(-1, 3)  # z = 1
+        self.directions = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)],
+                                   -1).reshape(-1, 3).astype(np.float32)                  # z = 1
         self.depth_range_m = (params.camera_depth_min_m, params.camera_depth_max_m)
         self.depth_noise_m = params.camera_depth_noise_m
         self.rgb_noise = params.camera_rgb_noise
@@ -101,57 +120,50 @@ class Camera:
         self.threads = params.raycast_threads
         self._fine = _texture(11, 512, 3)        # texel 4 cm: blades and clods
         self._coarse = _texture(23, 256, 6)      # texel 40 cm: patches
+        self._noise = NoisePool()
 
-    def _texture_at(self, p: np.ndarray) -> np.ndarray:
-        fine = self._fine[np.floor(p[:, 1] / 0.04).astype(np.int64) % 512,
-                          np.floor(p[:, 0] / 0.04).astype(np.int64) % 512]
-        coarse = self._coarse[np.floor(p[:, 1] / 0.4).astype(np.int64) % 256,
-                              np.floor(p[:, 0] / 0.4).astype(np.int64) % 256]
+    def _texture_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        fine = self._fine[(y * 25.0).astype(np.int64) % 512, (x * 25.0).astype(np.int64) % 512]   # 4 cm texels
+        coarse = self._coarse[(y * 2.5).astype(np.int64) % 256, (x * 2.5).astype(np.int64) % 256]  # 40 cm
         return 0.6 * fine + 0.8 * coarse
 
     def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
                rng: np.random.Generator) -> CameraImage:
         """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4)."""
         h, w = self.size
-        rotation, origin = T_world_camera[:3, :3], T_world_camera[:3, 3]
+        rotation, origin = T_world_camera[:3, :3].astype(np.float32), T_world_camera[:3, 3].astype(np.float32)
         rays = np.empty((h * w, 6), dtype=np.float32)
         rays[:, :3] = origin
-        rays[:, 3:] = self.directions @ rotation.T
+        rays[:, 3:] = self.directions @ rotation.T              # (matmul into a strided view is 10x slower)
         hit = scene.cast(rays, self.threads)
-        t = hit["t_hit"].astype(np.float64)                    # = depth, since the directions have z = 1
+        t = hit["t_hit"]                                       # = depth, since the directions have z = 1
         found = np.isfinite(t)
-        trunk = found & (hit["geometry_ids"] == scene.trunk_id) if scene.trunk_id is not None \
-            else np.zeros_like(found)
-        ground = found & ~trunk
-        p_world = origin + (rays[:, 3:] * np.where(found, t, 0.0)[:, None])
-        mud = np.zeros_like(found)
-        mud[ground] = world.in_mud(p_world[ground, 0], p_world[ground, 1])
+        idx = np.flatnonzero(found)
+        p = origin + rays[idx, 3:] * t[idx, None]              # world points of the hits
+        code = np.zeros(h * w, dtype=np.int64)                 # 0 sky, 1 ground, 2 mud, 3 trunk
+        trunk = hit["geometry_ids"][idx] == scene.trunk_id
+        mud = ~trunk & world.in_mud(p[:, 0], p[:, 1], z=p[:, 2])
+        code[idx] = np.where(trunk, 3, np.where(mud, 2, 1))
+        labels = np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
+                          dtype=np.int32)[code]
 
-        labels = np.full(h * w, UNLABELLED, dtype=np.int32)
-        labels[ground] = class_ids["terrain"]
-        labels[mud] = class_ids["mud"]
-        labels[trunk] = class_ids["trees"]
-
-        base = np.empty((h * w, 3))
-        base[:] = SKY_RGB
-        base[ground] = GRASS_RGB
-        base[mud] = MUD_RGB
-        base[trunk] = TREE_RGB
-        normals = hit["primitive_normals"].astype(np.float64)
-        light = np.clip(normals @ SUN_DIRECTION, 0.0, 1.0) - SUN_DIRECTION[2]   # 0 on flat ground
-        shade = np.where(found, np.clip(1.0 + self.shading * light, 0.6, 1.25), 1.0)
-        texture = np.zeros(h * w)
-        texture[found] = self._texture_at(p_world[found]) * self.texture_strength
-        rgb = base * shade[:, None] + texture[:, None] * np.array([0.9, 1.0, 0.7])
+        light = np.clip(hit["primitive_normals"][idx] @ _SUN32, 0.0, 1.0) - _SUN32[2]   # 0 on flat ground
+        shade = np.ones(h * w, dtype=np.float32)
+        shade[idx] = np.clip(1.0 + self.shading * light, 0.6, 1.25)
+        texture = np.zeros(h * w, dtype=np.float32)
+        texture[idx] = self._texture_at(p[:, 0], p[:, 1]) * self.texture_strength
+        rgb = _BASE_RGB[code] * shade[:, None] + texture[:, None] * _TEXTURE_TINT
         if self.rgb_noise > 0:
-            rgb += rng.normal(0.0, self.rgb_noise, rgb.shape)
-        rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+            rgb += self._noise.take(rng, rgb.size).reshape(rgb.shape) * self.rgb_noise
+        rgb = np.clip(rgb + 0.5, 0, 255).astype(np.uint8)
 
-        depth = t.copy()
+        depth = np.zeros(h * w, dtype=np.float32)
+        depth[idx] = t[idx]
         if self.depth_noise_m > 0:
-            depth[found] += rng.normal(0.0, 1.0, int(found.sum())) * self.depth_noise_m * depth[found] ** 2
-        valid = found & (depth >= self.depth_range_m[0]) & (depth <= self.depth_range_m[1])
-        depth = np.where(valid, depth, 0.0)
-        points = np.where(valid[:, None], self.directions * depth[:, None], np.nan)
-        return CameraImage(rgb=rgb.reshape(h, w, 3), depth=depth.reshape(h, w).astype(np.float32),
-                           labels=labels.reshape(h, w), points=points.reshape(h, w, 3).astype(np.float32))
+            depth[idx] += self._noise.take(rng, idx.size) * (self.depth_noise_m * t[idx] ** 2)
+        valid = (depth >= self.depth_range_m[0]) & (depth <= self.depth_range_m[1])
+        depth[~valid] = 0.0
+        points = self.directions * depth[:, None]
+        points[~valid] = np.nan
+        return CameraImage(rgb=rgb.reshape(h, w, 3), depth=depth.reshape(h, w), labels=labels.reshape(h, w),
+                           points=points.reshape(h, w, 3))

@@ -34,20 +34,27 @@ def scene_for(world: World, config: Config) -> WorldScene:
                        slope_tol_deg=sim.terrain_slope_tol_deg, nthreads=sim.raycast_threads)
 
 
-def check_pose(world: World, jackal: Jackal, x: float, y: float, what: str) -> None:
-    """ConfigError when (x, y) is off the map or inside a trunk's clearance (what names the pose)."""
+def check_pose(world: World, x: float, y: float, what: str) -> None:
+    """ConfigError when the robot at (x, y) would be off the map or inside a trunk (what names the pose)."""
     if not (math.isfinite(x) and math.isfinite(y)):
         raise ConfigError(f"{what} ({x}, {y}) is not a finite position")
     x0, x1, y0, y1 = world.bounds
-    if not world.inside(x, y, jackal.radius_m):
+    r = world.robot_radius_m
+    if not world.inside(x, y, r):
         raise ConfigError(f"{what} ({x:.2f}, {y:.2f}) is off the map: the robot needs x in "
-                          f"[{x0 + jackal.radius_m:.2f}, {x1 - jackal.radius_m:.2f}] and y in "
-                          f"[{y0 + jackal.radius_m:.2f}, {y1 - jackal.radius_m:.2f}] m")
-    if world.trunk_clearance(x, y) < jackal.radius_m:
+                          f"[{x0 + r:.2f}, {x1 - r:.2f}] and y in [{y0 + r:.2f}, {y1 - r:.2f}] m")
+    if world.trunk_clearance(x, y) < r:
         i = int(np.argmin(np.hypot(*(world.trunk_centers - (x, y)).T)))
         cx, cy = world.trunk_centers[i]
         raise ConfigError(f"{what} ({x:.2f}, {y:.2f}) is inside tree {i} at ({cx:.2f}, {cy:.2f}): keep at least "
-                          f"{world.spec.trees.radius_m + jackal.radius_m:.2f} m from its centre")
+                          f"{world.spec.trees.radius_m + r:.2f} m from its centre")
+
+
+def check_goal(world: World, x: float, y: float) -> None:
+    """ConfigError when a goal is not a finite point on the map."""
+    if not (math.isfinite(x) and math.isfinite(y)) or not world.inside(x, y):
+        x0, x1, y0, y1 = world.bounds
+        raise ConfigError(f"goal ({x:.2f}, {y:.2f}) is off the map (x in [{x0}, {x1}], y in [{y0}, {y1}] m)")
 
 
 class Simulator:
@@ -67,9 +74,8 @@ class Simulator:
         self.goal = np.array(goal if goal is not None else (spec.goal.x_m, spec.goal.y_m), dtype=float)
         if len(self.start) != 3 or self.goal.shape != (2,):
             raise ConfigError("start must be (x, y, yaw) and goal (x, y)")
-        check_pose(self.world, self.robot, self.start[0], self.start[1], "start")
-        if not np.all(np.isfinite(self.goal)) or not self.world.inside(*self.goal):
-            raise ConfigError(f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f}) is off the map")
+        check_pose(self.world, self.start[0], self.start[1], "start")
+        check_goal(self.world, *self.goal)
         self.class_ids = self.world.class_ids(self.config.sensors.class_names)
         self.scene = scene_for(self.world, self.config) if scene is None else scene
         self.lidar = Lidar(params)
@@ -94,7 +100,7 @@ class Simulator:
     def reset(self, seed: int | Sequence[int] = 0, *, start: Sequence[float] | None = None) -> Frame:
         """Put the robot at rest at `start` (default: the scenario's), seed the sensor noise, render a frame."""
         x, y, yaw = (float(v) for v in (self.start if start is None else start))
-        check_pose(self.world, self.robot, x, y, "start")
+        check_pose(self.world, x, y, "start")
         self.state = RobotState(x, y, math.remainder(yaw, 2 * math.pi))
         self.rng = np.random.default_rng(seed)
         self._tick = 0

@@ -241,9 +241,10 @@ class World:
             self._mud_raster = cells
         return self._mud_raster
 
-    def in_mud(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+    def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is mud: inside a patch (boundary included) and not higher
-        than the patches' surface (where a hill rises inside a patch, its grass shows)."""
+        than the patches' surface (where a hill rises inside a patch, its grass shows). `z`, the ground's
+        height at the points when the caller knows it (a ray's hit), saves evaluating the formula."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if len(self._mc) == 0:
             return np.zeros(x.shape, dtype=bool)
@@ -257,7 +258,8 @@ class World:
         result = np.asarray(state == 1)
         edge = np.asarray(state == 2)
         result[edge] = self._in_patch(x[edge], y[edge])
-        result[result] = self.height(x[result], y[result]) <= self.spec.mud.surface_height_m
+        ground = self.height(x[result], y[result]) if z is None else np.broadcast_to(z, x.shape)[result]
+        result[result] = ground <= self.spec.mud.surface_height_m
         return result
 
     def mud_corners(self) -> np.ndarray:
@@ -281,6 +283,11 @@ class World:
         x0, x1, y0, y1 = self.bounds
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
         return (x >= x0 + margin_m) & (x <= x1 - margin_m) & (y >= y0 + margin_m) & (y <= y1 - margin_m)
+
+    @property
+    def robot_radius_m(self) -> float:
+        """Half the diagonal of the robot's footprint: the clearance it keeps to trunks and the map edge (m)."""
+        return float(np.hypot(*self.spec.robot.footprint_m) / 2)
 
     def class_ids(self, class_names: tuple[str, ...] | list[str]) -> dict[str, int]:
         """Label ids of the world's ground, mud and tree classes in `class_names` order."""
