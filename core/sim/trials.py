@@ -1,0 +1,279 @@
+"""Closed-loop trials: the engine drives the simulated Jackal from a start to a goal; metrics per trial.
+
+Loop, in simulated time: every control period (1 / sim.control_rate_hz) the robot's command is the motion
+law v = k_a rho - k_b |a|, w = k_c a applied to the latest selected LNP (or the goal, in goal mode), seen
+from the robot's current pose and clipped to the simulated robot's limits; every 1 / sim.plan_rate_hz the
+sensors are rendered and the engine selects a new one. This is the reference's structure: its node publishes
+the selected LNP as a world sub-goal that a separate controller tracks at its own rate (5 Hz); when the node
+finds no LNP it publishes nothing and the controller keeps the last sub-goal, as here.
+
+A trial ends when the robot's base is within planner.goal_tolerance_m of the goal (success), when it stayed
+within sim.stuck_radius_m of one place for sim.stuck_timeout_s (stuck), or at sim.time_limit_s. It enters
+mud / high-slope ground when its base point is on a mud patch / on ground steeper than sim.high_slope_deg.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..config import Config, config_from_dict, with_changes
+from ..errors import ConfigError
+from ..frame import Frame
+from ..lnp import Command, Selection
+from .mesh import WorldScene
+from .simulator import Simulator, check_goal, check_pose, scene_for
+from .world import World, world_from_dict
+
+# The rows of the paper's Table I: (label, mode, scenario).
+TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
+    ("G-Nav", "G", "paper_hsg"),
+    ("V-Nav:HSG", "V", "paper_hsg"),
+    ("V-Nav:Flat", "V", "paper_flat"),
+    ("VG-Nav", "VG", "paper_hsg"),
+)
+MODES = ("G", "V", "VG")
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial to run: which row and mode, from where to where, with which seed."""
+
+    row: str
+    mode: str
+    scenario: str
+    index: int
+    seed: int
+    start: tuple[float, float, float]      # nominal (x m, y m, yaw rad), before jitter
+    goal: tuple[float, float]
+
+
+@dataclass
+class TrialResult:
+    """What one trial did. Distances m, times s (simulated), speeds m/s."""
+
+    row: str
+    mode: str
+    scenario: str
+    index: int
+    seed: int
+    start: tuple[float, float, float]       # the jittered start actually used
+    goal: tuple[float, float]
+    success: bool
+    outcome: str                            # "goal", "stuck" or "time limit"
+    path_m: float
+    time_s: float
+    mean_speed_mps: float
+    max_speed_mps: float
+    mud: bool                               # entered a mud patch
+    high_slope: bool                        # entered ground steeper than sim.high_slope_deg
+    stuck: bool
+    goal_distance_m: float                  # at the end
+    plans: int                              # engine runs
+    no_lnp_plans: int                       # engine runs that found no LNP (the last sub-goal was kept)
+    engine_ms: float                        # median wall time of one engine run
+    render_ms: float                        # median wall time of one sensor render
+    trajectory: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 4)))   # (N, 4) t, x, y, yaw
+
+    def to_dict(self, *, trajectory: bool = True) -> dict[str, Any]:
+        """JSON-ready fields; the trajectory as [[t, x, y, yaw], ...] when asked."""
+        data = asdict(self)
+        data["trajectory"] = np.round(self.trajectory, 4).tolist() if trajectory else None
+        if not trajectory:
+            del data["trajectory"]
+        return data
+
+
+def mode_config(config: Config, mode: str) -> Config:
+    """The config with planner.mode set (G, V or VG)."""
+    if mode not in MODES:
+        raise ConfigError(f"unknown mode {mode!r} (choose from {', '.join(MODES)})")
+    return with_changes(config, {"planner.mode": mode})
+
+
+def row_label(mode: str, scenario: str, custom: bool) -> str:
+    """Table I's row name of a mode and scenario (e.g. 'V-Nav:Flat'), or 'MODE-Nav:scenario' beyond it."""
+    if not custom:
+        for label, row_mode, row_scenario in TABLE_ROWS:
+            if (row_mode, row_scenario) == (mode, scenario):
+                return label
+    return f"{mode}-Nav:{'custom' if custom else scenario}"
+
+
+def trial_specs(world: World, *, mode: str, scenario: str, trials: int, seed: int,
+                start: Sequence[float] | None = None, goal: Sequence[float] | None = None) -> list[TrialSpec]:
+    """The trials of a run: `mode` G, V, VG or 'all' (Table I's four rows on the paper's scenarios)."""
+    if trials <= 0:
+        raise ConfigError(f"trials must be a positive count, not {trials}")
+    spec = world.scenario(scenario)
+    custom = start is not None or goal is not None
+    s = tuple(float(v) for v in (start if start is not None else (spec.start.x_m, spec.start.y_m, spec.start.yaw_rad)))
+    g = tuple(float(v) for v in (goal if goal is not None else (spec.goal.x_m, spec.goal.y_m)))
+    if len(s) != 3 or len(g) != 2:
+        raise ConfigError("start must be X,Y,YAW and goal X,Y")
+    check_pose(world, s[0], s[1], "start")
+    check_goal(world, g[0], g[1])
+    if mode == "all" and scenario == "paper_hsg" and not custom:
+        rows = list(TABLE_ROWS)
+    elif mode == "all":
+        rows = [(row_label(m, scenario, custom), m, scenario) for m in MODES]
+    elif mode in MODES:
+        rows = [(row_label(mode, scenario, custom), mode, scenario)]
+    else:
+        raise ConfigError(f"unknown mode {mode!r} (choose from {', '.join(MODES)}, all)")
+    out = []
+    for label, row_mode, row_scenario in rows:
+        row_start, row_goal = s, g
+        if row_scenario != scenario:
+            other = world.scenario(row_scenario)
+            row_start = (other.start.x_m, other.start.y_m, other.start.yaw_rad)
+            row_goal = (other.goal.x_m, other.goal.y_m)
+        out += [TrialSpec(label, row_mode, row_scenario, i, seed, row_start, row_goal) for i in range(trials)]
+    return out
+
+
+def jittered_start(world: World, spec: TrialSpec, config: Config) -> tuple[float, float, float]:
+    """The trial's start: the nominal one offset by its own seed (uniform, sim.start_jitter_m / _deg)."""
+    rng = np.random.default_rng([spec.seed, spec.index, 7])
+    p = config.sim
+    dx, dy = rng.uniform(-p.start_jitter_m, p.start_jitter_m, 2)
+    dyaw = math.radians(rng.uniform(-p.start_jitter_deg, p.start_jitter_deg))
+    return spec.start[0] + float(dx), spec.start[1] + float(dy), spec.start[2] + dyaw
+
+
+def track(sim: Simulator, target: Selection | None, config: Config) -> Command:
+    """The motion law applied to a held target (world point) from the robot's current pose."""
+    if target is None:
+        return Command(0.0, 0.0)
+    from ..planner import motion_command
+
+    T_lidar_world = np.linalg.inv(sim.pose @ sim.T_base_lidar)
+    local = T_lidar_world[:3, :3] @ target.xyz_world + T_lidar_world[:3, 3]
+    azimuth = math.atan2(local[1], local[0])
+    rho = math.hypot(local[0], local[1]) if target.kind == "goal" else float(np.linalg.norm(local))
+    return motion_command(rho, azimuth, config.motion, max_linear_speed=config.sim.max_speed_mps)
+
+
+def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene | None = None, *,
+              on_frame: Callable[[int, Frame], None] | None = None) -> TrialResult:
+    """Run one closed-loop trial of the engine in mode spec.mode; on_frame(i, frame) sees every planning frame."""
+    from ..pipeline import Pipeline
+
+    cfg = mode_config(config, spec.mode)
+    p = cfg.sim
+    start = jittered_start(world, spec, cfg)
+    sim = Simulator(world, cfg, scenario=spec.scenario, start=start, goal=spec.goal, scene=scene)
+    sim.reset((spec.seed, spec.index), start=start)
+    pipeline = Pipeline(cfg)
+    plan_every = max(1, round(p.control_rate_hz / p.plan_rate_hz))
+    window = max(1, round(p.stuck_timeout_s * p.control_rate_hz))
+    goal = np.asarray(spec.goal, dtype=float)
+    tol = cfg.planner.goal_tolerance_m
+    xy = [(sim.state.x, sim.state.y)]
+    rows = [(0.0, sim.state.x, sim.state.y, sim.state.yaw)]
+    target: Selection | None = None
+    mud = bool(world.in_mud(sim.state.x, sim.state.y))
+    steep = bool(world.slope_deg(sim.state.x, sim.state.y) > p.high_slope_deg)
+    engine_ms, render_ms, no_lnp, outcome = [], [], 0, "time limit"
+    for tick in range(int(round(p.time_limit_s * p.control_rate_hz))):
+        if math.dist(xy[-1], goal) <= tol:
+            outcome = "goal"
+            break
+        if tick % plan_every == 0:
+            t0 = time.perf_counter()
+            frame = sim.observe(camera=spec.mode != "G" or on_frame is not None)   # G-Nav never reads the camera
+            t1 = time.perf_counter()
+            selected = pipeline.run(frame).selected
+            engine_ms.append((time.perf_counter() - t1) * 1e3)
+            render_ms.append((t1 - t0) * 1e3)
+            if on_frame is not None:
+                on_frame(len(engine_ms) - 1, frame)
+            if selected is not None and selected.kind in ("lnp", "goal"):
+                target = selected
+            elif selected is None or selected.kind == "none":
+                no_lnp += 1
+        sim.advance(track(sim, target, cfg))
+        x, y = sim.state.x, sim.state.y
+        xy.append((x, y))
+        rows.append((sim.time, x, y, sim.state.yaw))
+        mud = mud or bool(world.in_mud(x, y))
+        steep = steep or bool(world.slope_deg(x, y) > p.high_slope_deg)
+        if len(xy) > window and max(math.dist(q, (x, y)) for q in xy[-window - 1:]) < p.stuck_radius_m:
+            outcome = "stuck"
+            break
+    track_xy = np.asarray(xy)
+    steps = np.hypot(*np.diff(track_xy, axis=0).T) if len(track_xy) > 1 else np.zeros(0)
+    duration = sim.time
+    return TrialResult(
+        row=spec.row, mode=spec.mode, scenario=spec.scenario, index=spec.index, seed=spec.seed, start=start,
+        goal=spec.goal, success=outcome == "goal", outcome=outcome, path_m=float(steps.sum()), time_s=duration,
+        mean_speed_mps=float(steps.sum() / duration) if duration > 0 else 0.0,
+        max_speed_mps=float(steps.max() / sim.dt) if steps.size else 0.0, mud=mud, high_slope=steep,
+        stuck=outcome == "stuck", goal_distance_m=float(math.dist(xy[-1], goal)), plans=len(engine_ms),
+        no_lnp_plans=no_lnp, engine_ms=float(np.median(engine_ms)) if engine_ms else 0.0,
+        render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=np.asarray(rows, dtype=float))
+
+
+# -- parallel runs ---------------------------------------------------------------------------------------------
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(world_data: dict[str, Any], world_path: str, config_data: dict[str, Any], threads: int) -> None:
+    import torch
+
+    torch.set_num_threads(threads)
+    config = config_from_dict(config_data)
+    if config.sim.raycast_threads == 0:
+        config = with_changes(config, {"sim.raycast_threads": threads})
+    world = world_from_dict(world_data, source=world_path)
+    _WORKER.update(world=world, config=config, scene=scene_for(world, config))
+
+
+def _run_in_worker(spec: TrialSpec) -> TrialResult:
+    return run_trial(spec, _WORKER["world"], _WORKER["config"], _WORKER["scene"])
+
+
+def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, workers: int = 1,
+               progress: Callable[[TrialResult, int, int], None] | None = None) -> list[TrialResult]:
+    """Run every trial (in `workers` processes when > 1); results in the order of `specs`.
+
+    Each process computes with engine.threads torch threads (0: the cores shared out among the workers) and
+    as many ray-casting threads when sim.raycast_threads is 0: oversubscribed OpenMP threads on a busy
+    machine are many times slower than one thread each.
+    """
+    import torch
+
+    threads = config.engine.threads or max(1, (os.cpu_count() or 1) // workers)
+    results: list[TrialResult | None] = [None] * len(specs)
+    if workers <= 1:
+        before = torch.get_num_threads()
+        torch.set_num_threads(threads)
+        cfg = config if config.sim.raycast_threads else with_changes(config, {"sim.raycast_threads": threads})
+        try:
+            scene = scene_for(world, cfg)
+            for i, spec in enumerate(specs):
+                results[i] = run_trial(spec, world, cfg, scene)
+                if progress:
+                    progress(results[i], i + 1, len(specs))
+        finally:
+            torch.set_num_threads(before)
+        return results  # type: ignore[return-value]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    world_data = world.spec.model_dump(mode="json")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_init_worker,
+                             initargs=(world_data, world.path, config.model_dump(mode="json"), threads)) as pool:
+        futures = {pool.submit(_run_in_worker, spec): i for i, spec in enumerate(specs)}
+        for done, future in enumerate(as_completed(futures), start=1):
+            results[futures[future]] = future.result()
+            if progress:
+                progress(results[futures[future]], done, len(specs))
+    return results  # type: ignore[return-value]

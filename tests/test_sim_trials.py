@@ -1,0 +1,120 @@
+"""Closed-loop trials: specs and jitter, a short run and its determinism, Table I metrics and claims, reports."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from core.config import Config, with_changes
+from core.errors import ConfigError
+from core.sim.report import report_data, write_json, write_map
+from core.sim.simulator import scene_for
+from core.sim.table import claims, format_table, summarize
+from core.sim.trials import TrialResult, jittered_start, run_trial, trial_specs
+from core.sim.world import load_world
+
+
+@pytest.fixture(scope="module")
+def world():
+    return load_world()
+
+
+@pytest.fixture(scope="module")
+def short():
+    """A coarse mesh and a 3 s time limit: enough to see the loop work."""
+    return with_changes(Config(), {"sim.terrain_min_cell_m": 0.125, "sim.terrain_slope_tol_deg": 2.0,
+                                   "sim.time_limit_s": 3.0})
+
+
+def test_specs_follow_table_1(world):
+    specs = trial_specs(world, mode="all", scenario="paper_hsg", trials=2, seed=7)
+    assert [(s.row, s.mode, s.scenario) for s in specs[::2]] == [
+        ("G-Nav", "G", "paper_hsg"), ("V-Nav:HSG", "V", "paper_hsg"), ("V-Nav:Flat", "V", "paper_flat"),
+        ("VG-Nav", "VG", "paper_hsg")]
+    assert specs[4].start[2] == pytest.approx(math.pi, abs=1e-6)        # paper_flat faces west
+    custom = trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0, start=(0.0, -20.0, 0.0),
+                         goal=(5.0, -25.0))
+    assert custom[0].row == "VG-Nav:custom" and custom[0].goal == (5.0, -25.0)
+    with pytest.raises(ConfigError, match="positive"):
+        trial_specs(world, mode="G", scenario="paper_hsg", trials=0, seed=0)
+    with pytest.raises(ConfigError, match="unknown mode"):
+        trial_specs(world, mode="X", scenario="paper_hsg", trials=1, seed=0)
+
+
+def test_jitter_is_bounded_and_seeded(world):
+    config = Config()
+    specs = trial_specs(world, mode="G", scenario="paper_hsg", trials=20, seed=0)
+    starts = np.array([jittered_start(world, s, config) for s in specs])
+    nominal = np.array(specs[0].start)
+    assert np.abs(starts[:, :2] - nominal[:2]).max() <= config.sim.start_jitter_m
+    assert np.abs(starts[:, 2] - nominal[2]).max() <= math.radians(config.sim.start_jitter_deg)
+    assert len({tuple(s) for s in starts}) == 20
+    assert np.array_equal(starts[3], jittered_start(world, specs[3], config))
+
+
+def test_short_trial_runs_and_reruns_identically(world, short):
+    scene = scene_for(world, short)
+    spec = trial_specs(world, mode="G", scenario="paper_hsg", trials=1, seed=5)[0]
+    a = run_trial(spec, world, short, scene)
+    b = run_trial(spec, world, short, scene)
+    assert a.outcome == "time limit" and not a.success and a.time_s == pytest.approx(3.0)
+    assert a.plans == 15 and a.path_m > 1.0                              # 5 Hz planning, moving
+    assert np.allclose(a.trajectory, b.trajectory, rtol=0, atol=1e-9)
+    assert a.trajectory.shape == (31, 4)                                 # 10 Hz control, t = 0 .. 3 s
+
+
+def _fake(row, mode, i, success, mud, slope, path=25.0, stuck=False):
+    return TrialResult(row=row, mode=mode, scenario="paper_hsg", index=i, seed=0, start=(15.0, -4.0, -1.57),
+                       goal=(-4.0, -16.0), success=success, outcome="goal" if success else
+                       ("stuck" if stuck else "time limit"), path_m=path, time_s=30.0, mean_speed_mps=0.8,
+                       max_speed_mps=1.0, mud=mud, high_slope=slope, stuck=stuck, goal_distance_m=0.7, plans=150,
+                       no_lnp_plans=0, engine_ms=50.0, render_ms=20.0, trajectory=np.zeros((2, 4)))
+
+
+def test_summary_claims_and_table(world):
+    results = ([_fake("G-Nav", "G", i, True, True, False, path=22.0 + 0.1 * i) for i in range(15)]
+               + [_fake("V-Nav:HSG", "V", i, False, False, i < 9, stuck=True) for i in range(15)]
+               + [_fake("VG-Nav", "VG", i, True, i == 0, False, path=29.0) for i in range(14)]
+               + [_fake("VG-Nav", "VG", 14, True, False, False, path=40.0)])     # too long: > 1.5 x 22.5 m
+    summary = summarize(results)
+    g = summary["G-Nav"]
+    assert g["reached"] == 15 and g["avoid_mud"] == 0.0 and g["avoid_slope"] == 1.0
+    assert g["path_m"]["mean"] == pytest.approx(22.7) and g["path_m"]["std"] == pytest.approx(
+        np.std([22.0 + 0.1 * i for i in range(15)], ddof=1))
+    assert summary["V-Nav:HSG"]["path_m"] is None and summary["V-Nav:HSG"]["stuck"] == 15
+    assert summary["V-Nav:HSG"]["avoid_slope"] == pytest.approx(6 / 15)
+    verdicts = {c["claim"]: (c["count"], c["holds"]) for c in claims(summary, results)}
+    assert verdicts == {
+        "VG-Nav reaches the goal, avoids mud and high slope, path <= 1.5 x straight line": (13, False),
+        "G-Nav avoids high slope": (15, True),
+        "G-Nav crosses the mud on its straight path in most trials": (15, True),
+        "V-Nav facing the hill enters high-slope ground in most trials": (9, True)}
+    table = format_table(summary, world)
+    assert "22.70 +/- 0.45 | 22.54 +/- 0.15" in table
+    assert "V-Nav:HSG" in table and "40% | 0%" in table
+
+
+def test_report_files(world, tmp_path):
+    results = [_fake("G-Nav", "G", 0, True, True, False)]
+    results[0].trajectory = np.array([[0.0, 15.0, -4.0, -1.57], [1.0, 14.0, -5.0, -2.0]])
+    summary = summarize(results)
+    data = report_data(results, summary, claims(summary, results), world, Config(), extra={"wall_s": 1.0})
+    path = write_json(data, tmp_path / "report.json")
+    loaded = json.loads(path.read_text())
+    assert loaded["trials"][0]["trajectory"][1] == [1.0, 14.0, -5.0, -2.0]
+    assert loaded["summary"]["G-Nav"]["reached"] == 1 and loaded["config_changes"] == {}
+    figure = write_map(world, results, tmp_path / "map.png", cell_m=0.5)
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_vg_nav_closed_loop_trial(world):
+    """One full VG-Nav trial of the paper's scenario with the default config (about a minute)."""
+    spec = trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0)[0]
+    result = run_trial(spec, world, Config())
+    assert result.outcome in ("goal", "stuck", "time limit")
+    assert result.plans > 20 and result.path_m > 3.0
+    assert not result.high_slope or result.outcome != "goal"
