@@ -1,0 +1,153 @@
+"""`vgnav sim`: closed-loop trials in the grass-mud simulator, Table I beside the paper's, a JSON report and map."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _floats(count: int, what: str):
+    def parse(text: str) -> tuple[float, ...]:
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            values = ()
+        if len(values) != count or not all(math.isfinite(v) for v in values):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}")
+        return values
+    return parse
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a positive whole number")
+    return value
+
+
+def _setting(text: str) -> tuple[str, Any]:
+    import yaml
+
+    path, sep, value = text.partition("=")
+    if not sep or not path.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is not PATH=VALUE (e.g. planner.k_nav=0.7)")
+    try:
+        return path.strip(), yaml.safe_load(value)
+    except yaml.YAMLError:
+        raise argparse.ArgumentTypeError(f"{text!r}: the value is not valid YAML") from None
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `sim` command."""
+    parser = subparsers.add_parser(
+        "sim", help="closed-loop trials in the grass-mud simulator; the paper's Table I",
+        description="Drive the simulated Jackal with the engine from a start to a goal, several trials per "
+                    "method (each with its own start jitter and sensor noise), print Table I beside the paper's "
+                    "and write report.json and map.png to --out. --mode all runs the paper's four rows (G-Nav, "
+                    "V-Nav facing the hill, V-Nav facing flat ground, VG-Nav). Progress goes to stderr; with "
+                    "--json stdout holds one JSON object {\"trials\": [...], \"summary\": {...}, ...}.")
+    parser.add_argument("--scenario", default="paper_hsg", help="start/goal scenario of the world (default: paper_hsg)")
+    parser.add_argument("--start", type=_floats(3, "X,Y,YAW (m, m, rad)"), metavar="X,Y,YAW",
+                        help="your own start pose (m, m, rad), replacing the scenario's")
+    parser.add_argument("--goal", type=_floats(2, "X,Y (m)"), metavar="X,Y",
+                        help="your own goal (m), replacing the scenario's")
+    parser.add_argument("--mode", choices=("G", "V", "VG", "all"), default="all",
+                        help="navigation mode, or all (default: all = the Table I rows)")
+    parser.add_argument("--trials", type=_count, metavar="N", help="trials per method (default: the config's, 15)")
+    parser.add_argument("--seed", type=int, metavar="S", help="base seed (default: the config's, 0)")
+    parser.add_argument("--workers", type=_count, metavar="N",
+                        help="parallel trial processes (default: the config's, 1)")
+    parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
+    parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
+                        help="change one parameter, e.g. --set planner.k_nav=0.7 (repeatable)")
+    parser.add_argument("--world", metavar="FILE", help="a world file in our format (default: the grass-mud world)")
+    parser.add_argument("--out", metavar="DIR", default="out/sim",
+                        help="where report.json and map.png go (default: out/sim)")
+    parser.add_argument("--record", metavar="DIR",
+                        help="save the frames of the first trial to DIR/frames (our .npz) and DIR/bag (ROS 2)")
+    parser.add_argument("--record-every", type=_count, default=5, metavar="K",
+                        help="record every K-th planning frame (default: 5, i.e. 1 Hz at 5 Hz planning)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.set_defaults(func=run)
+
+
+def _progress(result: Any, done: int, total: int) -> None:
+    what = {"goal": f"goal in {result.time_s:.1f} s", "stuck": f"stuck after {result.time_s:.1f} s",
+            "time limit": f"time limit ({result.time_s:.0f} s)"}[result.outcome]
+    print(f"vgnav sim: [{done}/{total}] {result.row} #{result.index}: {what}, path {result.path_m:.1f} m, "
+          f"mud {'yes' if result.mud else 'no'}, high slope {'yes' if result.high_slope else 'no'} "
+          f"(engine {result.engine_ms:.0f} ms/plan)", file=sys.stderr, flush=True)
+
+
+def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any:
+    from core.errors import SourceError
+    from core.io import save_sequence, write_ros2_bag
+    from core.sim.trials import run_trial
+
+    if folder.exists() and any(folder.iterdir()):
+        raise SourceError("the --record folder is not empty; choose a new one", path=str(folder))
+    frames: list[Any] = []
+    result = run_trial(spec, world, config, on_frame=lambda i, f: frames.append(f) if i % every == 0 else None)
+    save_sequence(frames, folder / "frames")
+    write_ros2_bag(frames, folder / "bag")
+    print(f"vgnav sim: recorded {len(frames)} frames of {spec.row} #{spec.index} to {folder}/frames and "
+          f"{folder}/bag", file=sys.stderr)
+    return result
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the trials, print Table I (or JSON), write the report and the map; exit 0."""
+    from core.config import Config, load_config, with_changes
+    from core.sim.report import report_data, write_json, write_map
+    from core.sim.table import claims, format_table, summarize
+    from core.sim.trials import run_trials, trial_specs
+    from core.sim.world import load_world
+
+    config = load_config(args.config) if args.config else Config()
+    if args.set:
+        config = with_changes(config, dict(args.set))
+    changes = {f"sim.{k}": v for k, v in (("trials", args.trials), ("seed", args.seed), ("workers", args.workers))
+               if v is not None}
+    config = with_changes(config, changes) if changes else config
+    world = load_world(args.world)
+    specs = trial_specs(world, mode=args.mode, scenario=args.scenario, trials=config.sim.trials,
+                        seed=config.sim.seed, start=args.start, goal=args.goal)
+    started = time.perf_counter()
+    print(f"vgnav sim: {len(specs)} trials ({', '.join(dict.fromkeys(s.row for s in specs))}) on "
+          f"{config.sim.workers} worker(s)", file=sys.stderr, flush=True)
+    first = _record(specs[0], world, config, Path(args.record), args.record_every) if args.record else None
+    rest = specs[1:] if first is not None else specs
+    if first is not None:
+        _progress(first, 1, len(specs))
+    results = run_trials(rest, world, config, workers=config.sim.workers,
+                         progress=lambda r, d, t: _progress(r, d + (first is not None), len(specs)))
+    results = ([first] if first is not None else []) + results
+    wall = time.perf_counter() - started
+    summary = summarize(results)
+    checked = claims(summary, results)
+    out = Path(args.out)
+    data = report_data(results, summary, checked, world, config, extra={"wall_s": wall})
+    report = write_json(data, out / "report.json")
+    figure = write_map(world, results, out / "map.png")
+    if args.json:
+        keys = ("row", "mode", "scenario", "index", "success", "outcome", "path_m", "time_s", "max_speed_mps",
+                "mud", "high_slope", "stuck")
+        json.dump({"trials": [{k: getattr(r, k) for k in keys} for r in results], "summary": summary,
+                   "claims": checked, "wall_s": wall, "report": str(report), "map": str(figure)}, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    print(format_table(summary, world))
+    print()
+    for claim in checked:
+        print(f"{'holds' if claim['holds'] else 'FAILS'}: {claim['claim']} ({claim['count']}/{claim['trials']}, "
+              f"needs {claim['needed']})")
+    print(f"\n{len(results)} trials in {wall:.0f} s wall; report {report}, map {figure}")
+    return 0

@@ -1,0 +1,57 @@
+"""`vgnav sim`: bad input is one line and exit 2; a tiny run prints one JSON object and writes its files."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import app.cli as cli
+
+
+@pytest.fixture
+def vgnav(monkeypatch):
+    monkeypatch.setattr(cli, "COMMANDS", ("sim",))     # the other commands are not needed here
+    return cli.main
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--trials", "0"], "--trials: '0' is not a positive whole number"),
+    (["--trials", "-2"], "--trials: '-2' is not a positive whole number"),
+    (["--scenario", "nowhere"], "unknown scenario 'nowhere'"),
+    (["--start", "2.393,-5.187,0"], "start (2.39, -5.19) is inside tree 12"),
+    (["--start", "40,0,0"], "start (40.00, 0.00) is off the map"),
+    (["--start", "1,2"], "--start: '1,2' is not X,Y,YAW"),
+    (["--goal", "0,99"], "goal (0.00, 99.00) is off the map"),
+    (["--set", "planner.k_nav=3"], "planner.k_nav = 3"),
+    (["--set", "sim.nothing=1"], "unknown parameter 'sim.nothing'"),
+    (["--world", "no/such/world.yaml"], "cannot read world file"),
+])
+def test_bad_input_exits_2_with_one_line(vgnav, capsys, args, message):
+    with pytest.raises(SystemExit) as exit_info:
+        raise SystemExit(vgnav(["sim", *args]))
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_wrong_world_field_exits_2(vgnav, capsys, tmp_path):
+    bad = tmp_path / "world.yaml"
+    bad.write_text("name: w\nterrain: {x_range_m: [0, 1]}\n")
+    assert vgnav(["sim", "--world", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "terrain.y_range_m: missing field" in err and "Traceback" not in err
+
+
+def test_tiny_run_prints_one_json_object(vgnav, capsys, tmp_path):
+    out = tmp_path / "sim"
+    code = vgnav(["sim", "--mode", "G", "--trials", "1", "--json", "--out", str(out), "--set", "sim.time_limit_s=2",
+                  "--set", "sim.terrain_min_cell_m=0.25", "--set", "sim.terrain_slope_tol_deg=3"])
+    assert code == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert [t["row"] for t in data["trials"]] == ["G-Nav"]
+    assert {"mode", "success", "path_m", "mud", "high_slope", "stuck"} <= set(data["trials"][0])
+    assert data["summary"]["G-Nav"]["trials"] == 1
+    assert (out / "report.json").exists() and (out / "map.png").exists()
+    assert "[1/1] G-Nav #0" in captured.err
