@@ -1,8 +1,8 @@
 """G-SGP speed and accuracy on a synthetic 360-degree VLP-16 scan cut at 8 m (issue 3, speed target (a)).
 
 The scan: 16 beams at -15..+15 deg every 2 deg, 0.2 deg azimuth steps, the sensor 0.322 m above flat ground,
-a few walls and boxes; returns with r < 8 m and every 3rd azimuth (the reference's pcl_skp) become
-(azimuth, elevation) rad -> 8 - r. The G-SGP is the reference's (l = (0.09, 0.11), s2 = 0.7, alpha = 10,
+a few walls and boxes, 1 cm range noise; returns with r < 8 m and every 3rd azimuth (the reference's pcl_skp)
+become (azimuth, elevation) rad -> 8 - r, in the sensor's azimuth-major order. The G-SGP is the reference's (l = (0.09, 0.11), s2 = 0.7, alpha = 10,
 white 0.005, noise 1.0, M = 400 by stride); it predicts on 4,095 points: the 126 x 25 display grid over
 a in [-pi, pi), b in [-0.27, 0.27], plus the 63 x 8 threshold grid and the 63 x 7 LNP grid.
 
@@ -50,6 +50,8 @@ def vlp16_scan(*, azimuth_stride: int = 3, seed: int = 0) -> tuple[np.ndarray, n
     keep = np.zeros(r.shape, bool)
     keep[:, ::azimuth_stride] = True
     keep &= r < RHO_G
+    # azimuth-major, as the sensor (and Gazebo's velodyne plugin) streams its firings; the stride follows it
+    a, b, r, keep = a.T, b.T, r.T, keep.T
     return np.stack([a[keep], b[keep]], 1), RHO_G - r[keep]
 
 

@@ -141,3 +141,13 @@ def test_cuda_matches_cpu():
     np.testing.assert_allclose(mg, mc, rtol=1e-4, atol=1e-4)
     np.testing.assert_allclose(vg, vc, rtol=1e-3)
     assert gpu.predict(x[:5], as_numpy=False)[0].device.type == "cuda"
+
+
+def test_points_beyond_every_inducing_window_get_the_prior():
+    x, _ = _scan()
+    x = x[np.abs(x[:, 0]) < 1.0]
+    gp = _gp().fit(x, 4.0 + np.sin(3 * x[:, 0]))
+    far = np.array([[3.0, 0.0], [-3.0, 0.1]])                           # 2 rad (22 lengthscales) away
+    mean, var = gp.predict(far)
+    np.testing.assert_allclose(mean, 0.0, atol=1e-6)
+    np.testing.assert_allclose(var, KERNEL.variance + 0.005, rtol=1e-6)

@@ -82,9 +82,16 @@ class CrossCovariance:
         kuf_kfu = torch.zeros(m, m, dtype=self.acc_dtype, device=x.device)  # [M, M]
         kuf_y = torch.zeros(m, dtype=self.acc_dtype, device=x.device)  # [M]
         for rows, cols, kb in self._blocks(u, self.acc_dtype):  # kb: [c, m_w] Kfu rows of the block
-            kuf_kfu[cols, cols].addmm_(kb.T, kb)
+            # lower triangle of kb^T kb only (as a SYRK would): [A B]^T [A B] needs A^T A, B^T A, B^T B
+            half = (cols.stop - cols.start) // 2
+            mid = cols.start + half
+            a, b = kb[:, :half], kb[:, half:]
+            kuf_kfu[cols.start:mid, cols.start:mid].addmm_(a.T, a)
+            kuf_kfu[mid:cols.stop, cols.start:mid].addmm_(b.T, a)
+            kuf_kfu[mid:cols.stop, mid:cols.stop].addmm_(b.T, b)
             kuf_y[cols].addmv_(kb.T, y[rows])
-        return kuf_kfu, kuf_y
+        lower = kuf_kfu.tril_()
+        return lower + lower.tril(-1).T, kuf_y
 
     # -------------------------------------------------------------- predict
     def predict(self, x: Tensor, w: Tensor, p: Tensor | None, kss: float) -> tuple[Tensor, Tensor | None]:
@@ -92,15 +99,15 @@ class CrossCovariance:
         if len(x) == 0:
             return x.new_zeros(0, dtype=w.dtype), None if p is None else x.new_zeros(0, dtype=p.dtype)
         u, order = self._sorted(x)
-        mean = torch.empty(len(x), dtype=w.dtype, device=x.device)  # [S], sorted order
-        var = None if p is None else torch.empty(len(x), dtype=p.dtype, device=x.device)
+        mean = torch.zeros(len(x), dtype=w.dtype, device=x.device)  # [S], sorted order; 0 beyond every reach
+        var = None if p is None else torch.zeros(len(x), dtype=p.dtype, device=x.device)
         for rows, cols, kb in self._blocks(u, w.dtype):  # kb: [c, m_w] Ksu rows of the block
-            mean[rows] = kb @ w[cols]
+            torch.mv(kb, w[cols], out=mean[rows])
             if var is not None and p is not None:
-                var[rows] = kss - torch.linalg.vecdot(kb @ p[cols, cols], kb)
+                torch.linalg.vecdot(kb @ p[cols, cols], kb, out=var[rows])  # k_s^T P k_s
         inverse = torch.empty_like(order)
         inverse[order] = torch.arange(len(order), device=order.device)
-        return mean[inverse], None if var is None else var[inverse]
+        return mean[inverse], None if var is None else kss - var[inverse]
 
     # ------------------------------------------------------------- internals
     def _sorted(self, x: Tensor) -> tuple[Tensor, Tensor]:

@@ -6,10 +6,13 @@ Model (GPflow: SGPR(data, RationalQuadratic(lengthscales, variance, alpha) + Whi
 
 with inducing values u = f(Z). As in GPflow, the white term sits on Kuu's diagonal and in k(x, x), never in
 Kuf or k(Z, s); predicted variances of f include it. Work per fit is O(N M^2) (blockwise, `blocks.py`), the
-posterior factors are cached at fit and each predict is O(S M^2) with no factorisation.
+posterior factors (w, P) are cached at fit and each predict is O(S M^2) with no factorisation.
 
-Precision: kernel blocks and their products run in the model's dtype; the M x M factorisation and the variance
-quadratic form run in float64 (cheap at M ~ 400), so float32 stays close to float64 (about 1e-5 relative).
+Precision: inputs and kernel blocks are in the model's dtype; the sums over the data (Kuf Kfu, Kuf y), the M x M
+algebra and the predictive sums run in float64. Float32 sums are not enough: Kuu + Kuf Kfu / noise must resolve
+the white floor (0.005) under entries of size N/M s2^2 / noise, and rounding Kuf Kfu to float32 alone moved the
+posterior mean by 1e-3..1e-2 at noise 0.01 in tests. With float64 sums a float32 model stays within about 2e-5
+(mean) and 5e-4 (variance) of float64.
 """
 
 from __future__ import annotations
@@ -52,7 +55,20 @@ class SGPR:
                  num_inducing: int = 400, inducing: str = "stride", jitter: float = 1e-6,
                  device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32, seed: int = 0,
                  truncation: float | None = None) -> None:
-        """Set up the model; `jitter` is relative to s2, `truncation` None picks the dtype's default (0: dense)."""
+        """Set up the model (no data yet: call `fit`).
+
+        kernel          the RQ kernel (lengthscales in input units, rad for (azimuth, elevation))
+        noise_variance  Gaussian likelihood variance s_n (squared output units; GPflow's SGPR default 1.0)
+        white_variance  GPflow's White kernel variance, part of f (0 = none)
+        num_inducing    M asked for; see `num_inducing_used`
+        inducing        "stride" (the reference's even stride over the data order), "kmeans" (seeded) or "grid"
+        jitter          added to Kuu's diagonal as jitter * s2; GPflow adds an absolute default_jitter() = 1e-6
+                        instead, the same at s2 = 1 (7e-7 at the reference's s2 = 0.7, under its white 0.005)
+        device, dtype   torch device ("cpu", "cuda", ...) and float32 / float64
+        seed            k-means seed
+        truncation      kernel values below truncation * s2 are taken as zero in Kuf and Ksu (None: 1e-6 for
+                        float32, under its own rounding; 1e-16 for float64; 0: every pair)
+        """
         if inducing not in INDUCING_METHODS:
             raise ValueError(f"inducing must be one of {', '.join(INDUCING_METHODS)}, not {inducing!r}")
         if not noise_variance > 0 or not white_variance >= 0 or not jitter >= 0 or num_inducing < 1:
