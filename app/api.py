@@ -41,9 +41,16 @@ MAX_JSON_BYTES = 1 << 20
 PAGE_HEADERS = {"Content-Security-Policy": "default-src 'self'; img-src 'self' data:; object-src 'none'; "
                                            "base-uri 'none'; frame-ancestors 'self'",
                 "X-Content-Type-Options": "nosniff", "Referrer-Policy": "no-referrer"}
-ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut} for code in (400, 401, 403, 409, 413, 422)}
+ERRORS: dict[int | str, dict[str, Any]] = {code: {"model": ErrorOut}
+                                           for code in (400, 401, 403, 404, 409, 413, 422, 507)}
 CONFIG_BODY = {"requestBody": {"required": True, "content": {
     "application/json": {"schema": {"$ref": "#/components/schemas/Config"}}}}}
+
+
+class YamlResponse(PlainTextResponse):
+    """A YAML text download."""
+
+    media_type = "application/x-yaml"
 
 
 class ConfigUpdate(BaseModel):
@@ -149,12 +156,14 @@ async def read_json(request: Request) -> Any:
 
 
 def validate_config(data: Any) -> Config:
-    """A Config from a JSON object, or a 422 naming every invalid parameter with its allowed range."""
+    """A Config from a JSON object, or a 422 naming every invalid parameter with its allowed range.
+
+    Strict JSON types: "0.7" is not a number and 1 is not a boolean here (the schema says so)."""
     if not isinstance(data, dict):
         raise ApiError(422, f"body: expected an object of config sections, got {type(data).__name__}",
                        [FieldError(field="body", message="expected an object")])
     try:
-        return Config.model_validate(data)
+        return Config.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
         raise config_validation_error(exc) from None
 
@@ -201,14 +210,14 @@ def _config_routes(app: FastAPI, api: Api) -> None:
         """The config's JSON schema: ranges (minimum/maximum), units (`unit`), help (`description`), ROS 1 keys."""
         return Config.model_json_schema()
 
-    @app.put("/api/config", response_model=ConfigUpdate, responses=ERRORS, openapi_extra=CONFIG_BODY, tags=["config"])
+    @app.put("/api/config", response_model=ConfigUpdate, openapi_extra=CONFIG_BODY, tags=["config"])
     async def put_config(request: Request) -> ConfigUpdate:
         """Replace the whole config (sections left out take the reference defaults); all or nothing."""
         config = validate_config(await read_json(request))
         generation = await run_in_threadpool(session.set_config, config)
         return ConfigUpdate(generation=generation, config=session.config)
 
-    @app.patch("/api/config", response_model=ConfigUpdate, responses=ERRORS, openapi_extra=CONFIG_BODY,
+    @app.patch("/api/config", response_model=ConfigUpdate, openapi_extra=CONFIG_BODY,
                tags=["config"])
     async def patch_config(request: Request) -> ConfigUpdate:
         """Change some parameters: a partial object of the config's nested shape, e.g. {"planner": {"k_nav": 0.7}}."""
@@ -237,7 +246,7 @@ def _config_routes(app: FastAPI, api: Api) -> None:
 def _result_routes(app: FastAPI, api: Api) -> None:
     session = api.session
 
-    @app.get("/api/result", response_model=ResultEnvelope, responses=ERRORS, tags=["result"])
+    @app.get("/api/result", response_model=ResultEnvelope, tags=["result"])
     def get_result(
             surfaces: Annotated[bool, Query(description="add the predicted surfaces as arrays")] = False,
             wait: Annotated[bool, Query(description="wait for the newest generation's run to finish")] = False,
@@ -256,7 +265,7 @@ def _result_routes(app: FastAPI, api: Api) -> None:
         body += b',"result":' + (api.result_bytes(result, surfaces) if result is not None else b"null") + b"}"
         return Response(body, media_type="application/json")
 
-    @app.post("/api/fit", response_model=FitOut, responses=ERRORS, tags=["result"])
+    @app.post("/api/fit", response_model=FitOut, tags=["result"])
     def fit() -> FitOut:
         """ELBO fit of the G-SGP's kernel on the current frame with the config's geometry.fit settings (change
         them with PATCH /api/config first); the fitted values become geometry.kernel, one undoable change."""
@@ -273,7 +282,8 @@ def _result_routes(app: FastAPI, api: Api) -> None:
 def _exchange_routes(app: FastAPI, api: Api) -> None:
     session = api.session
 
-    @app.get("/api/export", response_class=PlainTextResponse, responses=ERRORS, tags=["export"])
+    @app.get("/api/export", tags=["export"], response_model=None, responses={200: {"content": {
+        "application/x-yaml": {"schema": {"type": "object", "description": "the parameter file (a YAML mapping)"}}}}})
     def export(format: Annotated[Format, Query(description="ros1, ros2, reconfigure or config")],
                node: Annotated[str, Query(min_length=1, max_length=200, description="ROS 2 node name")] = "vg_nav",
                ) -> Response:
@@ -282,13 +292,12 @@ def _exchange_routes(app: FastAPI, api: Api) -> None:
         name = {"ros1": "vg_nav.yaml", "ros2": f"{node}_params.yaml", "reconfigure": "segmenter_dynparam.yaml",
                 "config": "vgnav_config.yaml"}[format]
         safe = "".join(c if c.isalnum() or c in "._-" else "_" for c in name)
-        return PlainTextResponse(exported.text, media_type="application/x-yaml",
-                                 headers={"Content-Disposition": f'attachment; filename="{safe}"'})
+        return YamlResponse(exported.text, headers={"Content-Disposition": f'attachment; filename="{safe}"'})
 
-    @app.post("/api/import", response_model=ImportOut, responses=ERRORS, tags=["export"],
+    @app.post("/api/import", response_model=ImportOut, tags=["export"],
               openapi_extra={"requestBody": {"required": True, "content": {
-                  "application/x-yaml": {"schema": {"type": "string"}},
-                  "text/plain": {"schema": {"type": "string"}}}}})
+                  "application/x-yaml": {"schema": {"type": "object", "description": "a YAML mapping"}},
+                  "text/plain": {"schema": {"type": "string", "description": "the file's YAML text"}}}}})
     async def import_file(request: Request,
                           format: Annotated[Format | None, Query(description="default: detected")] = None,
                           node: Annotated[str | None, Query(min_length=1, max_length=200)] = None,
@@ -314,7 +323,7 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
     """The FastAPI app over `session`: API under /api, dashboard at /, docs at /docs, viser under /scene/."""
     data = Path(data_dir)
     data.mkdir(parents=True, exist_ok=True)
-    app = FastAPI(title="VG-Nav Workbench API", version="1", docs_url=None, redoc_url=None,
+    app = FastAPI(title="VG-Nav Workbench API", version="1", docs_url=None, redoc_url=None, responses=ERRORS,
                   description="The VG-Nav Workbench session over HTTP. Errors: 4xx with {detail, errors[]}.")
     api = Api(session, data_dir=data, upload_limit=upload_limit_bytes, scene=viser_port is not None)
     app.state.api = api

@@ -15,6 +15,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import Route
 
 from core.config import ParamSpec, iter_params
 from core.errors import ConfigError, SourceError, VGNavError
@@ -86,8 +87,14 @@ def config_validation_error(exc: ValidationError, *, source: str = "config") -> 
     return ApiError(422, f"{source}: " + "; ".join(e.message for e in errors), errors)
 
 
+def _text(value: str) -> str:
+    """`value` as valid UTF-8 (lone surrogates, e.g. from a YAML escape, shown as \\udXXX escapes)."""
+    return value.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
 def _json(status: int, detail: str, errors: list[FieldError], headers: dict[str, str] | None = None) -> JSONResponse:
-    body = ErrorOut(detail=detail, errors=errors).model_dump(mode="json")
+    errors = [FieldError(field=_text(e.field), message=_text(e.message), allowed=e.allowed) for e in errors]
+    body = ErrorOut(detail=_text(detail), errors=errors).model_dump(mode="json")
     return JSONResponse(body, status_code=status, headers=headers)
 
 
@@ -120,5 +127,20 @@ def install_error_handlers(app: FastAPI) -> None:
         return _json(422, str(exc), [])
 
     @app.exception_handler(StarletteHTTPException)
-    async def _http(_: Request, exc: StarletteHTTPException) -> JSONResponse:
-        return _json(exc.status_code, str(exc.detail), [], headers=getattr(exc, "headers", None))
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONResponse:
+        headers = dict(getattr(exc, "headers", None) or {})
+        if exc.status_code == 405:
+            headers["Allow"] = ", ".join(_allowed_methods(request))
+            return _json(405, f"{request.method} is not allowed on {request.url.path} (allowed: "
+                              f"{headers['Allow']})", [FieldError(field="method", message="method not allowed")],
+                         headers=headers)
+        return _json(exc.status_code, str(exc.detail), [], headers=headers or None)
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """Every method some route of the app serves at this path (Starlette's own Allow lists only one route's)."""
+    methods: set[str] = set()
+    for route in request.app.routes:
+        if isinstance(route, Route) and route.path_regex.match(request.url.path):
+            methods.update(route.methods or ())
+    return sorted(methods)

@@ -14,7 +14,7 @@ from fastapi import FastAPI, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, Field
 
-from core.errors import ConfigError
+from core.errors import ConfigError, SourceError
 from core.io import Source, open_source
 
 from .api_errors import ApiError, FieldError
@@ -44,14 +44,14 @@ class FramesOut(BaseModel):
 class FrameSelect(BaseModel):
     """Which frame to make current."""
 
-    model_config = {"extra": "forbid"}
+    model_config = {"extra": "forbid", "strict": True}
     index: int = Field(ge=0, description="frame index, 0 .. count - 1")
 
 
 class SourceOpen(BaseModel):
     """A source in the data folder to open: a bag, a bag folder, a frame folder or a file; or 'sample'."""
 
-    model_config = {"extra": "forbid"}
+    model_config = {"extra": "forbid", "strict": True}
     path: str = Field(min_length=1, max_length=1024, description="relative to the data folder, or 'sample'")
     frame_index: int = Field(0, ge=0)
 
@@ -83,10 +83,14 @@ def _frames(api: Api) -> FramesOut:
                      frames=[FrameOut(index=i, stamp=None if s is None else float(s)) for i, s in enumerate(stamps)])
 
 
-def _open(api: Api, path: Path, name: str, frame_index: int = 0) -> SourceOut:
-    source = open_source(path, config=api.session.config, progress=False)
-    if len(source):
-        source[0]                      # decodes the first frame: an unreadable file is refused here
+def _open(api: Api, path: Path, name: str, frame_index: int = 0, *, field: str = "path") -> SourceOut:
+    try:
+        source = open_source(path, config=api.session.config, progress=False)
+        if len(source):
+            source[0]                  # decodes the first frame: an unreadable file is refused here
+    except SourceError as exc:
+        why = str(exc).replace(str(api.data_dir.resolve()), "data").replace(str(api.data_dir), "data")
+        raise ApiError(422, f"{field} {name!r}: {why}", [FieldError(field=field, message=why)]) from None
     generation = api.session.set_source(source, name=name, frame_index=min(frame_index, max(len(source) - 1, 0)))
     return SourceOut(path=name, frames=len(source), generation=generation)
 
@@ -133,7 +137,7 @@ def add_routes(app: FastAPI, api: Api) -> None:
             raise ApiError(404, f"path {str(relpath)!r}: not in the data folder")
         return _open(api, target, str(relpath), body.frame_index)
 
-    @app.post("/api/upload", response_model=SourceOut, tags=["frames"], responses={413: {}, 409: {}, 400: {}},
+    @app.post("/api/upload", response_model=SourceOut, tags=["frames"],
               openapi_extra={"requestBody": {"required": True, "content": {
                   "application/octet-stream": {"schema": {"type": "string", "format": "binary"}},
                   "multipart/form-data": {"schema": {"type": "object", "properties": {
@@ -169,7 +173,7 @@ def add_routes(app: FastAPI, api: Api) -> None:
         if not open:
             return result
         try:
-            opened = await run_in_threadpool(_open, api, final, str(top))
+            opened = await run_in_threadpool(lambda: _open(api, final, str(top), field="name" if relpath else "file"))
         except Exception:
             await run_in_threadpool(_remove, final)       # a file the workbench cannot read is not kept
             raise

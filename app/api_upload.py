@@ -58,8 +58,8 @@ def inside(root: Path, relpath: PurePosixPath) -> Path:
     root = root.resolve()
     target = (root / relpath).resolve()
     if not target.is_relative_to(root):
-        raise ApiError(400, f"{relpath}: resolves outside the data folder", [FieldError(field="path",
-                                                                                       message="outside")])
+        raise ApiError(400, f"path {str(relpath)!r}: resolves outside the data folder",
+                       [FieldError(field="path", message="outside the data folder")])
     return target
 
 
@@ -77,7 +77,7 @@ class Staging:
     def check_declared(self, length: int) -> None:
         """Refuse before reading when the declared size is over the limit or over the free disk space."""
         if length > self.limit:
-            raise ApiError(413, f"upload of {length} bytes is over the limit of {self.limit} bytes",
+            raise ApiError(413, f"body: upload of {length} bytes is over the limit of {self.limit} bytes",
                            [FieldError(field="body", message="too large", allowed=f"<= {self.limit} bytes")])
         free = shutil.disk_usage(self.data_dir).free
         if length > free - _DISK_MARGIN:
@@ -87,7 +87,7 @@ class Staging:
         """Account for `size` more bytes; refuse when the total passes the limit."""
         self.total += size
         if self.total > self.limit:
-            raise ApiError(413, f"upload is over the limit of {self.limit} bytes",
+            raise ApiError(413, f"body: upload is over the limit of {self.limit} bytes",
                            [FieldError(field="body", message="too large", allowed=f"<= {self.limit} bytes")])
 
     def open(self, relpath: PurePosixPath) -> IO[bytes]:
@@ -106,7 +106,8 @@ class Staging:
     def commit(self) -> PurePosixPath:
         """Move the uploaded file or folder into the data folder; 409 when that name exists already."""
         if not self.files:
-            raise ApiError(400, "the upload holds no file", [FieldError(field="file", message="no file part")])
+            raise ApiError(400, "file: the upload holds no file part",
+                           [FieldError(field="file", message="no file part")])
         top = PurePosixPath(next(iter(self.tops)))
         final = self.data_dir / top
         if final.exists():
@@ -187,8 +188,8 @@ async def receive_multipart(stream: AsyncIterator[bytes], content_type: str, sta
     _, options = parse_options_header(content_type)
     boundary = options.get(b"boundary")
     if not boundary:
-        raise ApiError(400, "multipart body without a boundary", [FieldError(field="content-type",
-                                                                            message="no boundary")])
+        raise ApiError(400, "content-type: multipart body without a boundary",
+                       [FieldError(field="content-type", message="no boundary")])
     parts = _Parts(staging)
     try:
         parser = MultipartParser(boundary, parts.callbacks())
