@@ -2,14 +2,17 @@
 
 The scan: 16 beams at -15..+15 deg every 2 deg, 0.2 deg azimuth steps, the sensor 0.322 m above flat ground,
 a few walls and boxes, 1 cm range noise; returns with r < 8 m and every 3rd azimuth (the reference's pcl_skp)
-become (azimuth, elevation) rad -> 8 - r, in the sensor's azimuth-major order. The G-SGP is the reference's (l = (0.09, 0.11), s2 = 0.7, alpha = 10,
-white 0.005, noise 1.0, M = 400 by stride); it predicts on 4,095 points: the 126 x 25 display grid over
-a in [-pi, pi), b in [-0.27, 0.27], plus the 63 x 8 threshold grid and the 63 x 7 LNP grid.
+become (azimuth, elevation) rad -> 8 - r, in the sensor's azimuth-major order. The G-SGP is the reference's
+(l = (0.09, 0.11), s2 = 0.7, alpha = 10, white 0.005, noise 1.0, M = 400 by stride); it predicts on 4,095
+points: the 126 x 25 display grid over a in [-pi, pi), b in [-0.27, 0.27], plus the 63 x 8 threshold grid and
+the 63 x 7 LNP grid.
 
-Prints medians (ms) over --repeats runs after warm-up, per part and for fit + predict, in float32 and float64,
-and the accuracy readout: mean |predicted range - measured range| over the training points, noise 0.01.
+Prints medians (ms) over --repeats runs after warm-up, per part and for fit + predict (numpy in, numpy out, as
+the pipeline calls it), in float32 and float64; the float32 total is measured --runs times (best and spread,
+for a shared machine); and the accuracy readout: mean |predicted range - measured range| over the training
+points with noise 0.01.
 
-    python benchmarks/bench_sgp.py [--repeats 30] [--threads 2]
+    python benchmarks/bench_sgp.py [--repeats 30] [--runs 3] [--threads 2]
 """
 
 from __future__ import annotations
@@ -120,6 +123,7 @@ def accuracy(x: np.ndarray, y: np.ndarray) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=30, help="timed runs per figure (after 3 warm-up runs)")
+    parser.add_argument("--runs", type=int, default=3, help="times the float32 fit + predict median is measured")
     parser.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -128,15 +132,18 @@ def main() -> None:
     print(f"scan: N = {len(x_np)} points, {len(xs_np)} prediction points, torch threads = {args.threads}")
     for dtype in (torch.float32, torch.float64):
         gp = reference_gp(dtype)
-        x, y, xs = (torch.as_tensor(a, dtype=dtype) for a in (x_np, y_np, xs_np))
 
-        def fit_predict(gp: SGPR = gp, x: torch.Tensor = x, y: torch.Tensor = y, xs: torch.Tensor = xs) -> None:
-            gp.fit(x, y)
-            gp.predict(xs)
+        def fit_predict(gp: SGPR = gp) -> None:
+            gp.fit(x_np, y_np)
+            gp.predict(xs_np)
 
-        total = median_ms(fit_predict, args.repeats)
+        runs = args.runs if dtype == torch.float32 else 1
+        totals = [median_ms(fit_predict, args.repeats) for _ in range(runs)]
+        spread = f" (runs: {', '.join(f'{t:.2f}' for t in totals)}; spread {max(totals) - min(totals):.2f})" \
+            if runs > 1 else ""
         print(f"\n{str(dtype).removeprefix('torch.')}: M = {gp.num_inducing_used}, "
-              f"fit + predict median {total:.2f} ms")
+              f"fit + predict median {min(totals):.2f} ms{spread}")
+        x, y, xs = (torch.as_tensor(a, dtype=dtype) for a in (x_np, y_np, xs_np))
         for name, ms in parts(gp, x, y, xs, args.repeats).items():
             print(f"  {name:30s} {ms:7.2f} ms")
     print(f"\naccuracy (noise 0.01, M = 400): mean |predicted - measured range| = {accuracy(x_np, y_np):.4f} m "

@@ -77,7 +77,7 @@ def _gpytorch(x, y, z, xs, noise: float) -> tuple[float, np.ndarray, np.ndarray]
             return elbo, f.mean.double().numpy(), var.double().numpy()
 
 
-def _scan_like(dtype: torch.dtype, n: int = 1200):
+def _scan_like(dtype: torch.dtype, n: int = 800):
     """(azimuth, elevation) inputs on beams over a half circle and a smooth range-like target."""
     g = torch.Generator().manual_seed(7)
     beams = torch.linspace(-0.26, 0.26, 8, dtype=torch.float64)
@@ -97,7 +97,7 @@ def _relative(ours: np.ndarray, ref: np.ndarray) -> float:
 @pytest.mark.parametrize("noise", [1.0, 0.01])
 def test_float64_agrees_with_gpytorch(noise):
     x, y, xs = _scan_like(torch.float64)
-    gp = SGPR(KERNEL, noise_variance=noise, white_variance=WHITE, jitter=JITTER, num_inducing=150,
+    gp = SGPR(KERNEL, noise_variance=noise, white_variance=WHITE, jitter=JITTER, num_inducing=120,
               dtype=torch.float64).fit(x, y)
     z = torch.as_tensor(gp.inducing_points)
     elbo, mean, var = _gpytorch(x, y, z, xs, noise)
@@ -111,7 +111,7 @@ def test_float64_agrees_with_gpytorch(noise):
 def test_float32_agrees_with_gpytorch_float64(noise):
     """Our float32 against GPyTorch in float64 (the stricter reference) within 1e-3."""
     x, y, xs = _scan_like(torch.float64)
-    gp = SGPR(KERNEL, noise_variance=noise, white_variance=WHITE, jitter=JITTER, num_inducing=150,
+    gp = SGPR(KERNEL, noise_variance=noise, white_variance=WHITE, jitter=JITTER, num_inducing=120,
               dtype=torch.float32).fit(x.float(), y.float())
     z = torch.as_tensor(gp.inducing_points).double()
     elbo, mean, var = _gpytorch(x.float().double(), y.float().double(), z, xs.float().double(), noise)

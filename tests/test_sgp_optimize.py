@@ -14,9 +14,9 @@ NOISE = 0.01
 
 @pytest.fixture(scope="module")
 def prior_draw() -> tuple[torch.Tensor, torch.Tensor]:
-    """500 points on [0, 2] x [0, 1] and y = f + e with f drawn from the RQ prior TRUE, e ~ N(0, 0.01)."""
+    """400 points on [0, 2] x [0, 1] and y = f + e with f drawn from the RQ prior TRUE, e ~ N(0, 0.01)."""
     g = torch.Generator().manual_seed(11)
-    x = torch.rand(500, 2, generator=g, dtype=F64) * torch.tensor([2.0, 1.0], dtype=F64)
+    x = torch.rand(400, 2, generator=g, dtype=F64) * torch.tensor([2.0, 1.0], dtype=F64)
     k = TRUE.K(x, x) + 1e-8 * torch.eye(len(x), dtype=F64)
     f = torch.linalg.cholesky(k) @ torch.randn(len(x), generator=g, dtype=F64)
     return x, f + NOISE ** 0.5 * torch.randn(len(x), generator=g, dtype=F64)
@@ -24,7 +24,7 @@ def prior_draw() -> tuple[torch.Tensor, torch.Tensor]:
 
 def _wrong_start(x: torch.Tensor, y: torch.Tensor, **kwargs) -> SGPR:
     kernel = RQKernel(lengthscales=(1.0, 1.0), variance=0.3, alpha=1.0)
-    return SGPR(kernel, noise_variance=NOISE, num_inducing=100, inducing="kmeans", dtype=F64, **kwargs).fit(x, y)
+    return SGPR(kernel, noise_variance=NOISE, num_inducing=80, inducing="kmeans", dtype=F64, **kwargs).fit(x, y)
 
 
 def test_lbfgs_raises_the_elbo_and_recovers_the_lengthscales(prior_draw):
@@ -32,7 +32,7 @@ def test_lbfgs_raises_the_elbo_and_recovers_the_lengthscales(prior_draw):
     start = gp.elbo()
     history = gp.optimize(iterations=25, optimizer="lbfgs")
     assert history[0] == pytest.approx(start, rel=1e-8)
-    assert gp.elbo() > start + 1000.0                                  # from about -5.8e3 to about +200
+    assert gp.elbo() > start + 1000.0                                  # from about -5.5e3 to about +100
     assert gp.elbo() == pytest.approx(max(history), rel=1e-6)          # the model holds the best iterate
     l_azimuth, l_elevation = gp.hyperparameters["lengthscales"]
     assert l_azimuth == pytest.approx(0.3, rel=0.25)

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 FACTOR_DTYPE = torch.float64
 """dtype of the M x M algebra (Cholesky, Kuu^-1, P) and of the variance quadratic form, whatever the model dtype."""
 
-TRUNCATION = {torch.float32: 1e-6, torch.float64: 1e-16}
+TRUNCATION = {torch.float32: 1e-6, torch.float64: 1e-12}
 """Default `truncation` per dtype: kernel values below this fraction of s2 are taken as zero in Kuf and Kus."""
 
 
@@ -67,7 +67,7 @@ class SGPR:
         device, dtype   torch device ("cpu", "cuda", ...) and float32 / float64
         seed            k-means seed
         truncation      kernel values below truncation * s2 are taken as zero in Kuf and Ksu (None: 1e-6 for
-                        float32, under its own rounding; 1e-16 for float64; 0: every pair)
+                        float32, under its own rounding; 1e-12 for float64; 0: every pair)
         """
         if inducing not in INDUCING_METHODS:
             raise ValueError(f"inducing must be one of {', '.join(INDUCING_METHODS)}, not {inducing!r}")
