@@ -19,7 +19,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, load_config, with_changes
+from core.config import (
+    Config,
+    atomic_write_text,
+    config_from_dict,
+    config_to_yaml,
+    get_path,
+    iter_params,
+    load_config,
+    with_changes,
+)
 from core.errors import ConfigError, VGNavError
 from core.frame import Frame
 from core.pipeline import FrameResult, Pipeline
@@ -29,6 +38,7 @@ log = logging.getLogger(__name__)
 STATE_FILE = "session.json"
 CONFIG_FILE = "config.yaml"
 MAX_UNDO = 200
+SAVE_YIELD_S = 0.1   # an autosave waits at most this long for the run of the change it saves
 
 
 class Source(Protocol):
@@ -53,6 +63,34 @@ class Update:
 Listener = Callable[[Update], None]
 
 
+@dataclass(frozen=True)
+class FitReport:
+    """Outcome of an ELBO fit: the bound (nats) before and after, every iterate, the config changes it made."""
+
+    elbo_before: float
+    elbo_after: float
+    history: list[float]
+    changes: dict[str, float]     # dotted path -> fitted value (applied unless cancelled)
+    cancelled: bool
+    notes: list[str]              # values clipped to the config's ranges, what was not kept
+
+
+def _clip_to_ranges(values: dict[str, float]) -> tuple[dict[str, float], list[str]]:
+    """Values clipped into each parameter's allowed range (open bounds nudged inside), with a note per clip."""
+    specs = {spec.path: spec for spec in iter_params(Config())}
+    out, notes = {}, []
+    for path, value in values.items():
+        spec, clipped = specs[path], float(value)
+        if spec.ge is not None and (clipped < spec.ge or (spec.lower_open and clipped <= spec.ge)):
+            clipped = float(spec.ge) * (1 + 1e-6) + 1e-12 if spec.lower_open else float(spec.ge)
+        if spec.le is not None and (clipped > spec.le or (spec.upper_open and clipped >= spec.le)):
+            clipped = float(spec.le) * (1 - 1e-6) if spec.upper_open else float(spec.le)
+        if clipped != float(value):
+            notes.append(f"{path}: fitted {value:.4g} is outside {spec.range_text()}, kept {clipped:.4g}")
+        out[path] = clipped
+    return out, notes
+
+
 class Session:
     """Loaded frames, the current config, the pipeline cache, undo/redo and autosave; thread-safe."""
 
@@ -70,9 +108,12 @@ class Session:
         self._redo: list[Config] = []
         self._pipeline = Pipeline(self._config)
         self._listeners: list[Listener] = []
+        self._change_listeners: list[Callable[[int], None]] = []
+        self._save_lock = threading.Lock()
         self._generation = 0            # bumped by every change
         self._done_generation = 0       # the newest generation whose run finished (ok or error)
         self._published: tuple[Config, int] | None = None
+        self._saved: tuple[Config, dict[str, Any]] | None = None
         self.result: FrameResult | None = None
         self.error: str | None = None
         self.busy = False
@@ -116,6 +157,14 @@ class Session:
                 self._frames.popitem(last=False)
         return frame
 
+    def subscribe_changes(self, listener: Callable[[int], None]) -> Callable[[], None]:
+        """Call `listener(generation)` right after every change is scheduled (config, frame or source), from
+        the changing thread, before its result exists (for 'computing' badges and GUI sync); returns an
+        unsubscribe."""
+        with self._lock:
+            self._change_listeners.append(listener)
+        return lambda: self._change_listeners.remove(listener) if listener in self._change_listeners else None
+
     def subscribe(self, listener: Listener) -> Callable[[], None]:
         """Call `listener(update)` after every finished run (from the worker thread); returns an unsubscribe."""
         with self._lock:
@@ -128,20 +177,26 @@ class Session:
         if not isinstance(config, Config):
             raise ConfigError(f"expected a Config, got {type(config).__name__}")
         with self._lock:
-            if config == self._config:
-                return self._generation
-            if record:
-                self._undo.append(self._config)
-                del self._undo[:-MAX_UNDO]
-                self._redo.clear()
-            self._config = config
-            self._save()
-            return self._bump()
+            generation = self._set_config_locked(config, record)
+        self._save()
+        return generation
 
     def update(self, changes: dict[str, Any]) -> int:
         """Apply dotted-path changes, e.g. {"planner.k_nav": 0.7}; all or nothing (ConfigError names the field)."""
         with self._lock:
-            return self.set_config(with_changes(self._config, changes))
+            generation = self._set_config_locked(with_changes(self._config, changes), True)
+        self._save()
+        return generation
+
+    def _set_config_locked(self, config: Config, record: bool) -> int:
+        if config == self._config:
+            return self._generation
+        if record:
+            self._undo.append(self._config)
+            del self._undo[:-MAX_UNDO]
+            self._redo.clear()
+        self._config = config
+        return self._bump()
 
     def replace_config(self, data: dict[str, Any]) -> int:
         """Make a whole config dict current (validated; missing sections take defaults)."""
@@ -160,9 +215,9 @@ class Session:
                 return False
             self._redo.append(self._config)
             self._config = self._undo.pop()
-            self._save()
             self._bump()
-            return True
+        self._save()
+        return True
 
     def redo(self) -> bool:
         """Re-apply an undone change; False when there is nothing to redo."""
@@ -171,9 +226,9 @@ class Session:
                 return False
             self._undo.append(self._config)
             self._config = self._redo.pop()
-            self._save()
             self._bump()
-            return True
+        self._save()
+        return True
 
     @property
     def can_undo(self) -> bool:
@@ -188,12 +243,16 @@ class Session:
     def select_frame(self, index: int) -> int:
         """Make frame `index` current and schedule a recompute; IndexError names the valid range."""
         with self._lock:
-            count = len(self.source)
-            if not 0 <= index < count:
-                raise ConfigError(f"frame {index} is out of range: the source has frames 0 .. {count - 1}")
-            self._frame_index = int(index)
-            self._save()
-            return self._bump()
+            generation = self._select_frame_locked(index)
+        self._save()
+        return generation
+
+    def _select_frame_locked(self, index: int) -> int:
+        count = len(self.source)
+        if not 0 <= index < count:
+            raise ConfigError(f"frame {index} is out of range: the source has frames 0 .. {count - 1}")
+        self._frame_index = int(index)
+        return self._bump()
 
     def set_source(self, source: Source, *, name: str = "", frame_index: int = 0) -> int:
         """Replace the loaded source (a bag, a folder, the simulator) and select one of its frames."""
@@ -203,7 +262,9 @@ class Session:
             self.source, self.source_name = source, name
             self._frames.clear()
             self._pipeline.clear()
-            return self.select_frame(frame_index)
+            generation = self._select_frame_locked(frame_index)
+        self._save()
+        return generation
 
     # ------------------------------------------------------------------ runs
     def wait(self, generation: int | None = None, timeout: float = 30.0) -> Update:
@@ -222,6 +283,49 @@ class Session:
         """Compute synchronously on the caller's thread with a private pipeline (compare views, batch runs)."""
         frame = self.frame(self._frame_index if frame_index is None else frame_index)
         return Pipeline(config or self._config).run(frame)
+
+    def fit_g_hyperparameters(self, *, callback: Callable[[int, float], bool | None] | None = None) -> FitReport:
+        """Maximise the G-SGP's ELBO on the current frame with the `geometry.fit` settings, on the caller's thread.
+
+        `callback(iteration, elbo)` sees every iterate; returning False cancels. Unless cancelled, the fitted
+        kernel (clipped to the config's ranges) is applied as one undoable change. ELBO values in nats.
+        """
+        import torch
+
+        from core import geometry
+        from core.sgp import SGPR
+
+        with self._lock:
+            config, index = self._config, self._frame_index
+        frame = self.frame(index)
+        geo, fit = config.geometry, config.geometry.fit
+        occ = geometry.occupancy_surface(frame.lidar_points, geo, organized_shape=frame.meta.get("lidar_shape"))
+        gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing,
+                              device=config.engine.device, dtype=getattr(torch, config.engine.dtype),
+                              jitter=config.engine.jitter).fit(occ.inputs, occ.occupancy)
+        cancelled = [False]
+
+        def step(iteration: int, elbo: float) -> bool:
+            keep_going = callback is None or callback(iteration, elbo) is not False
+            cancelled[0] = not keep_going
+            return keep_going
+
+        history = gp.optimize(iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,
+                              fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise, callback=step)
+        hyper = gp.hyperparameters
+        fitted = {"geometry.kernel.lengthscale_azimuth_rad": hyper["lengthscales"][0],
+                  "geometry.kernel.lengthscale_elevation_rad": hyper["lengthscales"][1],
+                  "geometry.kernel.variance": hyper["variance"], "geometry.kernel.alpha": hyper["alpha"],
+                  "geometry.kernel.white_variance": hyper["white_variance"]}
+        if fit.fit_noise:
+            fitted["geometry.kernel.noise_variance"] = hyper["noise_variance"]
+        changes, notes = _clip_to_ranges(fitted)
+        if fit.fit_inducing:
+            notes.append("the fitted inducing points are not kept: the config holds only their count and rule")
+        if not cancelled[0]:
+            self.update(changes)
+        return FitReport(elbo_before=history[0], elbo_after=max(history), history=list(history),
+                         changes=changes, cancelled=cancelled[0], notes=notes)
 
     def close(self) -> None:
         """Stop the worker thread."""
@@ -275,11 +379,28 @@ class Session:
 
     # --------------------------------------------------------------- autosave
     def _save(self) -> None:
+        # Called after a change, outside the session lock, so the worker starts computing at once; the write
+        # waits up to SAVE_YIELD_S for that run and is done before the changing call returns (kill -9 safe).
+        # Writers queue on the save lock and each writes the state current when it gets there, so the last one
+        # to finish has written the newest state; a writer whose state is already on disk skips the write.
+        for listener in list(self._change_listeners):
+            try:
+                listener(self._generation)
+            except Exception:
+                log.exception("session change listener failed")
         if self.state_dir is None:
             return
-        atomic_write_text(self.state_dir / CONFIG_FILE, config_to_yaml(self._config))
-        state = {"source": self.source_name, "frame_index": self._frame_index}
-        atomic_write_text(self.state_dir / STATE_FILE, json.dumps(state, indent=2))
+        with self._lock:   # let a quick result go first: the dump and fsync would slow it down (GIL, disk)
+            generation = self._generation
+            self._wake.wait_for(lambda: self._done_generation >= generation or self._stop, SAVE_YIELD_S)
+        with self._save_lock:
+            with self._lock:
+                config, state = self._config, {"source": self.source_name, "frame_index": self._frame_index}
+            if (config, state) == self._saved:
+                return
+            atomic_write_text(self.state_dir / CONFIG_FILE, config_to_yaml(config))
+            atomic_write_text(self.state_dir / STATE_FILE, json.dumps(state, indent=2))
+            self._saved = (config, state)
 
 
 def restore_state(state_dir: str | Path) -> tuple[Config | None, dict[str, Any]]:
