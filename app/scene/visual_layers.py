@@ -1,0 +1,275 @@
+"""Camera-side layers (paper II-B, II-D): camera cloud by RGB and by navigability, N-SGP grid, D-SGP cloud,
+VG-LNPs by C_vg with their status, V-LNPs, and the camera frustum with its image."""
+
+from __future__ import annotations
+
+import numpy as np
+import viser.transforms as vtf
+
+from core.pipeline import FrameResult
+
+from . import surfaces
+from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, OUTSIDE_FOV_RGB, Scale, fitted_scale, legend_html
+from .geometry_layers import cost_scale
+from .layer import Layer, PointsNode, draw_grid
+from .markers import Markers
+
+NO_CAMERA = "unavailable: this frame has no camera"
+
+
+def _visual_missing(result: FrameResult, what: str) -> str | None:
+    if not result.frame.has_camera:
+        return NO_CAMERA
+    if getattr(result, what) is None:
+        return f"not computed in {result.mode_used}-Nav (choose VG or V)"
+    return None
+
+
+class CameraRgb(Layer):
+    """The organized camera cloud in the LiDAR frame, coloured by the RGB image (every 4th pixel)."""
+
+    key, title, path = "camera_rgb", "Camera cloud (RGB)", "/camera/rgb"
+    default_visible = False
+    STRIDE = 4
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.points = PointsNode(scene, f"{self.path}/points", point_shape="square")
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        return None if result.frame.has_camera else NO_CAMERA
+
+    def inputs(self, result: FrameResult) -> tuple:
+        return (result.frame, self.view.point_size)
+
+    def draw(self, result: FrameResult, previous) -> None:
+        frame = result.frame
+        cloud = frame.camera_cloud_in_lidar()[::self.STRIDE, ::self.STRIDE].reshape(-1, 3)
+        rgb = (frame.rgb[::self.STRIDE, ::self.STRIDE].reshape(-1, 3) if frame.rgb is not None
+               else np.full(cloud.shape, 160, np.uint8))
+        finite = np.all(np.isfinite(cloud), axis=1)
+        self.points.set(cloud[finite], rgb[finite], point_size=self.view.point_size * 0.8)
+
+    def clear(self) -> None:
+        self.points.hide()
+
+    def legend(self, result: FrameResult) -> str:
+        return legend_html(self.title, note="colour = camera RGB")
+
+
+class CameraNav(Layer):
+    """P_v: the camera points the visual SGPs use, coloured by their navigability iota (0 / 255)."""
+
+    key, title, path = "camera_nav", "Navigability cloud P_v", "/camera/nav"
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.points = PointsNode(scene, f"{self.path}/points")
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        return _visual_missing(result, "nav_values")
+
+    def inputs(self, result: FrameResult) -> tuple:
+        return (result.camera, result.nav_values, self.view.point_size)
+
+    def draw(self, result: FrameResult, previous) -> None:
+        colors = np.where((result.nav_values > 127)[:, None], NAVIGABLE_RGB, NON_NAVIGABLE_RGB).astype(np.uint8)
+        if previous is not None and previous[0] is result.camera:
+            self.points.recolor(colors)            # a class toggle: same points, new colours
+        else:
+            self.points.set(result.camera.points, colors, point_size=self.view.point_size * 1.2)
+
+    def clear(self) -> None:
+        self.points.hide()
+
+    def legend(self, result: FrameResult) -> str:
+        cam = result.camera
+        classes = ", ".join(result.config.visual.segmenter.navigable_classes) or "none"
+        return legend_html(self.title, swatches={"navigable (255)": NAVIGABLE_RGB, "not (0)": NON_NAVIGABLE_RGB},
+                           note=f"{cam.points.shape[0]:,} of {cam.n_valid:,} valid points; navigable classes: "
+                                f"{classes}")
+
+
+def _nav_scale() -> Scale:
+    return Scale("RdYlGn", 0.0, 255.0, low_text="not navigable", high_text="navigable")
+
+
+class NSgpGrid(Layer):
+    """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend."""
+
+    key, title, path = "n_sgp", "N-SGP navigability", "/camera/n_sgp"
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.points = PointsNode(scene, f"{self.path}/points", point_shape="square")
+        self.mesh = None
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        return _visual_missing(result, "n_grid")
+
+    def inputs(self, result: FrameResult) -> tuple:
+        return (result.n_grid, self.view.key())
+
+    def draw(self, result: FrameResult, previous) -> None:
+        grid = result.n_grid
+        projection = "sphere" if self.view.projection == "reconstructed" else self.view.projection
+        pos = surfaces.grid_positions(grid, projection=projection, radius=self.view.radii["n_sgp"], level="n_sgp")
+        self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, _nav_scale().colors(grid.mean.ravel()))
+
+    def clear(self) -> None:
+        self.points.hide()
+        if self.mesh is not None:
+            self.mesh.visible = False
+
+    def legend(self, result: FrameResult) -> str:
+        vis = result.config.visual
+        gp = result.n_gp
+        return legend_html(f"{self.title}: N-SGP mean", _nav_scale(), marks={"Omega_v_th": vis.nav_threshold},
+                           note=f"M = {gp.num_inducing} of n = {gp.num_data:,}; {result.n_grid.shape[0]} x "
+                                f"{result.n_grid.shape[1]} grid")
+
+
+class DSgpCloud(Layer):
+    """The D-SGP's predicted cloud on the visual grid, grey by variance (dark = certain, used for V-LNPs)."""
+
+    key, title, path = "d_sgp", "D-SGP depth cloud", "/camera/d_sgp"
+    default_visible = False
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.points = PointsNode(scene, f"{self.path}/points")
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        missing = _visual_missing(result, "d_grid")
+        if missing and result.frame.has_camera:
+            return "V-Nav or d_sgp_always only"
+        return missing
+
+    def inputs(self, result: FrameResult) -> tuple:
+        return (result.d_grid, self.view.point_size)
+
+    def draw(self, result: FrameResult, previous) -> None:
+        grid, vis = result.d_grid, result.config.visual
+        rng = np.clip(vis.rho_v_m - grid.mean, 0.0, vis.cloud_r_max_m).ravel()
+        points = grid.points()
+        pos = surfaces.place(points[:, 0], points[:, 1], projection="reconstructed", radius=0.0, level="n_sgp",
+                             rng=rng)
+        self.points.set(pos, _depth_scale(grid.var, vis.d_var_threshold).colors(grid.var.ravel()),
+                        point_size=self.view.point_size * 1.2)
+
+    def clear(self) -> None:
+        self.points.hide()
+
+    def legend(self, result: FrameResult) -> str:
+        vis = result.config.visual
+        return legend_html(f"{self.title}: variance", _depth_scale(result.d_grid.var, vis.d_var_threshold),
+                           marks={"V_d_th": vis.d_var_threshold}, note="certain where var < V_d_th")
+
+
+def _depth_scale(var: np.ndarray, threshold: float) -> Scale:
+    return fitted_scale("gray", var, low=0.0, high=max(float(np.nanmax(var)), threshold * 2), low_text="certain")
+
+
+STATUS_SHAPES = {"navigable": "sphere", "non-navigable": "cube", "outside-fov": "octahedron"}
+
+
+class _LnpStatusLayer(Layer):
+    """LNPs split by status (navigable / non-navigable / outside FoV) into three batches of marker shapes."""
+
+    attr = "vg_lnps"
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.batches = {status: Markers(scene, f"{self.path}/{status}", shape=shape, size=0.34)
+                        for status, shape in STATUS_SHAPES.items()}
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        return _visual_missing(result, self.attr)
+
+    def inputs(self, result: FrameResult) -> tuple:
+        return (getattr(result, self.attr),)
+
+    def draw(self, result: FrameResult, previous) -> None:
+        lnps = getattr(result, self.attr)
+        status = lnps.status
+        same = previous is not None and np.array_equal(previous[0].xyz_lidar, lnps.xyz_lidar) and \
+            np.array_equal(previous[0].status, status)
+        scale = cost_scale()
+        for name, batch in self.batches.items():
+            pick = status == name
+            colors = scale.colors(lnps.cost[pick])
+            if same:
+                batch.recolor(colors)              # only the costs changed: colours only
+            else:
+                batch.set(lnps.xyz_lidar[pick], colors)
+
+    def clear(self) -> None:
+        for batch in self.batches.values():
+            batch.hide()
+
+    def legend(self, result: FrameResult) -> str:
+        lnps = getattr(result, self.attr)
+        counts = {name: int((lnps.status == name).sum()) for name in STATUS_SHAPES}
+        k_nav = result.config.planner.k_nav
+        return legend_html(f"{self.title}: {len(lnps)} LNPs", cost_scale(), swatches={
+            f"sphere: navigable ({counts['navigable']})": NAVIGABLE_RGB,
+            f"cube: non-navigable ({counts['non-navigable']})": NON_NAVIGABLE_RGB,
+            f"octahedron: outside FoV ({counts['outside-fov']})": OUTSIDE_FOV_RGB},
+            note=self.rule.format(k_nav=k_nav, one_minus=1 - k_nav))
+
+
+class VgLnps(_LnpStatusLayer):
+    """VG-LNPs: the G-LNPs judged by the N-SGP, coloured by C_vg, shape by status."""
+
+    key, title, path = "vg_lnps", "VG-LNPs (C_vg)", "/lnp/vg"
+    attr = "vg_lnps"
+    rule = "C_vg = {one_minus:.2f} C_g navigable, 1 non-navigable, {k_nav:.2f} C_g outside the FoV"
+
+
+class VLnps(_LnpStatusLayer):
+    """V-LNPs (V-Nav): candidates from the D-SGP inside the FoV, coloured by C_v; no geometric check."""
+
+    key, title, path = "v_lnps", "V-LNPs (C_v)", "/lnp/v"
+    default_visible = False
+    attr = "v_lnps"
+    rule = "C_v = C_g if navigable, else 1 (k_nav {k_nav:.2f} unused)"
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        missing = _visual_missing(result, "v_lnps")
+        return "computed in V-Nav only" if missing and result.frame.has_camera else missing
+
+
+class CameraView(Layer):
+    """The camera's frustum at its mount, with the RGB image on it."""
+
+    key, title, path = "camera_view", "Camera frustum and image", "/camera/view"
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.frustum = None
+
+    def unavailable(self, result: FrameResult) -> str | None:
+        return None if result.frame.has_camera else NO_CAMERA
+
+    def inputs(self, result: FrameResult) -> tuple:
+        return (result.frame,)
+
+    def draw(self, result: FrameResult, previous) -> None:
+        frame = result.frame
+        height, width = frame.image_size
+        fy = frame.intrinsics[1, 1] if frame.intrinsics is not None else height
+        fov = 2.0 * np.arctan2(height / 2.0, fy)
+        T = frame.T_lidar_camera
+        image = frame.rgb[::2, ::2] if frame.rgb is not None else None
+        self.frustum = self.scene.add_camera_frustum(
+            f"{self.path}/frustum", fov=float(fov), aspect=width / height, scale=0.6, image=image, format="jpeg",
+            jpeg_quality=80, wxyz=vtf.SO3.from_matrix(T[:3, :3]).wxyz, position=T[:3, 3], color=(40, 40, 40),
+            thickness=0.01)
+
+    def clear(self) -> None:
+        if self.frustum is not None:
+            self.frustum.visible = False
+
+    def legend(self, result: FrameResult) -> str:
+        fov = result.config.visual.fov_half_azimuth_rad
+        return legend_html(self.title, note=f"LNPs with |a| < {fov:.2f} rad are judged by the camera")

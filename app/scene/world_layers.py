@@ -1,0 +1,79 @@
+"""The simulated world in the scene (live simulation): terrain coloured by slope, mud patches, trunks, the
+start and goal, and the robot's trajectory so far (world frame, under /world)."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+import viser
+
+from .colors import Scale
+
+TERRAIN_CELL_M = 0.5
+MUD_RGB = (120, 80, 45)
+TRAJECTORY_RGB = (20, 120, 255)
+
+
+def terrain_mesh(world, *, cell_m: float = TERRAIN_CELL_M, high_slope_deg: float = 15.0) -> trimesh.Trimesh:
+    """The world's height field on a regular grid (m), vertex-coloured by slope: green flat, red above the
+    high-slope limit."""
+    x0, x1, y0, y1 = world.bounds
+    xs, ys = np.arange(x0, x1 + cell_m / 2, cell_m), np.arange(y0, y1 + cell_m / 2, cell_m)
+    xx, yy = np.meshgrid(xs, ys)
+    zz = world.height(xx, yy)
+    slope = world.slope_deg(xx, yy)
+    colors = Scale("cost", 0.0, 2.0 * high_slope_deg).colors(slope.ravel())
+    rows, cols = xx.shape
+    r, c = np.meshgrid(np.arange(rows - 1), np.arange(cols - 1), indexing="ij")
+    a = (r * cols + c).ravel()
+    faces = np.concatenate([np.stack([a, a + 1, a + cols + 1], 1), np.stack([a, a + cols + 1, a + cols], 1)])
+    rgba = np.concatenate([colors, np.full((colors.shape[0], 1), 255, np.uint8)], axis=1)
+    vertices = np.stack([xx.ravel(), yy.ravel(), zz.ravel()], axis=1)
+    return trimesh.Trimesh(vertices=vertices, faces=faces, vertex_colors=rgba, process=False)
+
+
+class WorldLayer:
+    """Terrain, mud, trunks, start, goal and trajectory of a simulated world."""
+
+    def __init__(self, scene: viser.SceneApi, world, *, high_slope_deg: float) -> None:
+        self.scene, self.world = scene, world
+        self.node = scene.add_frame("/world/sim", show_axes=False)
+        scene.add_mesh_trimesh("/world/sim/terrain", terrain_mesh(world, high_slope_deg=high_slope_deg),
+                               cast_shadow=False, receive_shadow=False)
+        corners = world.mud_corners()
+        z = world.spec.mud.surface_height_m + 0.02
+        vertices = np.concatenate([np.column_stack([quad, np.full(4, z)]) for quad in corners]).astype(np.float32)
+        faces = np.concatenate([np.array([[0, 1, 2], [0, 2, 3]]) + 4 * i for i in range(len(corners))])
+        scene.add_mesh_simple("/world/sim/mud", vertices, faces.astype(np.uint32), color=MUD_RGB, side="double",
+                              cast_shadow=False, receive_shadow=False)
+        radius = world.spec.trees.radius_m
+        trunk = trimesh.creation.cylinder(radius=radius, height=4.0)
+        positions = np.column_stack([world.trunk_centers, world.trunk_base_z + 2.0]).astype(np.float32)
+        count = len(positions)
+        scene.add_batched_meshes_simple("/world/sim/trunks", np.asarray(trunk.vertices, np.float32),
+                                        np.asarray(trunk.faces, np.uint32),
+                                        batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)),
+                                        batched_positions=positions, batched_colors=(90, 60, 40), cast_shadow=False,
+                                        receive_shadow=False)
+        self.trajectory = None
+        self.start = scene.add_icosphere("/world/sim/start", radius=0.3, color=(40, 40, 220), cast_shadow=False)
+
+    def show_start(self, x: float, y: float) -> None:
+        """Mark the start (world x, y m)."""
+        self.start.position = (x, y, float(self.world.height(x, y)) + 0.3)
+
+    def show_trajectory(self, xy: np.ndarray) -> None:
+        """Draw the path driven so far ((n, 2) world m)."""
+        if len(xy) < 2:
+            if self.trajectory is not None:
+                self.trajectory.visible = False
+            return
+        z = self.world.height(xy[:, 0], xy[:, 1]) + 0.08
+        points = np.column_stack([xy, z]).astype(np.float32)
+        segments = np.stack([points[:-1], points[1:]], axis=1)
+        if self.trajectory is None:
+            self.trajectory = self.scene.add_line_segments("/world/sim/trajectory", segments, TRAJECTORY_RGB,
+                                                           thickness=0.08)
+        else:
+            self.trajectory.points = segments
+            self.trajectory.visible = True
