@@ -1,0 +1,87 @@
+"""`vgnav serve`: open the live 3D workbench in a browser on a source, the shipped sample, or the simulator."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import threading
+from pathlib import Path
+
+
+def default_state_dir() -> Path:
+    """Where the session autosaves its config and state unless --state-dir says otherwise."""
+    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
+    return Path(base) / "vgnav" / "workbench"
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `serve` command."""
+    parser = subparsers.add_parser(
+        "serve", help="open the live 3D workbench in a browser",
+        description="Serve the workbench: a viser 3D scene of every intermediate of the method and a GUI built "
+                    "from the config model. The config and the current frame are autosaved to the state directory "
+                    "and restored on the next start. Binds 127.0.0.1 unless --host says otherwise.")
+    parser.add_argument("source", nargs="?", default=None, metavar="SOURCE",
+                        help="a bag (.bag, ROS 2 folder, .mcap), a frame folder, one file, or 'sample' (default: "
+                             "the autosaved source, else the shipped sample)")
+    parser.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; 0.0.0.0 = all)")
+    parser.add_argument("--port", type=int, default=8080,
+                        help="port to try first (default 8080; the next free one is used and printed)")
+    parser.add_argument("--config", metavar="FILE", help="config YAML to start from (instead of the autosaved one)")
+    parser.add_argument("--sim", metavar="SCENARIO", help="drive the simulator live instead of a source "
+                                                          "(e.g. paper_hsg)")
+    parser.add_argument("--state-dir", metavar="DIR", help=f"autosave directory (default {default_state_dir()})")
+    parser.set_defaults(func=run)
+
+
+def build_session(args: argparse.Namespace):
+    """The Session the command serves: config and frame from --config / the autosave, source from the args."""
+    from app.session import Session, restore_state
+    from app.workbench import open_path
+    from core.config import load_config
+
+    state_dir = Path(args.state_dir) if args.state_dir else default_state_dir()
+    saved_config, state = restore_state(state_dir)
+    config = load_config(args.config) if args.config else saved_config
+    if args.sim:
+        from app.livesim import LiveSource
+
+        source, name = LiveSource.start(args.sim, config), f"sim:{args.sim}"
+        return Session(source, source_name=name, config=config, state_dir=state_dir), state_dir
+    path = args.source or _saved_source(state) or "sample"
+    source, name = open_path(path, config)
+    index = int(state.get("frame_index", 0)) if state.get("source") == name else 0
+    index = index if 0 <= index < len(source) else 0
+    return Session(source, source_name=name, config=config, state_dir=state_dir, frame_index=index), state_dir
+
+
+def _saved_source(state: dict) -> str | None:
+    saved = state.get("source")
+    if saved == "sample" or (isinstance(saved, str) and Path(saved).exists()):
+        return saved
+    return None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve until interrupted; prints the URL with the port really bound."""
+    import torch
+
+    from app.workbench import start_workbench
+
+    torch.set_flush_denormal(True)
+    session, state_dir = build_session(args)
+    servers = [start_workbench(session, host=args.host, port=args.port, state_dir=state_dir)]
+    if args.sim:
+        from app.livesim import attach_live_sim
+
+        attach_live_sim(servers[0].workbench, args.sim)
+    print(f"VG-Nav Workbench: {servers[0].url}  (source: {session.source_name}; state: {state_dir})", flush=True)
+    try:
+        threading.Event().wait()
+    finally:
+        for server in servers:
+            server.stop()
+        session.close()
+        print("vgnav serve: stopped", file=sys.stderr)
+    return 0

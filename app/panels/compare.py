@@ -1,0 +1,114 @@
+"""The compare panel: run the current frame and config under G-Nav, V-Nav and VG-Nav (one cached pipeline per
+mode, on a thread of its own) and show the three side by side, with a table of what each chose."""
+
+from __future__ import annotations
+
+import logging
+import threading
+from collections.abc import Callable
+
+import viser
+
+from core.config import with_changes
+from core.errors import VGNavError
+from core.pipeline import FrameResult, Pipeline
+
+from ..scene.compare import MODES, CompareView
+from ..session import Session
+
+log = logging.getLogger(__name__)
+
+
+def compare_table(results: dict[str, FrameResult]) -> str:
+    """A markdown table: per mode the selection, its status, the command and the wall time."""
+    rows = ["| mode | selected | status | v (m/s) | w (rad/s) | ms |", "|---|---|---|---|---|---|"]
+    for mode in MODES:
+        result = results.get(mode)
+        if result is None:
+            continue
+        sel, cmd = result.selected, result.command
+        status = "-"
+        if sel is not None and sel.kind == "lnp" and result.lnps is not None and result.lnps.kind != "G":
+            status = str(result.lnps.status[sel.index])
+        where = "none" if sel is None else (f"{sel.kind} a*={sel.azimuth:+.2f}" if sel.kind in ("lnp", "goal")
+                                            else sel.kind)
+        ran = mode if result.mode_used == mode else f"{mode} (ran {result.mode_used})"
+        rows.append(f"| {ran} | {where} | {status} | {cmd.v:.2f} | {cmd.w:+.2f} | {result.total_ms:.0f} |")
+    return "\n".join(rows)
+
+
+class ComparePanel:
+    """Toggle, table and the background runs of the three modes."""
+
+    def __init__(self, gui: viser.GuiApi, session: Session, scene: viser.SceneApi, *,
+                 hide_main: Callable[[bool], None], on_error: Callable[[str], None]) -> None:
+        self.session, self._hide_main, self._on_error = session, hide_main, on_error
+        self.view = CompareView(scene)
+        self.toggle = gui.add_checkbox("Compare G / V / VG side by side", False,
+                                       hint="Run this frame under the three modes and show them next to each other "
+                                            "(V-Nav left, G-Nav middle, VG-Nav right).")
+        self.table = gui.add_markdown("")
+        self._pipelines = {mode: Pipeline() for mode in MODES}
+        self._wake = threading.Condition()
+        self._dirty = self._busy = self._stop = False
+        self.results: dict[str, FrameResult] = {}
+        self._thread = threading.Thread(target=self._run, name="vgnav-compare", daemon=True)
+        self._thread.start()
+
+        @self.toggle.on_update
+        def _(event: viser.GuiEvent) -> None:
+            self.view.visible = self.toggle.value
+            self._hide_main(self.toggle.value)
+            if self.toggle.value:
+                self.refresh()
+
+    def refresh(self) -> None:
+        """Recompute the three modes for the session's current frame and config (newest request wins)."""
+        if not self.toggle.value:
+            return
+        with self._wake:
+            self._dirty = True
+            self._wake.notify_all()
+
+    def wait_idle(self, timeout: float = 60.0) -> bool:
+        """Block until no comparison is pending (tests)."""
+        with self._wake:
+            return self._wake.wait_for(lambda: not self._dirty and not self._busy, timeout)
+
+    def _run(self) -> None:
+        while True:
+            with self._wake:
+                self._wake.wait_for(lambda: self._dirty or self._stop)
+                if self._stop:
+                    return
+                self._dirty, self._busy = False, True
+            try:
+                self._compare()
+            finally:
+                with self._wake:
+                    self._busy = False
+                    self._wake.notify_all()
+
+    def _compare(self) -> None:
+        config, index = self.session.config, self.session.frame_index
+        try:
+            frame = self.session.frame(index)
+            results = {mode: self._pipelines[mode].run(frame, with_changes(config, {"planner.mode": mode}))
+                       for mode in MODES}
+        except VGNavError as exc:
+            self._on_error(f"compare: {exc}")
+            return
+        except Exception as exc:
+            log.exception("compare failed")
+            self._on_error(f"compare: internal error: {type(exc).__name__}: {exc}")
+            return
+        self.results = results
+        self.view.draw(results)
+        self.table.content = compare_table(results)
+
+    def close(self) -> None:
+        """Stop the thread."""
+        with self._wake:
+            self._stop = True
+            self._wake.notify_all()
+        self._thread.join(timeout=5)

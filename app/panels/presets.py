@@ -1,0 +1,152 @@
+"""Undo / redo, presets (save, load, upload), the diff against the reference defaults, resetting one field or
+all, and downloads: our config YAML and the robot parameter files."""
+
+from __future__ import annotations
+
+import html
+import re
+from collections.abc import Callable
+from pathlib import Path
+
+import viser
+
+from core.config import Config, config_to_yaml, load_config, save_config
+from core.errors import VGNavError
+
+from ..session import Session
+from .params import flatten
+
+ROBOT_FORMATS = {"ROS 1 vg_nav.yaml": ("ros1", "vg_nav.yaml"), "ROS 2 parameters": ("ros2", "vg_nav_ros2.yaml"),
+                 "dynamic_reconfigure (segmenter)": ("reconfigure", "segmenter_reconfigure.yaml"),
+                 "our config YAML": ("config", "vgnav_config.yaml")}
+NO_PRESET = "(none saved)"
+DEFAULTS = flatten(Config().model_dump())
+
+
+class PresetsPanel:
+    """Config history and files."""
+
+    def __init__(self, gui: viser.GuiApi, session: Session, *, preset_dir: Path | None,
+                 on_error: Callable[[str], None]) -> None:
+        self.session, self.preset_dir, self._on_error = session, preset_dir, on_error
+        self._shown: Config | None = None
+        history = gui.add_button_group("History", ("undo", "redo", "reset all"))
+        self.preset_name = gui.add_text("Preset name", "my-robot", hint="Letters, digits, - and _.")
+        save = gui.add_button("Save preset", icon=viser.Icon.DEVICE_FLOPPY, disabled=preset_dir is None)
+        self.presets = gui.add_dropdown("Preset", self._preset_names())
+        load = gui.add_button("Load preset", icon=viser.Icon.FOLDER_OPEN, disabled=preset_dir is None)
+        upload = gui.add_upload_button("Load a config file", icon=viser.Icon.UPLOAD, mime_type=".yaml,.yml,.json",
+                                       hint="Our config YAML or a robot file (ROS 1 / ROS 2 / dynamic_reconfigure).")
+        self.diff = gui.add_html("")
+        self.field = gui.add_dropdown("Changed parameter", ("(none)",))
+        reset_field = gui.add_button("Reset this parameter", icon=viser.Icon.ARROW_BACK_UP)
+        self.format = gui.add_dropdown("Download as", tuple(ROBOT_FORMATS), initial_value="our config YAML")
+        download = gui.add_button("Download config", icon=viser.Icon.DOWNLOAD)
+
+        @history.on_click
+        def _(event: viser.GuiEvent) -> None:
+            choice = history.value
+            if choice == "undo":
+                session.undo()
+            elif choice == "redo":
+                session.redo()
+            else:
+                session.reset()
+
+        @save.on_click
+        def _(event: viser.GuiEvent) -> None:
+            self.save(self.preset_name.value)
+
+        @load.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if self.presets.value != NO_PRESET:
+                self.load(self.presets.value)
+
+        @upload.on_upload
+        def _(event: viser.GuiEvent) -> None:
+            self.load_text(upload.value.content, upload.value.name)
+
+        @reset_field.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if self.field.value != "(none)":
+                self._guard(lambda: session.reset(self.field.value.split(" ", 1)[0]))
+
+        @download.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if event.client is not None:
+                name, text = self.export(self.format.value)
+                event.client.send_file_download(name, text.encode())
+
+    def _guard(self, action: Callable[[], object]) -> bool:
+        try:
+            action()
+        except VGNavError as exc:
+            self._on_error(str(exc))
+            return False
+        self._on_error("")
+        return True
+
+    # ---------------------------------------------------------------- presets
+    def _preset_names(self) -> tuple[str, ...]:
+        if self.preset_dir is None or not self.preset_dir.is_dir():
+            return (NO_PRESET,)
+        names = sorted(p.stem for p in self.preset_dir.glob("*.yaml"))
+        return tuple(names) or (NO_PRESET,)
+
+    def save(self, name: str) -> None:
+        """Save the current config as preset `name` (state_dir/presets/NAME.yaml, atomic)."""
+        if self.preset_dir is None:
+            return
+        if not re.fullmatch(r"[A-Za-z0-9_-]{1,64}", name):
+            self._on_error(f"preset name {name!r}: use 1-64 letters, digits, - or _")
+            return
+        save_config(self.session.config, self.preset_dir / f"{name}.yaml")
+        self.presets.options = self._preset_names()
+        self.presets.value = name
+        self._on_error("")
+
+    def load(self, name: str) -> None:
+        """Make preset `name` the current config (undoable)."""
+        self._guard(lambda: self.session.set_config(load_config(self.preset_dir / f"{name}.yaml")))
+
+    def load_text(self, content: bytes, name: str) -> None:
+        """Apply an uploaded config or robot file; nothing changes when it does not validate."""
+        from core.export import import_config
+
+        try:
+            text = content.decode("utf-8")
+        except UnicodeDecodeError:
+            self._on_error(f"{name}: not a text file (not UTF-8)")
+            return
+        self._guard(lambda: self.session.set_config(import_config(text, base=self.session.config,
+                                                                  source=name).config))
+
+    def export(self, label: str) -> tuple[str, str]:
+        """(file name, text) of the current config in the format named `label`."""
+        from core.export import export_config
+
+        fmt, filename = ROBOT_FORMATS[label]
+        if fmt == "config":
+            return filename, config_to_yaml(self.session.config)
+        return filename, export_config(self.session.config, fmt).text
+
+    # ------------------------------------------------------------------- sync
+    def show(self, config: Config) -> None:
+        """Show the diff against the defaults and offer its fields for reset (when the config changed)."""
+        if config is self._shown:
+            return
+        self._shown = config
+        current = flatten(config.model_dump())
+        diff = {path: (DEFAULTS[path], value) for path, value in current.items() if DEFAULTS.get(path) != value}
+        if not diff:
+            self.diff.content = '<div data-testid="diff" style="font-size:0.75em;color:#777">All parameters at ' \
+                                'the reference defaults.</div>'
+        else:
+            rows = "".join(f"<tr><td>{html.escape(path)}</td><td>{html.escape(repr(old))}</td>"
+                           f"<td><b>{html.escape(repr(new))}</b></td></tr>" for path, (old, new) in diff.items())
+            self.diff.content = (f'<table data-testid="diff" style="font-size:0.72em;width:100%"><tr>'
+                                 f'<th align="left">changed</th><th align="left">default</th>'
+                                 f'<th align="left">now</th></tr>{rows}</table>')
+        options = tuple(f"{path} = {new!r}" for path, (_, new) in diff.items()) or ("(none)",)
+        if tuple(self.field.options) != options:
+            self.field.options = options

@@ -1,0 +1,165 @@
+"""The live workbench: one viser server showing one Session, its scene and its panels.
+
+    handle = start_workbench(session, host="127.0.0.1", port=8080)
+    print(handle.url)            # the port viser really got (it moves on silently when one is busy)
+    handle.stop()
+
+Every finished run of the session is drawn in one atomic group of messages (the layers that changed, the
+status, legends and timings), from the session's worker thread, so results are shown in order and a stale
+one never overwrites a newer one. viser's share-URL feature (a public tunnel through a third-party server) is
+switched off: its button is hidden and a client's request for it is answered with a notice, nothing else.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import viser
+from viser import _messages
+
+from core.errors import VGNavError
+
+from .panels import Panels
+from .scene import WorkbenchScene
+from .session import Session, Update
+
+log = logging.getLogger(__name__)
+
+TITLE = "VG-Nav Workbench"
+
+
+def disable_share_url(server: viser.ViserServer) -> None:
+    """Make viser's share-URL (public tunnel) unreachable: hide the button, answer requests with a notice."""
+    ws = server._websock_server
+    for message_cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
+        if message_cls in ws._incoming_handlers:
+            ws.unregister_handler(message_cls)
+
+    def refuse(client_id: int, message: Any) -> None:
+        log.warning("client %s asked for a share URL: refused (the workbench never opens public tunnels)",
+                    client_id)
+        client = server.get_clients().get(client_id)
+        if client is not None:
+            client.add_notification("Sharing is disabled", "The workbench does not open public share links; "
+                                    "save an HTML snapshot instead (Tools).", auto_close_seconds=6.0)
+
+    ws.register_handler(_messages.ShareUrlRequest, refuse)
+
+    def no_tunnel(*args: Any, **kwargs: Any) -> None:
+        log.warning("request_share_url() called: refused")
+        return None
+
+    server.request_share_url = no_tunnel   # type: ignore[method-assign]
+
+
+def open_path(path: str, config=None) -> tuple[Any, str]:
+    """Open a source path (or 'sample') as (source, its resolved path); SourceError when it cannot be read."""
+    from core.io import open_source
+
+    source = open_source(path, config=config, progress=False)
+    return source, (path if path == "sample" else str(Path(path).expanduser().resolve()))
+
+
+@dataclass
+class Workbench:
+    """Session + server + scene + panels, wired."""
+
+    session: Session
+    server: viser.ViserServer
+    state_dir: Path | None = None
+    scene: WorkbenchScene = field(init=False)
+    panels: Panels = field(init=False)
+    draws: int = 0                          # results drawn (for tests)
+    last_sent: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self._lock = threading.Lock()
+        self._closers: list = []
+        self.server.gui.configure_theme(control_layout="fixed", control_width="large", show_share_button=False,
+                                        brand_color=(46, 110, 180))
+        self.server.gui.set_panel_label(TITLE)
+        self.server.scene.configure_environment_map(None)
+        self.scene = WorkbenchScene(self.server, on_goal_moved=self._goal_moved, on_pick=self._picked)
+        self.panels = Panels(self.server, self.session, self.scene, state_dir=self.state_dir,
+                             open_source=lambda path: open_path(path, self.session.config))
+        self._unsubscribe = [self.session.subscribe(self._on_update),
+                             self.session.subscribe_changes(self.panels.pending)]
+        if self.session.result is not None:
+            self._on_update(Update(self.session.generation, self.session.result, self.session.error, True, True))
+
+    def _on_update(self, update: Update) -> None:
+        with self._lock:
+            try:
+                with self.server.atomic():
+                    sent = self.scene.draw(update.result) if update.result is not None else []
+                    self.panels.show(update, sent)
+                self.last_sent = sent
+                self.server.flush()          # send now rather than at the next message window
+                self.draws += 1
+                self.panels.drawn(update)
+            except Exception:
+                log.exception("drawing result %s failed", update.generation)
+
+    def _goal_moved(self, x: float, y: float) -> None:
+        try:
+            self.session.update({"planner.goal_x_m": round(x, 2), "planner.goal_y_m": round(y, 2),
+                                 "planner.use_frame_goal": False})
+        except VGNavError as exc:
+            self.panels.show_error(str(exc))
+
+    def _picked(self, text: str, client: viser.ClientHandle | None) -> None:
+        self.panels.layers.show_pick(text)
+
+    def on_close(self, callback) -> None:
+        """Call `callback()` when the workbench closes (attached drivers such as the live simulation)."""
+        self._closers.append(callback)
+
+    def close(self) -> None:
+        """Detach from the session and stop the panels' threads and attached drivers."""
+        for unsubscribe in self._unsubscribe:
+            unsubscribe()
+        for closer in self._closers:
+            closer()
+        self.panels.close()
+
+
+@dataclass
+class WorkbenchHandle:
+    """A running workbench: its URL and port (the one viser really bound), and stop()."""
+
+    workbench: Workbench
+    host: str
+
+    @property
+    def server(self) -> viser.ViserServer:
+        """The viser server."""
+        return self.workbench.server
+
+    @property
+    def port(self) -> int:
+        """The port viser bound (not necessarily the one asked for)."""
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        """http://HOST:PORT of the workbench."""
+        return f"http://{self.host}:{self.port}"
+
+    def stop(self) -> None:
+        """Stop the server and the workbench's threads (the session stays open)."""
+        self.workbench.close()
+        self.server.stop()
+
+
+def start_workbench(session: Session, *, host: str = "127.0.0.1", port: int = 8080,
+                    state_dir: str | Path | None = None) -> WorkbenchHandle:
+    """Serve `session` in a browser at http://host:port (127.0.0.1 unless told otherwise)."""
+    server = viser.ViserServer(host=host, port=port, label=TITLE, verbose=False)
+    disable_share_url(server)
+    directory = Path(state_dir) if state_dir is not None else session.state_dir
+    workbench = Workbench(session, server, state_dir=directory)
+    return WorkbenchHandle(workbench, host)
