@@ -109,6 +109,11 @@ class CrossCovariance:
         inverse[order] = torch.arange(len(order), device=order.device)
         return mean[inverse], None if var is None else kss - var[inverse]
 
+    def windows(self, x: Tensor) -> tuple[Tensor, list[tuple[slice, slice]]]:
+        """The order sorting x [N, D] and, per block of sorted rows, its window of sorted inducing points."""
+        u, order = self._sorted(x)
+        return order, [(rows, cols) for rows, cols, _ in self._plan(u).blocks]
+
     # ------------------------------------------------------------- internals
     def _sorted(self, x: Tensor) -> tuple[Tensor, Tensor]:
         u = x * self.scale  # [N, D]

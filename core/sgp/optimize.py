@@ -2,8 +2,10 @@
 
 Positive parameters are optimised as their logarithms: theta = log(l_1..l_D, s2, alpha, white, noise).
 The white term is fitted only when it starts positive; noise only with `fit_noise`, Z only with
-`fit_inducing`. The objective is the dense bound of `bound.py` in float64 with autograd (no truncation);
-each iterate's ELBO is recorded and the best one is kept, so the result is never worse than the start.
+`fit_inducing`. The objective is the bound of `bound.py` in float64 with autograd, its Kuf blocks taken over
+the same azimuth-local windows as the fit (planned at each evaluation's hyperparameters, the model's
+truncation); each iterate's ELBO is recorded and the best one is kept, so the result is never worse than the
+start.
 
 L-BFGS takes its step length from a strong-Wolfe line search started at the quasi-Newton step (torch's lr = 1);
 `learning_rate` is Adam's step size in log-parameter units (0.05 changes a parameter by about 5 % a step).
@@ -21,6 +23,7 @@ from torch import Tensor
 
 from ..errors import EngineError
 from . import bound
+from .blocks import CrossCovariance
 from .kernel import RQKernel, rq
 
 if TYPE_CHECKING:
@@ -69,6 +72,7 @@ class _Objective:
                                   requires_grad=True)
         self.z = gp._z.to(dt).clone().requires_grad_(fit_inducing)
         self.d = kernel.input_dim
+        self.tol = gp.truncation
 
     @property
     def parameters(self) -> list[Tensor]:
@@ -85,12 +89,22 @@ class _Objective:
     def elbo(self) -> Tensor:
         """The collapsed ELBO at the current parameters (raises EngineError where Kuu is not PD)."""
         lengthscales, variance, alpha, white, noise = self._values()
-        z = self.z
+        plan = CrossCovariance(RQKernel(tuple(lengthscales.detach().tolist()), float(variance.detach()),
+                                        float(alpha.detach())), self.z.detach(), tol=self.tol)
+        z = self.z[plan.order]  # [M, D] sorted along the plan's axis
+        m = len(z)
         kuu = rq(z, z, lengthscales, variance, alpha) + (white + self.jitter * variance) * torch.eye(
-            len(z), dtype=z.dtype, device=z.device)  # [M, M]
-        kuf = rq(z, self.x, lengthscales, variance, alpha)  # [M, N]
-        stats = bound.DataStats(n=len(self.x), yy=(self.y * self.y).sum(), trace_kff=len(self.x) * (variance + white),
-                                kuf_y=kuf @ self.y, kuf_kfu=kuf @ kuf.T)
+            m, dtype=z.dtype, device=z.device)  # [M, M]
+        order, windows = plan.windows(self.x)
+        x, y = self.x[order], self.y[order]
+        kuf_kfu = z.new_zeros(m, m)  # [M, M]
+        kuf_y = z.new_zeros(m)  # [M]
+        for rows, cols in windows:
+            kb = rq(x[rows], z[cols], lengthscales, variance, alpha)  # [c, m_w] rows of Kfu
+            kuf_kfu[cols, cols] += kb.T @ kb
+            kuf_y[cols] += kb.T @ y[rows]
+        stats = bound.DataStats(n=len(x), yy=(y * y).sum(), trace_kff=len(x) * (variance + white),
+                                kuf_y=kuf_y, kuf_kfu=kuf_kfu)
         return bound.elbo(stats, bound.factorize(kuu, stats, noise))
 
     def state(self) -> _State:
