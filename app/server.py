@@ -23,6 +23,8 @@ from typing import Any
 
 import uvicorn
 
+from core.errors import VGNavError
+
 from .api import create_app
 from .api_upload import DEFAULT_UPLOAD_LIMIT
 from .session import Session
@@ -67,13 +69,20 @@ class ServerHandle:
             self.scene.stop()
 
 
-def _bind(host: str, port: int) -> socket.socket:
+def _bind(host: str, port: int, *, tries: int = 100) -> socket.socket:
+    """A socket bound to host:port, or to the next free port above it (port 0: any free port)."""
     family = socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-    sock.bind((host.strip("[]"), port))
-    sock.set_inheritable(True)
-    return sock
+    for candidate in [0] if port == 0 else range(port, min(port + tries, 65536)):
+        sock = socket.socket(family, socket.SOCK_STREAM)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind((host.strip("[]"), candidate))
+            sock.listen(2048)                      # listening now: a second server cannot bind it too
+        except OSError:
+            sock.close()
+            continue
+        return sock
+    raise VGNavError(f"no free port on {host} from {port} to {port + tries - 1}")
 
 
 def _start_scene(session: Session, state_dir: str | Path | None) -> Any:
@@ -87,7 +96,7 @@ def _prepare(session: Session, *, host: str, port: int, token: str | None, data_
              ) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
     if not is_loopback(host) and not token:
         token = secrets.token_urlsafe(24)
-    sock = _bind(host, port)                            # before viser starts: a busy port fails fast
+    sock = _bind(host, port)                            # before viser starts: a busy range fails fast
     scene_handle = _start_scene(session, state_dir) if scene else None
     app = create_app(session, token=token, data_dir=data_dir, cors_origins=cors_origins,
                      upload_limit_bytes=upload_limit_bytes,
@@ -106,7 +115,9 @@ def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080,
                  data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
                  upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
                  state_dir: str | Path | None = None) -> ServerHandle:
-    """Start the servers in a background thread (port 0 picks a free one); returns once they accept.
+    """Start the servers in a background thread; returns once they accept.
+
+    A busy `port` moves on to the next free one (handle.port says which); 0 picks any free port.
 
     `scene=False` serves the API and dashboard without the viser scene; `state_dir` goes to the workbench."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,

@@ -57,11 +57,12 @@ def local_addresses() -> list[str]:
 
 @contextmanager
 def running(session: Session, **options) -> Iterator:
-    """app.server.start_server(session, port=0, scene=False unless given, ...) for the duration of a block."""
+    """app.server.start_server(session, port=0 and scene=False unless given, ...) for the duration of a block."""
     from app.server import start_server
 
     options.setdefault("scene", False)
-    handle = start_server(session, port=0, **options)
+    options.setdefault("port", 0)
+    handle = start_server(session, **options)
     try:
         yield handle
     finally:

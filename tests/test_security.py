@@ -142,6 +142,20 @@ def test_default_server_listens_on_loopback_only(session, tmp_path: Path) -> Non
                     pass
 
 
+def test_exposure_rules_and_busy_ports(session, tmp_path: Path) -> None:
+    from app.server import is_loopback
+
+    assert [is_loopback(h) for h in ("127.0.0.1", "127.1.2.3", "::1", "localhost", "0.0.0.0", "::", "10.0.0.5",
+                                     "myhost")] == [True, True, True, True, False, False, False, False]
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    with running(session, port=port, data_dir=tmp_path) as first, running(session, port=port,
+                                                                          data_dir=tmp_path) as second:
+        assert first.port == port and second.port > port           # the next free port, as vgnav serve says
+        assert httpx.get(_base(second) + "/api/health").status_code == 200
+
+
 def test_loopback_server_refuses_foreign_hosts_and_cross_site_writes(session, tmp_path: Path) -> None:
     with running(session, data_dir=tmp_path) as handle:
         base = _base(handle)
