@@ -34,8 +34,9 @@ if TYPE_CHECKING:
 
     from ..config import KernelParams
 
-FACTOR_DTYPE = torch.float64
-"""dtype of the M x M algebra (Cholesky, Kuu^-1, P) and of the variance quadratic form, whatever the model dtype."""
+SUM_DTYPE = torch.float64
+"""dtype of every sum over data or inducing points (Kuf Kfu, Kuf y, k_s^T w, k_s^T P k_s) and of the M x M algebra
+(Cholesky, Kuu^-1, P), whatever the model dtype."""
 
 TRUNCATION = {torch.float32: 1e-6, torch.float64: 1e-12}
 """Default `truncation` per dtype: kernel values below this fraction of s2 are taken as zero in Kuf and Kus."""
@@ -121,14 +122,14 @@ class SGPR:
     def _condition(self) -> None:
         """Compute the data statistics, the bound's factors and the cached posterior for the current state."""
         assert self._x is not None and self._y is not None and self._z is not None
-        cross = CrossCovariance(self.kernel, self._z, tol=self.truncation, acc_dtype=FACTOR_DTYPE)
+        cross = CrossCovariance(self.kernel, self._z, tol=self.truncation, acc_dtype=SUM_DTYPE)
         kuf_kfu, kuf_y = cross.stats(self._x, self._y)
         stats = bound.DataStats(
-            n=len(self._x), yy=(self._y.to(FACTOR_DTYPE) ** 2).sum(),
+            n=len(self._x), yy=(self._y.to(SUM_DTYPE) ** 2).sum(),
             trace_kff=torch.tensor(len(self._x) * (self.kernel.variance + self.white_variance),
-                                   dtype=FACTOR_DTYPE, device=self.device),
+                                   dtype=SUM_DTYPE, device=self.device),
             kuf_y=kuf_y, kuf_kfu=kuf_kfu)
-        noise = torch.tensor(self.noise_variance, dtype=FACTOR_DTYPE, device=self.device)
+        noise = torch.tensor(self.noise_variance, dtype=SUM_DTYPE, device=self.device)
         factors = bound.factorize(self._with_white(cross.kuu()), stats, noise)
         self._cross, self._stats, self._factors = cross, stats, factors
         self._p = bound.variance_matrix(factors)
