@@ -198,3 +198,31 @@ def test_cors_is_closed_unless_configured(session, tmp_path: Path) -> None:
     opened = client_for(session, tmp_path / "b", cors_origins=("http://other.example",))
     response = opened.options("/api/config", headers=preflight)
     assert response.headers["access-control-allow-origin"] == "http://other.example"
+
+
+def test_upload_a_frame_folder_and_a_bag_then_reopen(session, tmp_path: Path) -> None:
+    from core.io import sample_path
+
+    reset(session)
+    client = client_for(session, tmp_path / "data", upload_limit_bytes=64 << 20)
+    folder = sample_path()
+    files = [("file", (f"seq/{p.name}", p.read_bytes())) for p in sorted(folder.glob("frame_*.npz"))[:3]]
+    response = client.post("/api/upload", files=files)
+    assert response.status_code == 200, response.text
+    assert response.json() | {"generation": 0} == {"path": "seq", "frames": 3, "generation": 0,
+                                                   "bytes": sum(len(f[1][1]) for f in files), "files": 3}
+    assert session.source_name == "seq" and session.num_frames == 3
+    assert client.post("/api/upload", files=files).status_code == 409          # never overwritten
+    bag = folder.parent / "sample_ros1.bag"
+    response = client.post("/api/upload", params={"name": "run.bag"}, content=bag.read_bytes(),
+                           headers={"content-type": "application/octet-stream"})
+    assert response.status_code == 200, response.text
+    assert session.source_name == "run.bag" and session.num_frames == response.json()["frames"] > 0
+    assert [e["name"] for e in client.get("/api/data").json()] == ["run.bag", "seq"]
+    assert client.post("/api/source", json={"path": "seq", "frame_index": 2}).status_code == 200
+    assert (session.source_name, session.frame_index) == ("seq", 2)
+    assert client.post("/api/source", json={"path": "sample"}).json()["frames"] == 8
+    broken = client.post("/api/upload", params={"name": "broken.npz"}, content=b"not a zip")
+    assert broken.status_code == 422 and broken.json()["errors"][0]["field"] == "name"
+    assert "broken.npz" not in [e["name"] for e in client.get("/api/data").json()]   # not kept
+    assert str(tmp_path) not in broken.json()["detail"]                                 # no server paths
