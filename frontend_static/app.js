@@ -269,8 +269,12 @@ async function main() {
   $("upload-folder").addEventListener("change", (e) => upload([...e.target.files]));
   $("import-file").addEventListener("change", (e) => importFile(e.target.files[0]));
   $("export-node").addEventListener("input", exportLinks);
-  $("undo").addEventListener("click", async () => { await sendJSON("POST", "/api/config/undo"); poll(); });
-  $("redo").addEventListener("click", async () => { await sendJSON("POST", "/api/config/redo"); poll(); });
+  for (const which of ["undo", "redo"]) {
+    $(which).addEventListener("click", async () => {
+      try { await sendJSON("POST", `/api/config/${which}`); } catch (err) { report(err, which); }
+      poll();
+    });
+  }
   $("fit").addEventListener("click", fit);
   exportLinks();
   await poll();

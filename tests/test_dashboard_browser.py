@@ -100,3 +100,22 @@ def test_dashboard_edits_k_nav_and_follows_the_scene(chromium, tmp_path: Path) -
                and u.split("//", 1)[-1].split("/", 1)[0] != origin]
     assert outside == [] and any("/scene" in u for u in sockets)
     assert len(requests) > 5
+
+
+def test_exposed_dashboard_and_scene_work_with_the_token_only(chromium, tmp_path: Path) -> None:
+    session = sample_session(tmp_path / "state")
+    try:
+        with running(session, host="0.0.0.0", scene=True, data_dir=tmp_path / "data") as handle:
+            local = handle.url.replace(handle.url.split("//", 1)[1].split("/", 1)[0], f"127.0.0.1:{handle.port}")
+            stranger = chromium.new_page()
+            assert stranger.goto(local.split("?")[0]).status == 401          # no token: nothing is served
+            stranger.close()
+            page = chromium.new_page(viewport={"width": 1200, "height": 800})
+            page.goto(local)                                                  # ?token= -> cookie -> redirect
+            assert "token=" not in page.url
+            page.wait_for_selector("body[data-ready=true]", timeout=60_000)
+            scene = page.frame_locator("#scene-frame")
+            scene.locator("label", has_text="k_nav").first.wait_for(timeout=60_000)   # websocket through the proxy
+            page.close()
+    finally:
+        session.close()
