@@ -39,11 +39,15 @@ function operation(path, method, op, spec) {
     const types = Object.entries(op.requestBody.content || {}).map(([t, c]) => `${t}: ${typeOf(c.schema, spec)}`);
     box.append(el("p", {}, el("strong", { textContent: "body " }), types.join("; ")));
   }
-  const responses = Object.entries(op.responses || {}).map(([code, r]) => {
-    const schema = r.content?.["application/json"]?.schema;
-    return `${code} ${r.description || ""}${schema ? ` → ${typeOf(schema, spec)}` : ""}`;
-  });
-  box.append(el("p", { className: "muted", textContent: `responses: ${responses.join(" · ")}` }));
+  const ok = [];
+  const errors = [];
+  for (const [code, r] of Object.entries(op.responses || {})) {
+    const content = r.content || {};
+    const [type, body] = Object.entries(content)[0] || [];
+    if (code.startsWith("2")) ok.push(`${code} ${type || ""}${body?.schema ? ` → ${typeOf(body.schema, spec)}` : ""}`);
+    else errors.push(code);
+  }
+  box.append(el("p", { className: "muted", textContent: `returns ${ok.join(", ")}; refusals ${errors.join(", ")} → ErrorOut` }));
   return box;
 }
 
