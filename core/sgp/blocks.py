@@ -35,9 +35,9 @@ threads where torch.set_flush_denormal did not reach (BLAS worker threads)."""
 BLOCK_ELEMENTS = 1 << 18
 """Largest kernel block (elements): 1 MiB in float32, so a block and its scratch stay in L2."""
 
-BLOCK_EXTENT = 0.75
+BLOCK_EXTENT = 1.0
 """A block's rows span about this fraction of `reach` along the sort axis: narrower blocks waste less of their
-window on pairs beyond reach, wider ones pay less per-block overhead."""
+window on pairs beyond reach, wider ones pay less per-block overhead (0.5..2 measured flat on one thread)."""
 
 
 class CrossCovariance:
