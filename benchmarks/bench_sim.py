@@ -3,7 +3,9 @@
     python benchmarks/bench_sim.py [--steps 40] [--threads 2] [--json]
 
 The robot drives the paper's start (paper_hsg) forward and turning, so the views change from step to step.
-Times are wall-clock medians over the steps, in ms; the mesh build is timed once.
+Times are medians over the steps, in ms: wall clock, and the process's CPU time (all its threads), which on a
+shared machine says what the step costs when the wall clock also counts other people's work. The mesh build
+is timed once.
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ def main() -> int:
     sim = Simulator(world, config, scene=scene)
     sim.reset(0)
     parts: dict[str, list[float]] = {"step": [], "lidar": [], "camera": [], "robot": []}
+    cpu: list[float] = []
     for i in range(args.steps):
         command = (0.8, 0.3 if (i // 10) % 2 else -0.3)
         t0 = time.perf_counter()
@@ -47,22 +50,24 @@ def main() -> int:
         t2 = time.perf_counter()
         sim.camera.render(sim.scene, sim.world, pose @ sim.T_base_camera, sim.class_ids, sim.rng)
         t3 = time.perf_counter()
+        c3 = time.process_time()
         sim.step(command)
         t4 = time.perf_counter()
+        cpu.append((time.process_time() - c3) * 1e3)
         parts["robot"].append((t1 - t0) * 1e3)
         parts["lidar"].append((t2 - t1) * 1e3)
         parts["camera"].append((t3 - t2) * 1e3)
         parts["step"].append((t4 - t3) * 1e3)
     medians = {name: statistics.median(values) for name, values in parts.items()}
     result = {"threads": args.threads, "steps": args.steps, "triangles": scene.triangles,
-              "mesh_build_ms": build_ms, "median_ms": medians}
+              "mesh_build_ms": build_ms, "median_ms": medians, "step_cpu_median_ms": statistics.median(cpu)}
     if args.json:
         print(json.dumps(result))
     else:
         print(f"mesh: {scene.triangles} terrain triangles, built in {build_ms:.0f} ms")
         print(f"one sim step (robot + LiDAR 16 x {sim.lidar.shape[1]} + camera {sim.camera.size[1]} x "
               f"{sim.camera.size[0]} + Frame), {args.threads} thread(s), median of {args.steps}: "
-              f"{medians['step']:.1f} ms")
+              f"{medians['step']:.1f} ms wall, {result['step_cpu_median_ms']:.1f} ms CPU (all threads)")
         print("  parts: " + ", ".join(f"{k} {v:.1f} ms" for k, v in medians.items() if k != "step"))
     return 0
 

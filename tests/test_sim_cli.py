@@ -55,3 +55,20 @@ def test_tiny_run_prints_one_json_object(vgnav, capsys, tmp_path):
     assert data["summary"]["G-Nav"]["trials"] == 1
     assert (out / "report.json").exists() and (out / "map.png").exists()
     assert "[1/1] G-Nav #0" in captured.err
+
+
+def test_record_writes_frames_and_a_ros2_bag(vgnav, capsys, tmp_path):
+    from core.io import open_source
+
+    record = tmp_path / "run"
+    code = vgnav(["sim", "--mode", "G", "--trials", "1", "--out", str(tmp_path / "out"), "--record", str(record),
+                  "--record-every", "2", "--set", "sim.time_limit_s=2", "--set", "sim.terrain_min_cell_m=0.25",
+                  "--set", "sim.terrain_slope_tol_deg=3"])
+    assert code == 0
+    frames = open_source(record / "frames")
+    bag = open_source(record / "bag", progress=False)
+    assert len(frames) == len(bag) == 5                                 # 10 planning frames, every 2nd
+    assert frames[0].meta["lidar_shape"] == [16, 1800] and frames[0].rgb is not None   # recorded with the camera
+    assert (frames[1].labels == bag[1].labels).all()
+    assert "recorded 5 frames" in capsys.readouterr().err
+    assert vgnav(["sim", "--mode", "G", "--trials", "1", "--record", str(record)]) == 2   # not empty: refused

@@ -7,13 +7,13 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from core.config import Config, with_changes
 from core.errors import ConfigError
 from core.sim.report import report_data, write_json, write_map
-from core.sim.simulator import scene_for
 from core.sim.table import claims, format_table, summarize
-from core.sim.trials import TrialResult, jittered_start, run_trial, trial_specs
+from core.sim.trials import TrialResult, jittered_start, run_trial, run_trials, trial_specs
 from core.sim.world import load_world
 
 
@@ -56,10 +56,12 @@ def test_jitter_is_bounded_and_seeded(world):
 
 
 def test_short_trial_runs_and_reruns_identically(world, short):
-    scene = scene_for(world, short)
     spec = trial_specs(world, mode="G", scenario="paper_hsg", trials=1, seed=5)[0]
-    a = run_trial(spec, world, short, scene)
-    b = run_trial(spec, world, short, scene)
+    before = torch.get_num_threads()
+    try:
+        a, b = run_trials([spec, spec], world, with_changes(short, {"engine.threads": 1}))   # 1 thread: shared CPUs
+    finally:
+        torch.set_num_threads(before)
     assert a.outcome == "time limit" and not a.success and a.time_s == pytest.approx(3.0)
     assert a.plans == 15 and a.path_m > 1.0                              # 5 Hz planning, moving
     assert np.allclose(a.trajectory, b.trajectory, rtol=0, atol=1e-9)

@@ -90,12 +90,11 @@ def _progress(result: Any, done: int, total: int) -> None:
 def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any:
     from core.errors import SourceError
     from core.io import save_sequence, write_ros2_bag
-    from core.sim.trials import run_trial
+    from core.sim.trials import recorded_trial
 
     if folder.exists() and any(folder.iterdir()):
         raise SourceError("the --record folder is not empty; choose a new one", path=str(folder))
-    frames: list[Any] = []
-    result = run_trial(spec, world, config, on_frame=lambda i, f: frames.append(f) if i % every == 0 else None)
+    result, frames = recorded_trial(spec, world, config, every=every)
     save_sequence(frames, folder / "frames")
     write_ros2_bag(frames, folder / "bag")
     print(f"vgnav sim: recorded {len(frames)} frames of {spec.row} #{spec.index} to {folder}/frames and "

@@ -220,6 +220,18 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
         render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=np.asarray(rows, dtype=float))
 
 
+def recorded_trial(spec: TrialSpec, world: World, config: Config, *, every: int = 5,
+                   scene: WorldScene | None = None) -> tuple[TrialResult, list[Frame]]:
+    """Run one trial and keep every `every`-th planning frame (with its camera, whatever the mode)."""
+    frames: list[Frame] = []
+
+    def keep(i: int, frame: Frame) -> None:
+        if i % every == 0:
+            frames.append(frame)
+
+    return run_trial(spec, world, config, scene, on_frame=keep), frames
+
+
 # -- parallel runs ---------------------------------------------------------------------------------------------
 _WORKER: dict[str, Any] = {}
 
