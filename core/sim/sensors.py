@@ -34,6 +34,12 @@ _BASE_RGB = np.array([SKY_RGB, GRASS_RGB, MUD_RGB, TREE_RGB], dtype=np.float32) 
 _TEXTURE_TINT = np.array([0.9, 1.0, 0.7], dtype=np.float32)
 
 
+def _rotate(directions: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """(N, 3) directions rotated by a 3 x 3 matrix, without BLAS: OpenBLAS's threads would spin on after the
+    product and take the cores open3d's ray-casting threads need (a 2-thread step ran 40 ms instead of 26)."""
+    return np.einsum("ij,kj->ik", directions, rotation)
+
+
 class NoisePool:
     """Standard normal noise drawn once; each frame takes a window at a random offset (fast, seeded)."""
 
@@ -71,7 +77,7 @@ class Lidar:
         rotation, origin = T_world_lidar[:3, :3].astype(np.float32), T_world_lidar[:3, 3].astype(np.float32)
         rays = np.empty((len(self.directions), 6), dtype=np.float32)
         rays[:, :3] = origin
-        rays[:, 3:] = self.directions @ rotation.T              # (matmul into a strided view is 10x slower)
+        rays[:, 3:] = _rotate(self.directions, rotation)
         t_hit = scene.cast(rays, self.threads)["t_hit"]
         if self.noise_m > 0:
             t_hit = t_hit + self._noise.take(rng, t_hit.size) * np.float32(self.noise_m)
@@ -123,8 +129,8 @@ class Camera:
         self._noise = NoisePool()
 
     def _texture_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        fine = self._fine[(y * 25.0).astype(np.int64) % 512, (x * 25.0).astype(np.int64) % 512]   # 4 cm texels
-        coarse = self._coarse[(y * 2.5).astype(np.int64) % 256, (x * 2.5).astype(np.int64) % 256]  # 40 cm
+        fine = self._fine[(y * 25.0).astype(np.int32) & 511, (x * 25.0).astype(np.int32) & 511]   # 4 cm texels
+        coarse = self._coarse[(y * 2.5).astype(np.int32) & 255, (x * 2.5).astype(np.int32) & 255]  # 40 cm
         return 0.6 * fine + 0.8 * coarse
 
     def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
@@ -134,7 +140,7 @@ class Camera:
         rotation, origin = T_world_camera[:3, :3].astype(np.float32), T_world_camera[:3, 3].astype(np.float32)
         rays = np.empty((h * w, 6), dtype=np.float32)
         rays[:, :3] = origin
-        rays[:, 3:] = self.directions @ rotation.T              # (matmul into a strided view is 10x slower)
+        rays[:, 3:] = _rotate(self.directions, rotation)
         hit = scene.cast(rays, self.threads)
         t = hit["t_hit"]                                       # = depth, since the directions have z = 1
         found = np.isfinite(t)
@@ -147,7 +153,7 @@ class Camera:
         labels = np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
                           dtype=np.int32)[code]
 
-        light = np.clip(hit["primitive_normals"][idx] @ _SUN32, 0.0, 1.0) - _SUN32[2]   # 0 on flat ground
+        light = np.clip(np.einsum("ij,j->i", hit["primitive_normals"][idx], _SUN32), 0.0, 1.0) - _SUN32[2]
         shade = np.ones(h * w, dtype=np.float32)
         shade[idx] = np.clip(1.0 + self.shading * light, 0.6, 1.25)
         texture = np.zeros(h * w, dtype=np.float32)
