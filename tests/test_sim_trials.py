@@ -120,3 +120,19 @@ def test_vg_nav_closed_loop_trial(world):
     assert result.outcome in ("goal", "stuck", "time limit")
     assert result.plans > 20 and result.path_m > 3.0
     assert not result.high_slope or result.outcome != "goal"
+
+
+@pytest.mark.slow
+def test_parallel_workers_give_the_same_trials(world, short):
+    """Two worker processes (spawned, one thread each) reproduce the in-process trials exactly."""
+    specs = trial_specs(world, mode="G", scenario="paper_hsg", trials=2, seed=1)
+    config = with_changes(short, {"engine.threads": 1})
+    before = torch.get_num_threads()
+    try:
+        serial = run_trials(specs, world, config)
+    finally:
+        torch.set_num_threads(before)
+    parallel = run_trials(specs, world, config, workers=2)
+    for a, b in zip(serial, parallel, strict=True):
+        assert (a.row, a.index) == (b.row, b.index)
+        assert np.array_equal(a.trajectory, b.trajectory)

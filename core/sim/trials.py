@@ -27,6 +27,7 @@ from ..config import Config, config_from_dict, with_changes
 from ..errors import ConfigError
 from ..frame import Frame
 from ..lnp import Command, Selection
+from ..planner import motion_command
 from .mesh import WorldScene
 from .simulator import Simulator, check_goal, check_pose, scene_for
 from .world import World, world_from_dict
@@ -151,8 +152,6 @@ def track(sim: Simulator, target: Selection | None, config: Config) -> Command:
     """The motion law applied to a held target (world point) from the robot's current pose."""
     if target is None:
         return Command(0.0, 0.0)
-    from ..planner import motion_command
-
     T_lidar_world = np.linalg.inv(sim.pose @ sim.T_base_lidar)
     local = T_lidar_world[:3, :3] @ target.xyz_world + T_lidar_world[:3, 3]
     azimuth = math.atan2(local[1], local[0])
@@ -280,12 +279,23 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     world_data = world.spec.model_dump(mode="json")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_init_worker,
-                             initargs=(world_data, world.path, config.model_dump(mode="json"), threads)) as pool:
-        futures = {pool.submit(_run_in_worker, spec): i for i, spec in enumerate(specs)}
-        for done, future in enumerate(as_completed(futures), start=1):
-            results[futures[future]] = future.result()
-            if progress:
-                progress(results[futures[future]], done, len(specs))
+    # The workers' numpy BLAS and OpenMP pools get the same thread count (read when they import numpy).
+    limits = {name: str(threads) for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    saved = {name: os.environ.get(name) for name in limits}
+    os.environ.update(limits)
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_init_worker,
+                                 initargs=(world_data, world.path, config.model_dump(mode="json"), threads)) as pool:
+            futures = {pool.submit(_run_in_worker, spec): i for i, spec in enumerate(specs)}
+            for done, future in enumerate(as_completed(futures), start=1):
+                results[futures[future]] = future.result()
+                if progress:
+                    progress(results[futures[future]], done, len(specs))
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
     return results  # type: ignore[return-value]
