@@ -57,10 +57,15 @@ def disable_share_url(server: viser.ViserServer) -> None:
 
 
 def open_path(path: str, config=None) -> tuple[Any, str]:
-    """Open a source path (or 'sample') as (source, its resolved path); SourceError when it cannot be read."""
+    """Open a source path (or 'sample') as (source, its resolved path); SourceError when it or its first frame
+    cannot be read."""
+    from core.errors import SourceError
     from core.io import open_source
 
     source = open_source(path, config=config, progress=False)
+    if len(source) == 0:
+        raise SourceError("no frames in it", path=path)
+    source[0]   # a source whose first frame cannot be read is refused before it replaces the current one
     return source, (path if path == "sample" else str(Path(path).expanduser().resolve()))
 
 
@@ -79,8 +84,8 @@ class Workbench:
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
         self._closers: list = []
-        self.server.gui.configure_theme(control_layout="fixed", control_width="large", show_share_button=False,
-                                        brand_color=(46, 110, 180))
+        self.server.gui.configure_theme(control_width="large", show_share_button=False, brand_color=(46, 110, 180))
+        self.server.gui.main_panel.dock_right()
         self.server.gui.set_panel_label(TITLE)
         self.server.scene.configure_environment_map(None)
         self.scene = WorkbenchScene(self.server, on_goal_moved=self._goal_moved, on_pick=self._picked)

@@ -26,6 +26,7 @@ import numpy as np
 import zstandard
 
 ROOT = Path(__file__).resolve().parents[1]
+IDLE_MS = 800      # before each measured input the page is left idle this long (renders finish)
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
                  "--no-first-run"]
@@ -157,11 +158,22 @@ class Page:
         """Open a GUI tab by its title."""
         self.page.get_by_role("tab", name=name).click()
 
-    def control(self, label: str):
+    def control(self, label: str, timeout: float = 20.0):
         """The input element labelled `label` (a slider thumb, a number/text input, a checkbox)."""
-        lab = self.page.locator("label", has_text=re.compile(rf"^\s*{re.escape(label)}\s*$")).first
-        lab.wait_for(timeout=20_000)
-        target = self.page.locator(f'[id="{lab.get_attribute("for")}"]')
+        deadline = time.monotonic() + timeout
+        while True:   # a tab switch remounts its panel: resolve label and target from the same DOM
+            lab = self.page.locator("label:visible", has_text=re.compile(rf"^\s*{re.escape(label)}\s*$")).first
+            lab.wait_for(timeout=timeout * 1000)
+            target = self.page.locator(f'[id="{lab.get_attribute("for")}"]')
+            if target.count():
+                break
+            row = lab.locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input")
+            if row.count():   # viser's text inputs keep Mantine's own id: take the input of the label's row
+                target = row.first
+                break
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no control for label {label!r}")
+            self.page.wait_for_timeout(100)
         if target.get_attribute("role") != "slider" and target.locator("[role=slider]").count():
             target = target.locator("[role=slider]")
         return target
@@ -227,6 +239,49 @@ def latency_ms(probe: dict[str, Any], input_index: int, predicate) -> float | No
         if t >= t0 and predicate(attrs):
             return t - t0
     return None
+
+
+def _server_count(page: Page) -> int:
+    return int(page.page.locator("[data-testid=latency]").first.get_attribute("data-count") or 0)
+
+
+def _measure_one(page: Page, act) -> tuple[float, float, str, float]:
+    """(browser ms, server ms, change kind, engine ms) of one input made by `act()`, after letting the page go
+    idle."""
+    page.page.wait_for_timeout(IDLE_MS)
+    before, samples = page.status(), _server_count(page)
+    index = len(page.probe()["inputs"])
+    act()
+
+    def newer(s: dict) -> bool:
+        return int(s["generation"]) > int(before["generation"]) and s.get("state") != "computing"
+
+    status = page.wait_status(newer)
+    page.page.wait_for_function(f"() => Number(document.querySelector('[data-testid=latency]')"
+                                f".dataset.count) > {samples}", timeout=30_000)
+    line = page.page.locator("[data-testid=latency]").first
+    return latency_ms(page.probe(), index, newer), float(line.get_attribute("data-last-ms")), \
+        line.get_attribute("data-last-kind"), float(status.get("engine-ms", "nan"))
+
+
+def measure(page: Page, label: str, keys: list[str], count: int) -> dict[str, list]:
+    """Latencies of `count` key presses on the control `label`: browser and server ms, and the change kinds."""
+    return _collect(_measure_one(page, lambda key=key: page.press(label, key)) for key in keys[:count])
+
+
+def measure_clicks(page: Page, label: str, count: int) -> dict[str, list]:
+    """Latencies of `count` clicks on the checkbox `label` (the input event is its pointerdown)."""
+    return _collect(_measure_one(page, lambda: page.control(label).click()) for _ in range(count))
+
+
+def _collect(samples) -> dict[str, list]:
+    out: dict[str, list] = {"browser": [], "server": [], "kinds": [], "engine": []}
+    for browser_ms, server_ms, kind, engine_ms in samples:
+        out["browser"].append(browser_ms)
+        out["server"].append(server_ms)
+        out["kinds"].append(kind)
+        out["engine"].append(engine_ms)
+    return out
 
 
 # --------------------------------------------------------------------------- wire

@@ -29,7 +29,7 @@ from .frames import FramesPanel
 from .images import ImagesPanel
 from .layers import LayersPanel
 from .params import ParamControls
-from .presets import PresetsPanel
+from .presets import PresetsPanel, add_history
 from .status import StatusPanel
 
 __all__ = ["LAYOUT", "Panels"]
@@ -75,6 +75,7 @@ class Panels:
         self.server, self.session, self.scene = server, session, scene
         gui = server.gui
         self.status = StatusPanel(gui)
+        self.history = add_history(gui, session)
         self.tabs = gui.add_tab_group()
         self.latency = LatencyMeter(on_sample=lambda kind, ms: self.status.latency(self.latency))
         self.params = ParamControls(gui, session.update, lambda: session.config, self._param_error,

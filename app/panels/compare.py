@@ -21,7 +21,9 @@ log = logging.getLogger(__name__)
 
 def compare_table(results: dict[str, FrameResult]) -> str:
     """A markdown table: per mode the selection, its status, the command and the wall time."""
-    rows = ["| mode | selected | status | v (m/s) | w (rad/s) | ms |", "|---|---|---|---|---|---|"]
+    index = next(iter(results.values())).frame.index if results else 0
+    rows = [f"Modes compared on frame {index}:", "", "| mode | selected | status | v (m/s) | w (rad/s) | ms |",
+            "|---|---|---|---|---|---|"]
     for mode in MODES:
         result = results.get(mode)
         if result is None:

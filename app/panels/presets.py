@@ -1,5 +1,6 @@
-"""Undo / redo, presets (save, load, upload), the diff against the reference defaults, resetting one field or
-all, and downloads: our config YAML and the robot parameter files."""
+"""Config history and files: undo / redo / reset all (at the top of the panel), presets (save, load, upload),
+the diff against the reference defaults, resetting one field, and downloads: our config YAML and the robot
+parameter files."""
 
 from __future__ import annotations
 
@@ -23,14 +24,24 @@ NO_PRESET = "(none saved)"
 DEFAULTS = flatten(Config().model_dump())
 
 
+def add_history(gui: viser.GuiApi, session: Session) -> viser.GuiButtonGroupHandle:
+    """The undo / redo / reset-all buttons."""
+    history = gui.add_button_group("Config", ("undo", "redo", "reset all"))
+
+    @history.on_click
+    def _(event: viser.GuiEvent) -> None:
+        {"undo": session.undo, "redo": session.redo, "reset all": session.reset}[history.value]()
+
+    return history
+
+
 class PresetsPanel:
-    """Config history and files."""
+    """Presets and files."""
 
     def __init__(self, gui: viser.GuiApi, session: Session, *, preset_dir: Path | None,
                  on_error: Callable[[str], None]) -> None:
         self.session, self.preset_dir, self._on_error = session, preset_dir, on_error
         self._shown: Config | None = None
-        history = gui.add_button_group("History", ("undo", "redo", "reset all"))
         self.preset_name = gui.add_text("Preset name", "my-robot", hint="Letters, digits, - and _.")
         save = gui.add_button("Save preset", icon=viser.Icon.DEVICE_FLOPPY, disabled=preset_dir is None)
         self.presets = gui.add_dropdown("Preset", self._preset_names())
@@ -42,16 +53,6 @@ class PresetsPanel:
         reset_field = gui.add_button("Reset this parameter", icon=viser.Icon.ARROW_BACK_UP)
         self.format = gui.add_dropdown("Download as", tuple(ROBOT_FORMATS), initial_value="our config YAML")
         download = gui.add_button("Download config", icon=viser.Icon.DOWNLOAD)
-
-        @history.on_click
-        def _(event: viser.GuiEvent) -> None:
-            choice = history.value
-            if choice == "undo":
-                session.undo()
-            elif choice == "redo":
-                session.redo()
-            else:
-                session.reset()
 
         @save.on_click
         def _(event: viser.GuiEvent) -> None:

@@ -27,6 +27,8 @@ class StatusPanel:
     def __init__(self, gui: viser.GuiApi) -> None:
         self._lock = threading.Lock()
         self.status = gui.add_html(self._status_html("computing", None, 0, ""))
+        self.latency_line = gui.add_html('<div data-testid="latency" style="font-size:0.7em;color:#777">'
+                                         'input to scene: no change yet</div>')
         self.error = gui.add_html("", visible=False)
         self._state = "computing"
         self._result: FrameResult | None = None
@@ -36,9 +38,7 @@ class StatusPanel:
         self._error_text = ""
 
     def build_timing(self, gui: viser.GuiApi) -> None:
-        """The latency line, the stage-timing readout and the chart, in the current container."""
-        self.latency_line = gui.add_html('<div data-testid="latency" style="font-size:0.75em;color:#777">'
-                                         'input to scene: no change yet</div>')
+        """The stage-timing readout and the chart, in the current container."""
         self.timing = gui.add_html("<i>no run yet</i>")
         empty = tuple(np.zeros(1) for _ in range(len(CHART_STAGES) + 2))
         colors = ("#222222", "#1c7ed6", "#37b24d", "#f08c00", "#ae3ec9", "#e03131")
@@ -95,6 +95,7 @@ class StatusPanel:
                 if sel.kind == "lnp" and result.lnps is not None and sel.index is not None:
                     attrs["data-selected-status"] = str(result.lnps.status[sel.index])
             attrs["data-elbo"] = f"{result.g_gp.elbo:.3f}"
+            attrs["data-engine-ms"] = f"{result.total_ms:.1f}"
             mode = result.mode_used + ("" if result.mode_used == result.mode else f" (asked {result.mode})")
             where = f"{sel.kind} a*={sel.azimuth:+.2f} rad" if sel is not None else "none"
             lines.append(f"frame {frame.index} &middot; {mode}-Nav &middot; {where}")
@@ -115,8 +116,10 @@ class StatusPanel:
         kind, ms = meter.last
         medians = " &middot; ".join(f"{k} {m:.0f} ms (n={n})" for k, (m, n) in sorted(meter.medians().items()))
         data = " ".join(f'data-median-{k.replace(" ", "-").lower()}="{m:.2f}"' for k, (m, _) in meter.medians().items())
-        self.latency_line.content = (f'<div data-testid="latency" data-last-kind="{kind}" data-last-ms="{ms:.2f}" '
-                                     f'{data} style="font-size:0.75em">input to scene (server side): last '
+        count = sum(n for _, n in meter.medians().values())
+        self.latency_line.content = (f'<div data-testid="latency" data-count="{count}" data-last-kind="{kind}" '
+                                     f'data-last-ms="{ms:.2f}" '
+                                     f'{data} style="font-size:0.7em;color:#555">input to scene (server side): last '
                                      f'<b>{ms:.0f} ms</b> ({kind}); medians: {medians}</div>')
 
     def timings(self, result: FrameResult) -> None:

@@ -94,7 +94,7 @@ class Layer:
         inputs = self.inputs(result)
         if same_inputs(self._drawn, inputs):
             return False
-        self.draw(result, previous=self._drawn)
+        self.draw(result, previous=None if self._drawn == ("unavailable",) else self._drawn)
         self._drawn = inputs
         self.sent += 1
         return True

@@ -1,0 +1,254 @@
+"""The workbench in-process (no browser): GUI built from the config model, ordered and coalesced changes, sync
+without loops, errors kept apart from the last good result, the share URL refused, fit, snapshots, latency."""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+
+import numpy as np
+import pytest
+import viser
+from viser import _messages
+
+from app.latency import LatencyMeter, change_kind
+from app.panels import NOT_IN_LAYOUT, _matches
+from app.panels.params import label_for, slider_bounds
+from app.session import Session
+from app.snapshot import config_in, save_snapshot
+from app.tour import NEED_VISUAL, STEPS
+from app.workbench import disable_share_url, start_workbench
+from core.config import Config, iter_params, load_config, with_changes
+from core.frame import Frame
+from core.pipeline import Pipeline
+from core.synthetic import Scene, make_frame
+
+
+def _until(condition, seconds: float = 60.0):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError("condition not met in time")
+
+
+@pytest.fixture(scope="module")
+def bench(frame, frame_no_mud, tmp_path_factory):
+    """A workbench on three frames: default scene, no mud, and one every point of which is out of range."""
+    far = np.array([[30.0, y, 0.0] for y in np.linspace(-2, 2, 50)], np.float32)
+    state = tmp_path_factory.mktemp("state")
+    session = Session([frame, frame_no_mud, Frame(far)], source_name="test", state_dir=state)
+    handle = start_workbench(session, port=0)
+    session.wait(timeout=120)
+    _until(lambda: handle.workbench.draws >= 1)
+    yield handle, session
+    handle.stop()
+    session.close()
+
+
+def _user_change(handle, path: str, value) -> None:
+    """What a browser change does: the control's value, then its async callback with a client."""
+    control = handle.workbench.panels.params.controls[path]
+    control.handle._impl.value = control.to_gui(value)
+    event = viser.GuiEvent(client=object(), client_id=1, target=control.handle)
+    for callback in control.handle._impl.update_cb:
+        asyncio.run(callback(event))
+
+
+def _settle(handle, session) -> None:
+    panels = handle.workbench.panels
+    assert panels.params.applier.idle(30)
+    session.wait(timeout=60)
+    _until(lambda: handle.workbench.draws and session.result is not None)
+
+
+def test_every_parameter_has_one_control_with_the_model_range(bench):
+    handle, _ = bench
+    controls = handle.workbench.panels.params.controls
+    for spec in iter_params(Config()):
+        if _matches(spec.path, NOT_IN_LAYOUT):
+            continue
+        assert spec.path in controls, spec.path
+        control = controls[spec.path]
+        if control.kind == "slider":
+            low, high, step = slider_bounds(spec)
+            assert (control.handle.min, control.handle.max, control.handle.step) == (low, high, step)
+            assert spec.ge <= low and high <= spec.le
+        assert spec.path in control.handle.hint and (spec.help[:30] in control.handle.hint)
+    k_nav = controls["planner.k_nav"]
+    assert k_nav.kind == "slider" and (k_nav.handle.min, k_nav.handle.max) == (0.5, 0.99)
+    assert controls["planner.goal_x_m"].kind == "number"         # +-1e5 m: a field, validated by the model
+    assert label_for(next(s for s in iter_params() if s.path == "geometry.rho_g_m")) == "rho_g (m)"
+
+
+def test_changes_apply_in_order_and_the_last_wins(bench):
+    handle, session = bench
+    values = [round(0.5 + 0.01 * i, 2) for i in range(40)]
+    for value in values:
+        _user_change(handle, "planner.k_dir", value)
+    _settle(handle, session)
+    assert session.config.planner.k_dir == values[-1]
+    _until(lambda: session.result.config.planner.k_dir == values[-1])
+    assert handle.workbench.panels.params.controls["planner.k_dir"].handle.value == values[-1]
+    session.reset()
+    _settle(handle, session)
+
+
+def test_config_changed_elsewhere_shows_in_the_gui(bench):
+    handle, session = bench
+    controls = handle.workbench.panels.params.controls
+    session.update({"planner.k_nav": 0.77, "planner.mode": "G"})
+    assert controls["planner.k_nav"].handle.value == 0.77 and controls["planner.mode"].handle.value == "G"
+    session.undo()
+    assert controls["planner.k_nav"].handle.value == 0.5 and controls["planner.mode"].handle.value == "VG"
+    _settle(handle, session)
+
+
+def test_out_of_range_number_is_reported_and_reverted(bench):
+    handle, session = bench
+    before = session.config
+    _user_change(handle, "planner.goal_x_m", 2e5)
+    _settle(handle, session)
+    status = handle.workbench.panels.status
+    assert session.config == before
+    assert "goal_x_m" in status._error_text and "1e+05" in status._error_text.replace("100000.0", "1e+05")
+    assert handle.workbench.panels.params.controls["planner.goal_x_m"].handle.value == before.planner.goal_x_m
+
+
+def test_engine_failure_keeps_the_last_good_result(bench):
+    handle, session = bench
+    good = session.result
+    session.select_frame(2)
+    update = session.wait(timeout=60)
+    assert "rho_g" in update.error and update.result is good
+    _until(lambda: "Engine:" in handle.workbench.panels.status._error_text)
+    assert 'data-state="error"' in handle.workbench.panels.status.status.content
+    session.select_frame(0)
+    _settle(handle, session)
+    _until(lambda: handle.workbench.panels.status._error_text == "")
+
+
+def test_class_checkboxes_follow_the_frame_and_submit_the_list(bench):
+    handle, session = bench
+    classes = handle.workbench.panels.classes
+    assert set(classes.boxes) == {"grass", "mud"} and classes.boxes["grass"].value
+    box = classes.boxes["mud"]
+    box._impl.value = True
+    event = viser.GuiEvent(client=object(), client_id=1, target=box)
+    for callback in box._impl.update_cb:
+        asyncio.run(callback(event))
+    _settle(handle, session)
+    assert session.config.visual.segmenter.navigable_classes == ["grass", "mud"]
+    _until(lambda: session.result.vg_lnps.navigable.all())
+    session.reset()
+    _settle(handle, session)
+    _until(lambda: not classes.boxes["mud"].value)
+
+
+def test_share_url_requests_open_nothing(monkeypatch):
+    import viser._viser as viser_module
+
+    opened = []
+    monkeypatch.setattr(viser_module, "ViserTunnel", lambda *a, **k: opened.append(a) or pytest.fail("tunnel"))
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        disable_share_url(server)
+        handlers = server._websock_server._incoming_handlers
+        assert _messages.ShareUrlDisconnect not in handlers and len(handlers[_messages.ShareUrlRequest]) == 1
+        handlers[_messages.ShareUrlRequest][0](7, _messages.ShareUrlRequest())
+        assert server.request_share_url() is None
+        time.sleep(0.2)
+        assert opened == [] and server._share_tunnel is None
+    finally:
+        server.stop()
+
+
+def test_fit_raises_the_elbo_and_cancel_applies_nothing(frame_no_mud, tmp_path):
+    session = Session([frame_no_mud], state_dir=tmp_path,
+                      config=with_changes(Config(), {"geometry.fit.iterations": 3, "planner.mode": "G"}))
+    try:
+        before = session.wait(timeout=120).result.g_gp.elbo
+        seen = []
+        report = session.fit_g_hyperparameters(callback=lambda i, e: seen.append((i, e)))
+        assert not report.cancelled and report.elbo_after > report.elbo_before and seen
+        after = session.wait(timeout=60).result.g_gp.elbo
+        assert after > before and session.config.geometry.kernel.lengthscale_azimuth_rad != 0.09
+        assert load_config(tmp_path / "config.yaml") == session.config          # saved, undoable
+        config = session.config
+        cancelled = session.fit_g_hyperparameters(callback=lambda i, e: False)
+        assert cancelled.cancelled and session.config == config
+        assert session.undo() and session.config.geometry.kernel.lengthscale_azimuth_rad == 0.09
+    finally:
+        session.close()
+
+
+def test_snapshot_is_standalone_html_with_the_config(bench, tmp_path):
+    handle, session = bench
+    path = save_snapshot(handle.server, session.config, tmp_path, notes="frame 0")
+    page = path.read_text()
+    assert "__VISER_EMBED_DATA__" in page and "vgnav-config" in page
+    assert load_config_text(config_in(page)) == session.config
+
+
+def load_config_text(text: str) -> Config:
+    """A Config from YAML text."""
+    import yaml
+
+    from core.config import config_from_dict
+
+    return config_from_dict(yaml.safe_load(text))
+
+
+def test_latency_meter_pairs_either_order(frame):
+    result = Pipeline(Config()).run(frame)
+    samples = []
+    meter = LatencyMeter(on_sample=lambda kind, ms: samples.append((kind, ms)))
+    t0 = time.perf_counter()
+    meter.input(5, t0)
+    meter.drawn(result, 5)                       # drawn after the input was stamped
+    meter.drawn(result, 7)
+    meter.input(7, t0)                           # stamped after it was drawn
+    meter.input(6, t0)                           # overtaken by 7: not a sample
+    assert [kind for kind, _ in samples] == ["new frame", "new frame"] and len(meter.samples["new frame"]) == 2
+    assert change_kind(Pipeline(Config()).run(frame)) == "new frame"
+
+
+def test_tour_texts_carry_the_frames_numbers(frame):
+    vg = Pipeline(Config()).run(frame)
+    texts = [step.text(vg) for step in STEPS]
+    assert f"{vg.occupancy.n_kept:,}" in texts[1] and f"{len(vg.g_lnps)}" in texts[4]
+    assert "k_nav" in texts[7] and "v = " in texts[8]
+    lidar_only = Pipeline(Config()).run(make_frame(Scene(mud_ahead=False), camera=False))
+    assert [step.text(lidar_only) for step in STEPS][5:8] == [NEED_VISUAL] * 3
+
+
+def test_two_sessions_do_not_share_controls(frame, tmp_path):
+    """Two workbenches (two servers) each follow their own session; one server is shared by its tabs."""
+    one = Session([frame], state_dir=tmp_path / "a")
+    two = Session([frame], state_dir=tmp_path / "b")
+    a, b = start_workbench(one, port=0), start_workbench(two, port=0)
+    try:
+        assert a.port != b.port
+        one.update({"planner.k_nav": 0.6})
+        assert a.workbench.panels.params.controls["planner.k_nav"].handle.value == 0.6
+        assert b.workbench.panels.params.controls["planner.k_nav"].handle.value == 0.5
+    finally:
+        a.stop(), b.stop(), one.close(), two.close()
+
+
+def test_concurrent_changes_from_threads_end_consistent(bench):
+    handle, session = bench
+    threads = [threading.Thread(target=_user_change, args=(handle, "planner.k_elv", round(0.1 * i, 1)))
+               for i in range(10)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    _settle(handle, session)
+    shown = handle.workbench.panels.params.controls["planner.k_elv"].handle.value
+    assert session.config.planner.k_elv == shown                     # GUI and session agree
+    session.reset()
+    _settle(handle, session)
