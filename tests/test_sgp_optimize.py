@@ -12,6 +12,15 @@ TRUE = RQKernel(lengthscales=(0.3, 0.15), variance=1.0, alpha=3.0)
 NOISE = 0.01
 
 
+@pytest.fixture(autouse=True, scope="module")
+def _one_thread():
+    """The objective is many small ops: on a shared 2-core machine two threads mostly wait on each other."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
 @pytest.fixture(scope="module")
 def prior_draw() -> tuple[torch.Tensor, torch.Tensor]:
     """400 points on [0, 2] x [0, 1] and y = f + e with f drawn from the RQ prior TRUE, e ~ N(0, 0.01)."""

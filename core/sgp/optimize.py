@@ -107,6 +107,10 @@ class _Objective:
                                 kuf_y=kuf_y, kuf_kfu=kuf_kfu)
         return bound.elbo(stats, bound.factorize(kuu, stats, noise))
 
+    def key(self) -> bytes:
+        """The current parameter values, exactly, as bytes."""
+        return b"".join(p.detach().cpu().numpy().tobytes() for p in self.parameters)
+
     def state(self) -> _State:
         """The current parameters as plain values."""
         with torch.no_grad():
@@ -136,16 +140,27 @@ def maximize_elbo(gp: SGPR, *, iterations: int, optimizer: str, learning_rate: f
     opt = _optimizer(optimizer, objective.parameters, learning_rate)
     scale = 1.0 / len(objective.x)  # the loss is -ELBO per data point
     fallback = [0.0]  # the loss returned where the bound cannot be evaluated (set from the start)
+    seen: dict[bytes, float] = {}  # ELBO by parameter values, so an iterate the line search met is not redone
+    last: list = [None]  # (key, loss, gradients) of the latest evaluation: L-BFGS re-asks at each step's start
 
     def closure() -> Tensor:
+        key = objective.key()
+        if last[0] is not None and last[0][0] == key:
+            for p, g in zip(objective.parameters, last[0][2], strict=True):
+                p.grad = g.clone()
+            return last[0][1]
         opt.zero_grad()
         try:
             loss = -objective.elbo() * scale
         except EngineError:
             loss = None
         if loss is None or not bool(torch.isfinite(loss)):  # a step too far: worse than anything seen
-            return torch.tensor(fallback[0], dtype=torch.float64)
-        loss.backward()
+            loss = torch.tensor(fallback[0], dtype=torch.float64)
+        else:
+            seen[key] = -float(loss.detach()) / scale
+            loss.backward()
+        last[0] = (key, loss.detach(), [torch.zeros_like(p) if p.grad is None else p.grad.clone()
+                                        for p in objective.parameters])
         return loss
 
     with torch.no_grad():
@@ -155,9 +170,12 @@ def maximize_elbo(gp: SGPR, *, iterations: int, optimizer: str, learning_rate: f
     stalled = False
     for iteration in range(1, iterations + 1):
         opt.step(closure)
+        value = seen.pop(objective.key(), None)
+        seen.clear()
         try:
-            with torch.no_grad():
-                value = float(objective.elbo())
+            if value is None:
+                with torch.no_grad():
+                    value = float(objective.elbo())
         except EngineError:
             break
         if not math.isfinite(value):
