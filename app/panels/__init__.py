@@ -99,8 +99,7 @@ class Panels:
                 self.status.build_timing(gui)
         self.tools_tab = self.tabs.add_tab("Tools")
         with self.tools_tab, gui.add_folder("Compare modes", expand_by_default=True):
-            self.compare = ComparePanel(gui, session, server.scene, hide_main=lambda on: scene.set_main_visible(not on),
-                                        on_error=self.show_error)
+            self.compare = ComparePanel(gui, session, scene, on_error=self.show_error)
         with self.tools_tab, gui.add_folder("Method tour", expand_by_default=True):
             self.tour = TourPanel(gui, set_visible=self.layers.set_visible, visibility=self.layers.visibility,
                                   current=lambda: session.result)

@@ -13,6 +13,7 @@ from core.config import with_changes
 from core.errors import VGNavError
 from core.pipeline import FrameResult, Pipeline
 
+from ..scene import WorkbenchScene
 from ..scene.compare import MODES, CompareView
 from ..session import Session
 
@@ -42,10 +43,10 @@ def compare_table(results: dict[str, FrameResult]) -> str:
 class ComparePanel:
     """Toggle, table and the background runs of the three modes."""
 
-    def __init__(self, gui: viser.GuiApi, session: Session, scene: viser.SceneApi, *,
-                 hide_main: Callable[[bool], None], on_error: Callable[[str], None]) -> None:
-        self.session, self._hide_main, self._on_error = session, hide_main, on_error
-        self.view = CompareView(scene)
+    def __init__(self, gui: viser.GuiApi, session: Session, scene: WorkbenchScene, *,
+                 on_error: Callable[[str], None]) -> None:
+        self.session, self.scene, self._on_error = session, scene, on_error
+        self.view = CompareView(scene.server.scene)
         self.toggle = gui.add_checkbox("Compare G / V / VG side by side", False,
                                        hint="Run this frame under the three modes and show them next to each other "
                                             "(V-Nav left, G-Nav middle, VG-Nav right).")
@@ -59,10 +60,14 @@ class ComparePanel:
 
         @self.toggle.on_update
         def _(event: viser.GuiEvent) -> None:
-            self.view.visible = self.toggle.value
-            self._hide_main(self.toggle.value)
-            if self.toggle.value:
+            on = self.toggle.value
+            self.view.visible = on
+            self.scene.set_main_visible(not on)
+            if on:
+                self.scene.aim_clients(back_m=18.0, up_m=34.0)      # frame all three copies
                 self.refresh()
+            else:
+                self.scene.aim_clients(back_m=11.0, up_m=12.0, side_m=-5.0)
 
     def refresh(self) -> None:
         """Recompute the three modes for the session's current frame and config (newest request wins)."""

@@ -112,6 +112,18 @@ class WorkbenchScene:
         """Draw the last result again (after a view change)."""
         return [] if self.result is None else self.draw(self.result)
 
+    def aim_clients(self, *, back_m: float, up_m: float, side_m: float = 0.0) -> None:
+        """Move every connected client's camera to look at the robot from `back_m` behind and `up_m` above."""
+        if self.result is None:
+            return
+        T = self.result.frame.pose
+        eye = T[:3, :3] @ np.array([-back_m, side_m, up_m]) + T[:3, 3]
+        target = T[:3, :3] @ np.array([3.0, side_m, 0.0]) + T[:3, 3]
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                client.camera.position = tuple(eye)
+                client.camera.look_at = tuple(target)
+
     def _aim_camera(self, result: FrameResult) -> None:
         T = result.frame.pose
         behind = T[:3, :3] @ np.array([-11.0, -5.0, 12.0]) + T[:3, 3]

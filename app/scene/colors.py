@@ -101,9 +101,10 @@ def legend_html(title: str, scale: Scale | None = None, *, marks: dict[str, floa
         for label, value in (marks or {}).items():
             out.append(f'<div><span style="color:rgb{THRESHOLD_RGB}">&#9646;</span> {html.escape(label)} = '
                        f'{_number(value)}{unit}</div>')
-    for label, rgb in (swatches or {}).items():
-        out.append(f'<span style="white-space:nowrap;margin-right:0.6em"><span style="color:rgb{rgb}">'
-                   f'&#9679;</span> {html.escape(label)}</span>')
+    if swatches:
+        out.append("<div>" + " ".join(f'<span style="white-space:nowrap;margin-right:0.6em"><span style="color:rgb'
+                                      f'{rgb}">&#9679;</span> {html.escape(label)}</span>'
+                                      for label, rgb in swatches.items()) + "</div>")
     if note:
         out.append(f'<div style="color:#777">{html.escape(note)}</div>')
     out.append("</div>")
