@@ -52,7 +52,7 @@ class _State:
 
 
 class _Objective:
-    """ELBO(theta) for one data set, dense and differentiable, in float64."""
+    """ELBO(theta) for one data set, differentiable, in float64."""
 
     def __init__(self, gp: SGPR, *, fit_inducing: bool, fit_noise: bool) -> None:
         assert gp._x is not None and gp._y is not None and gp._z is not None
