@@ -214,6 +214,17 @@ class Page:
             self.page.wait_for_timeout(30)
         raise TimeoutError(f"status never matched; last: {self.status()}")
 
+    def settled(self, quiet_ms: int = 800, timeout: float = 120.0) -> dict[str, str]:
+        """Wait until the status is ok and has not changed for `quiet_ms`; returns it."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            count = len(self.probe()["status"])
+            self.page.wait_for_timeout(quiet_ms)
+            log = self.probe()["status"]
+            if len(log) == count and log and log[-1][1].get("state") == "ok":
+                return log[-1][1]
+        raise TimeoutError(f"status never settled; last: {self.status()}")
+
     def error_text(self) -> str:
         """Text of the error box ('' when hidden)."""
         box = self.page.locator("[data-testid=error]")

@@ -182,7 +182,7 @@ def test_fit_button_raises_the_elbo(page):
 
 
 def test_out_of_range_number_shows_the_error_and_keeps_the_result(page):
-    before = page.status()
+    before = page.settled()
     page.type_number("goal_x (m)", "200000")
     page.page.wait_for_selector("[data-testid=error]", timeout=30_000)
     text = page.error_text()
@@ -192,7 +192,7 @@ def test_out_of_range_number_shows_the_error_and_keeps_the_result(page):
 
 
 def test_unreadable_upload_shows_the_error(page, sources):
-    before = page.status()
+    before = page.settled()
     page.tab("Frames")
     with page.page.expect_file_chooser() as chooser:
         page.page.get_by_role("button", name="Upload a frame or bag").click()

@@ -1,0 +1,150 @@
+"""Workbench tools in-process: presets and downloads, recording that plays back offline, LNP picking, the goal
+gizmo, playing frames, and the compare panel."""
+
+from __future__ import annotations
+
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+from app.session import Session
+from app.snapshot import Recorder, config_in
+from app.workbench import start_workbench
+from core.synthetic import Scene, make_frame
+
+
+def _until(condition, seconds: float = 60.0):
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError("condition not met in time")
+
+
+@pytest.fixture(scope="module")
+def bench(frame, frame_no_mud, tmp_path_factory):
+    state = tmp_path_factory.mktemp("state")
+    session = Session([frame, frame_no_mud, make_frame(Scene(mud_ahead=False), x=1.0)], source_name="t",
+                      state_dir=state)
+    handle = start_workbench(session, port=0)
+    session.wait(timeout=120)
+    _until(lambda: handle.workbench.draws >= 1)
+    yield handle, session, state
+    handle.stop()
+    session.close()
+
+
+def test_presets_save_load_diff_reset_and_downloads(bench):
+    handle, session, state = bench
+    presets = handle.workbench.panels.presets
+    session.update({"planner.k_nav": 0.8, "geometry.var_km": 0.7})
+    presets.save("tuned")
+    assert (state / "presets" / "tuned.yaml").exists() and "tuned" in presets.presets.options
+    presets.show(session.config)
+    assert "planner.k_nav" in presets.diff.content and "geometry.var_km" in presets.diff.content
+    session.reset("geometry.var_km")
+    assert session.config.geometry.var_km == 0.5 and session.config.planner.k_nav == 0.8
+    session.reset()
+    presets.load("tuned")
+    assert session.config.planner.k_nav == 0.8 and session.config.geometry.var_km == 0.7
+    name, text = presets.export("our config YAML")
+    assert name.endswith(".yaml") and yaml.safe_load(text)["planner"]["k_nav"] == 0.8
+    name, text = presets.export("ROS 1 vg_nav.yaml")
+    assert name == "vg_nav.yaml" and yaml.safe_load(text)["k_nav"] == 0.8
+    presets.load_text(b"planner: {k_nav: 7}\n", "bad.yaml")                       # out of range: refused
+    assert "k_nav" in handle.workbench.panels.status._error_text and session.config.planner.k_nav == 0.8
+    presets.load_text(b"\xff\xfe", "binary.yaml")
+    assert "not UTF-8" in handle.workbench.panels.status._error_text
+    session.reset()
+    session.wait(timeout=60)
+
+
+def test_recording_plays_back_offline(bench, tmp_path):
+    handle, session, _ = bench
+    recorder = Recorder(handle.server, tmp_path)
+    recorder.start()
+    for index in (1, 2, 0):
+        session.wait(session.select_frame(index), timeout=60)
+        _until(lambda index=index: handle.workbench.scene.result.frame is session.frame(index))
+        assert recorder.result_drawn()
+    path = recorder.stop(session.config, notes="three frames")
+    page = path.read_text()
+    assert recorder.results == 3 and "__VISER_EMBED_DATA__" in page
+    assert yaml.safe_load(config_in(page)) == session.config.model_dump(mode="json")
+    assert recorder.stop(session.config) is None                                     # not recording any more
+
+
+def test_clicking_an_lnp_shows_its_numbers(bench):
+    handle, session, _ = bench
+    session.wait(session.select_frame(0), timeout=60)
+    scene = handle.workbench.scene
+    _until(lambda: scene.result is not None and scene.result.frame is session.frame(0))
+    lnps = scene.result.vg_lnps
+    target = lnps.xyz_world[3]
+    origin = target + np.array([0.0, 0.0, 6.0])
+    scene._clicked("vg_lnps", SimpleNamespace(ray_origin=tuple(origin), ray_direction=(0.0, 0.0, -1.0),
+                                              client=None))
+    text = handle.workbench.panels.layers.inspector.content
+    assert "VG-LNP 3" in text and f"{lnps.azimuth[3]:+.3f} rad" in text and scene.picked.visible
+
+
+def test_dragging_the_goal_sets_the_planner_goal(bench):
+    handle, session, _ = bench
+    handle.workbench._goal_moved(4.25, -3.5)
+    config = session.config.planner
+    assert (config.goal_x_m, config.goal_y_m, config.use_frame_goal) == (4.25, -3.5, False)
+    update = session.wait(timeout=60)
+    np.testing.assert_allclose(update.result.goal_xy, [4.25, -3.5])
+    session.reset()
+    session.wait(timeout=60)
+
+
+def test_play_advances_frames_and_pause_stops(bench):
+    handle, session, _ = bench
+    frames = handle.workbench.panels.frames
+    frames.rate.value = 20.0
+    start = session.frame_index
+    frames.play()
+    _until(lambda: session.frame_index != start, 60)
+    frames.pause()
+    _until(lambda: not frames.playing, 60)
+    stopped = session.frame_index
+    time.sleep(0.5)
+    assert session.frame_index == stopped
+
+
+def test_compare_panel_runs_three_modes(bench):
+    handle = bench[0]
+    compare = handle.workbench.panels.compare
+    compare.toggle.value = True
+    compare.view.visible = True
+    compare.refresh()
+    assert compare.wait_idle(120)
+    assert set(compare.results) == {"G", "V", "VG"}
+    assert "| VG |" in compare.table.content and "Modes compared on frame" in compare.table.content
+    compare.toggle.value = False
+
+
+def test_serve_restores_the_autosaved_config_source_and_frame(tmp_path):
+    import argparse
+
+    from app.commands.serve_cmd import build_session
+    from core.io import save_sequence
+
+    save_sequence([make_frame(camera=False), make_frame(camera=False, x=1.0)], tmp_path / "seq")
+    args = argparse.Namespace(source=str(tmp_path / "seq"), config=None, sim=None, state_dir=str(tmp_path / "state"))
+    first, _ = build_session(args)
+    first.update({"planner.k_nav": 0.66})
+    first.select_frame(1)
+    first.close()
+    again, _ = build_session(argparse.Namespace(source=None, config=None, sim=None, state_dir=str(tmp_path / "state")))
+    try:
+        assert again.config.planner.k_nav == 0.66 and again.frame_index == 1
+        assert again.source_name == str((tmp_path / "seq").resolve())
+    finally:
+        again.close()
