@@ -88,29 +88,28 @@ def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 3) -> float:
 
 def parts(gp: SGPR, x: torch.Tensor, y: torch.Tensor, xs: torch.Tensor, repeats: int) -> dict[str, float]:
     """Median ms of each part of fit + predict, timed separately on the fitted model's internals."""
-    cross = gp._cross
-    assert cross is not None and gp._z is not None and gp._factors is not None
-    u, _ = cross._sorted(x)
-
-    def kernel_blocks() -> None:
-        for _ in cross._blocks(u):
-            pass
-
-    def products() -> None:
-        cross.stats(x, y)
+    cross, factors = gp._cross, gp._factors
+    assert cross is not None and factors is not None and gp._stats is not None and gp._p is not None
+    u, order = cross._sorted(x)
+    us, _ = cross._sorted(xs)
+    y_sorted = y[order].double()
+    fit_blocks = [(rows, cols, kb.clone()) for rows, cols, kb in cross._blocks(u, torch.float64)]
+    predict_blocks = [(rows, cols, kb.clone()) for rows, cols, kb in cross._blocks(us, torch.float64)]
 
     def factorise() -> None:
-        stats = gp._stats
-        f = bound.factorize(gp._with_white(cross.kuu()), stats, gp._factors.noise)
+        f = bound.factorize(gp._with_white(cross.kuu()), gp._stats, factors.noise)
         bound.variance_matrix(f)
 
-    out = {"kernel blocks Kuf": median_ms(kernel_blocks, repeats),
-           "Kuf Kfu + Kuf y (incl. Kuf)": median_ms(products, repeats),
-           "Kuu + Cholesky + P": median_ms(factorise, repeats),
-           "predict mean": median_ms(lambda: gp.predict_mean(xs, as_numpy=False), repeats),
-           "predict mean + var": median_ms(lambda: gp.predict(xs, as_numpy=False), repeats)}
-    out["Kuf Kfu + Kuf y only"] = out["Kuf Kfu + Kuf y (incl. Kuf)"] - out["kernel blocks Kuf"]
-    out["predict var only"] = out["predict mean + var"] - out["predict mean"]
+    out = {"kernel blocks Kuf (fit)": median_ms(lambda: list(cross._blocks(u, torch.float64)), repeats),
+           "Kuf Kfu, Kuf y products": median_ms(lambda: cross.products(fit_blocks, y_sorted), repeats),
+           "Kuu, Cholesky x2, Kuu^-1, P": median_ms(factorise, repeats),
+           "kernel blocks Ksu (predict)": median_ms(lambda: list(cross._blocks(us, torch.float64)), repeats),
+           "predict mean sums": median_ms(
+               lambda: cross.predictive_sums(predict_blocks, len(xs), factors.w, None), repeats),
+           "predict mean + variance sums": median_ms(
+               lambda: cross.predictive_sums(predict_blocks, len(xs), factors.w, gp._p), repeats),
+           "predict_mean() whole": median_ms(lambda: gp.predict_mean(xs), repeats),
+           "predict() whole": median_ms(lambda: gp.predict(xs), repeats)}
     return out
 
 

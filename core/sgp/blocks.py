@@ -20,7 +20,7 @@ run in cache.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import torch
@@ -38,6 +38,10 @@ BLOCK_ELEMENTS = 1 << 18
 BLOCK_EXTENT = 1.0
 """A block's rows span about this fraction of `reach` along the sort axis: narrower blocks waste less of their
 window on pairs beyond reach, wider ones pay less per-block overhead (0.5..2 measured flat on one thread)."""
+
+
+Block = tuple[slice, slice, Tensor]
+"""One kernel block: rows of the sorted points, window of the sorted inducing points, values [c, m_w]."""
 
 
 class CrossCovariance:
@@ -75,13 +79,16 @@ class CrossCovariance:
         return self._power(t, torch.empty_like(t))
 
     def stats(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
-        """Kuf Kfu [M, M] and Kuf y [M] (accumulated in `acc_dtype`) for data x [N, D], y [N], sorted Z order."""
+        """Kuf Kfu [M, M] and Kuf y [M] (summed in `acc_dtype`) for data x [N, D], y [N], in sorted Z order."""
         u, order = self._sorted(x)
-        y = y[order].to(self.acc_dtype)
+        return self.products(self._blocks(u, self.acc_dtype), y[order].to(self.acc_dtype))
+
+    def products(self, blocks: Iterable[Block], y: Tensor) -> tuple[Tensor, Tensor]:
+        """Kuf Kfu [M, M] and Kuf y [M] summed over the kernel blocks of the sorted data, y [N] sorted alike."""
         m = self.num_inducing
-        kuf_kfu = torch.zeros(m, m, dtype=self.acc_dtype, device=x.device)  # [M, M]
-        kuf_y = torch.zeros(m, dtype=self.acc_dtype, device=x.device)  # [M]
-        for rows, cols, kb in self._blocks(u, self.acc_dtype):  # kb: [c, m_w] Kfu rows of the block
+        kuf_kfu = torch.zeros(m, m, dtype=y.dtype, device=y.device)  # [M, M]
+        kuf_y = torch.zeros(m, dtype=y.dtype, device=y.device)  # [M]
+        for rows, cols, kb in blocks:  # kb: [c, m_w] Kfu rows of the block
             # lower triangle of kb^T kb only (as a SYRK would): [A B]^T [A B] needs A^T A, B^T A, B^T B
             half = (cols.stop - cols.start) // 2
             mid = cols.start + half
@@ -99,15 +106,21 @@ class CrossCovariance:
         if len(x) == 0:
             return x.new_zeros(0, dtype=w.dtype), None if p is None else x.new_zeros(0, dtype=p.dtype)
         u, order = self._sorted(x)
-        mean = torch.zeros(len(x), dtype=w.dtype, device=x.device)  # [S], sorted order; 0 beyond every reach
-        var = None if p is None else torch.zeros(len(x), dtype=p.dtype, device=x.device)
-        for rows, cols, kb in self._blocks(u, w.dtype):  # kb: [c, m_w] Ksu rows of the block
-            torch.mv(kb, w[cols], out=mean[rows])
-            if var is not None and p is not None:
-                torch.linalg.vecdot(kb @ p[cols, cols], kb, out=var[rows])  # k_s^T P k_s
+        mean, quad = self.predictive_sums(self._blocks(u, w.dtype), len(x), w, p)
         inverse = torch.empty_like(order)
         inverse[order] = torch.arange(len(order), device=order.device)
-        return mean[inverse], None if var is None else kss - var[inverse]
+        return mean[inverse], None if quad is None else kss - quad[inverse]
+
+    def predictive_sums(self, blocks: Iterable[Block], n: int, w: Tensor,
+                        p: Tensor | None) -> tuple[Tensor, Tensor | None]:
+        """k_s^T w [S] and k_s^T P k_s [S] (if P is given) over the kernel blocks of S sorted points."""
+        mean = w.new_zeros(n)  # [S]; 0 (the prior) for points beyond every window
+        quad = None if p is None else p.new_zeros(n)  # [S]
+        for rows, cols, kb in blocks:  # kb: [c, m_w] Ksu rows of the block
+            torch.mv(kb, w[cols], out=mean[rows])
+            if quad is not None and p is not None:
+                torch.linalg.vecdot(kb @ p[cols, cols], kb, out=quad[rows])
+        return mean, quad
 
     def windows(self, x: Tensor) -> tuple[Tensor, list[tuple[slice, slice]]]:
         """The order sorting x [N, D] and, per block of sorted rows, its window of sorted inducing points."""
@@ -152,7 +165,7 @@ class CrossCovariance:
         rows = torch.stack([starts, ends, lo, hi, flush.to(starts.dtype)], 1).tolist()
         return _Plan([(slice(a, e), slice(i, j), bool(f)) for a, e, i, j, f in rows], left, right)
 
-    def _blocks(self, u: Tensor, dtype: torch.dtype | None = None) -> Iterator[tuple[slice, slice, Tensor]]:
+    def _blocks(self, u: Tensor, dtype: torch.dtype | None = None) -> Iterator[Block]:
         """Yield (rows, window, kernel values [c, m_w] as `dtype`) per block; the tensor is reused by the next."""
         plan = self._plan(u)
         size = max(((r.stop - r.start) * (c.stop - c.start) for r, c, _ in plan.blocks), default=0)
