@@ -19,19 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from core.config import (
-    Config,
-    atomic_write_text,
-    config_from_dict,
-    config_to_yaml,
-    get_path,
-    iter_params,
-    load_config,
-    with_changes,
-)
+from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, load_config, with_changes
 from core.errors import ConfigError, VGNavError
 from core.frame import Frame
 from core.pipeline import FrameResult, Pipeline
+
+from .fitting import FitReport, fit_g_sgp
 
 log = logging.getLogger(__name__)
 
@@ -61,34 +54,6 @@ class Update:
 
 
 Listener = Callable[[Update], None]
-
-
-@dataclass(frozen=True)
-class FitReport:
-    """Outcome of an ELBO fit: the bound (nats) before and after, every iterate, the config changes it made."""
-
-    elbo_before: float
-    elbo_after: float
-    history: list[float]
-    changes: dict[str, float]     # dotted path -> fitted value (applied unless cancelled)
-    cancelled: bool
-    notes: list[str]              # values clipped to the config's ranges, what was not kept
-
-
-def _clip_to_ranges(values: dict[str, float]) -> tuple[dict[str, float], list[str]]:
-    """Values clipped into each parameter's allowed range (open bounds nudged inside), with a note per clip."""
-    specs = {spec.path: spec for spec in iter_params(Config())}
-    out, notes = {}, []
-    for path, value in values.items():
-        spec, clipped = specs[path], float(value)
-        if spec.ge is not None and (clipped < spec.ge or (spec.lower_open and clipped <= spec.ge)):
-            clipped = float(spec.ge) * (1 + 1e-6) + 1e-12 if spec.lower_open else float(spec.ge)
-        if spec.le is not None and (clipped > spec.le or (spec.upper_open and clipped >= spec.le)):
-            clipped = float(spec.le) * (1 - 1e-6) if spec.upper_open else float(spec.le)
-        if clipped != float(value):
-            notes.append(f"{path}: fitted {value:.4g} is outside {spec.range_text()}, kept {clipped:.4g}")
-        out[path] = clipped
-    return out, notes
 
 
 class Session:
@@ -290,42 +255,12 @@ class Session:
         `callback(iteration, elbo)` sees every iterate; returning False cancels. Unless cancelled, the fitted
         kernel (clipped to the config's ranges) is applied as one undoable change. ELBO values in nats.
         """
-        import torch
-
-        from core import geometry
-        from core.sgp import SGPR
-
         with self._lock:
             config, index = self._config, self._frame_index
-        frame = self.frame(index)
-        geo, fit = config.geometry, config.geometry.fit
-        occ = geometry.occupancy_surface(frame.lidar_points, geo, organized_shape=frame.meta.get("lidar_shape"))
-        gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing,
-                              device=config.engine.device, dtype=getattr(torch, config.engine.dtype),
-                              jitter=config.engine.jitter).fit(occ.inputs, occ.occupancy)
-        cancelled = [False]
-
-        def step(iteration: int, elbo: float) -> bool:
-            keep_going = callback is None or callback(iteration, elbo) is not False
-            cancelled[0] = not keep_going
-            return keep_going
-
-        history = gp.optimize(iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,
-                              fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise, callback=step)
-        hyper = gp.hyperparameters
-        fitted = {"geometry.kernel.lengthscale_azimuth_rad": hyper["lengthscales"][0],
-                  "geometry.kernel.lengthscale_elevation_rad": hyper["lengthscales"][1],
-                  "geometry.kernel.variance": hyper["variance"], "geometry.kernel.alpha": hyper["alpha"],
-                  "geometry.kernel.white_variance": hyper["white_variance"]}
-        if fit.fit_noise:
-            fitted["geometry.kernel.noise_variance"] = hyper["noise_variance"]
-        changes, notes = _clip_to_ranges(fitted)
-        if fit.fit_inducing:
-            notes.append("the fitted inducing points are not kept: the config holds only their count and rule")
-        if not cancelled[0]:
-            self.update(changes)
-        return FitReport(elbo_before=history[0], elbo_after=max(history), history=list(history),
-                         changes=changes, cancelled=cancelled[0], notes=notes)
+        report = fit_g_sgp(self.frame(index), config, callback=callback)
+        if not report.cancelled:
+            self.update(report.changes)
+        return report
 
     def close(self) -> None:
         """Stop the worker thread."""
