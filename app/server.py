@@ -85,10 +85,10 @@ def _bind(host: str, port: int, *, tries: int = 100) -> socket.socket:
     raise VGNavError(f"no free port on {host} from {port} to {port + tries - 1}")
 
 
-def _start_scene(session: Session, state_dir: str | Path | None) -> Any:
+def _start_scene(session: Session, state_dir: str | Path | None, port: int) -> Any:
     from .workbench import start_workbench
 
-    return start_workbench(session, host="127.0.0.1", port=0, state_dir=state_dir)
+    return start_workbench(session, host="127.0.0.1", port=port, state_dir=state_dir)
 
 
 def _prepare(session: Session, *, host: str, port: int, token: str | None, data_dir: str | Path,
@@ -97,11 +97,12 @@ def _prepare(session: Session, *, host: str, port: int, token: str | None, data_
     if not is_loopback(host) and not token:
         token = secrets.token_urlsafe(24)
     sock = _bind(host, port)                            # before viser starts: a busy range fails fast
-    scene_handle = _start_scene(session, state_dir) if scene else None
+    bound = sock.getsockname()[1]
+    # viser on 127.0.0.1 next to the API's port (viser itself moves on when that one is busy)
+    scene_handle = _start_scene(session, state_dir, 0 if port == 0 else bound + 1) if scene else None
     app = create_app(session, token=token, data_dir=data_dir, cors_origins=cors_origins,
                      upload_limit_bytes=upload_limit_bytes,
                      viser_port=None if scene_handle is None else int(scene_handle.port))
-    bound = sock.getsockname()[1]
     config = uvicorn.Config(app, log_level="warning", lifespan="off", ws_max_size=16 << 20, timeout_graceful_shutdown=3)
     server = uvicorn.Server(config)
     shown = socket.gethostname() if host in ("0.0.0.0", "::") else host

@@ -32,6 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--sim", metavar="SCENARIO", help="drive the simulator live instead of a source "
                                                           "(e.g. paper_hsg)")
     parser.add_argument("--state-dir", metavar="DIR", help=f"autosave directory (default {default_state_dir()})")
+    parser.add_argument("--token", help="token an exposed server requires (default: generated and printed when "
+                                        "--host is not a loopback address)")
+    parser.add_argument("--data-dir", metavar="DIR", help="folder uploads go to and sources may be opened from "
+                                                          "over the API (default: STATE_DIR/data)")
     parser.set_defaults(func=run)
 
 
@@ -67,21 +71,30 @@ def run(args: argparse.Namespace) -> int:
     """Serve until interrupted; prints the URL with the port really bound."""
     import torch
 
-    from app.workbench import start_workbench
+    from app.server import start_server
 
     torch.set_flush_denormal(True)
     session, state_dir = build_session(args)
-    servers = [start_workbench(session, host=args.host, port=args.port, state_dir=state_dir)]
+    data_dir = Path(args.data_dir) if args.data_dir else state_dir / "data"
+    handle = start_server(session, host=args.host, port=args.port, token=args.token, data_dir=data_dir,
+                          state_dir=state_dir)
     if args.sim:
         from app.livesim import attach_live_sim
 
-        attach_live_sim(servers[0].workbench, args.sim)
-    print(f"VG-Nav Workbench: {servers[0].url}  (source: {session.source_name}; state: {state_dir})", flush=True)
+        attach_live_sim(handle.scene.workbench, args.sim)
+    base = handle.url.split("?")[0]
+    # On loopback the browser talks to viser directly (lowest latency); exposed, only through the token proxy.
+    scene_url = f"http://127.0.0.1:{handle.scene_port}" if handle.token is None else \
+        f"{base}scene/?token={handle.token}"
+    print(f"VG-Nav Workbench: {scene_url}  (source: {session.source_name}; state: {state_dir})", flush=True)
+    print(f"  dashboard and REST API: {handle.url}  (API docs: {base}docs)", flush=True)
+    if handle.token:
+        print(f"  exposed on {args.host}: every request needs the token (open a URL above once, or send "
+              f"'Authorization: Bearer {handle.token}')", file=sys.stderr, flush=True)
     try:
         threading.Event().wait()
     finally:
-        for server in servers:
-            server.stop()
+        handle.stop()
         session.close()
         print("vgnav serve: stopped", file=sys.stderr)
     return 0
