@@ -73,8 +73,11 @@ class VisualParams(Section):
     segmenter: SegmenterParams = Field(default_factory=SegmenterParams, description="Navigability image.")
     cloud_r_min_m: float = param(0.4, ge=0.0, le=50.0, step=0.1, unit="m",
                                  help="Navigability cloud: camera points nearer than this are dropped.")
-    cloud_r_max_m: float = param(20.0, gt=0.0, le=200.0, step=0.5, unit="m",
-                                 help="Navigability cloud: camera points farther than this are dropped.")
+    cloud_r_max_m: float = param(
+        8.0, gt=0.0, le=200.0, step=0.5, unit="m",
+        help="Navigability cloud: camera points farther than this are dropped. The reference node filters at 20 m, "
+             "but its simulated RealSense cut its cloud at 8 m (pointCloudCutoffMax), so the strip test counted "
+             "the ground up to 8 m only; 8 m keeps that meaning.")
     cloud_stride: int = param(10, ge=1, le=1000, step=1,
                               help="Keep every k-th valid camera point for the visual SGPs (the reference's 10).")
     n_kernel: KernelParams = Field(default_factory=_n_kernel, description="N-SGP kernel and noise.")
