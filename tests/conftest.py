@@ -10,6 +10,13 @@ from core.synthetic import Scene, make_frame
 torch.set_num_threads(2)
 
 
+@pytest.fixture(autouse=True)
+def _restore_subnormals():
+    """The engine turns on flush-to-zero (per thread) for float32 speed; give the next test a normal FPU."""
+    yield
+    torch.set_flush_denormal(False)
+
+
 @pytest.fixture(scope="session")
 def frame():
     """The default synthetic frame: flat ahead with mud, wall right, slope left, ditch behind."""

@@ -132,8 +132,7 @@ FRAME_NAMES = st.sampled_from(["velodyne", "true", "null", "1.0", "yes", "~", "0
 def _strategy(entry: KeyMap) -> st.SearchStrategy:
     if entry.kind == "float":
         low, high, open_low, open_high = _bounds(entry.path)
-        return st.floats(low, high, exclude_min=open_low, exclude_max=open_high, allow_nan=False,
-                         allow_subnormal=False)   # the engine sets flush-to-zero in this process
+        return st.floats(low, high, exclude_min=open_low, exclude_max=open_high, allow_nan=False)
     if entry.kind == "int":
         low, high, _, _ = _bounds(entry.path)
         return st.integers(int(low), int(high))
