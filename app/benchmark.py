@@ -43,6 +43,7 @@ def bench_frame(frame: Frame, config: Config, *, repeats: int = 20, warmup: int 
         start = time.perf_counter()
         result = pipeline.run(frame)
         vg_ms = (time.perf_counter() - start) * 1e3
+        assert abs(result.wall_ms - vg_ms) < 5.0
         k_nav = 0.6 if i % 2 else 0.7
         start = time.perf_counter()
         pipeline.run(frame, with_changes(vg, {"planner.k_nav": k_nav}))

@@ -13,8 +13,11 @@ Stages run lazily: G-Nav never touches the camera, VG-Nav skips the D-SGP unless
 from __future__ import annotations
 
 import hashlib
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +55,28 @@ READS: dict[str, tuple[str, ...]] = {
              "visual.nav_threshold", "geometry.lnp_grid", "geometry.rho_g_m", "visual.rho_d_m"),
 }
 STAGES = tuple(READS)
+
+# Stages each stage consumes; the planner's inputs depend on the mode (see PLAN_DEPS).
+DEPS: dict[str, tuple[str, ...]] = {
+    "occupancy": (), "g_sgp": ("occupancy",), "g_predict": ("g_sgp",), "g_lnps": ("g_predict",),
+    "nav_image": (), "camera_cloud": (), "nav_cloud": ("camera_cloud", "nav_image"), "n_sgp": ("nav_cloud",),
+    "d_sgp": ("camera_cloud",), "vg_lnps": ("g_lnps", "n_sgp"), "v_lnps": ("d_sgp", "n_sgp"),
+}
+PLAN_DEPS = {"G": ("g_lnps", "g_predict"), "VG": ("vg_lnps", "g_predict", "n_sgp"),
+             "V": ("v_lnps", "g_predict", "n_sgp")}
+GEOMETRY_CHAIN = ("occupancy", "g_sgp", "g_predict", "g_lnps")
+
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+
+def _visual_pool() -> ThreadPoolExecutor:
+    """One worker thread, shared by all pipelines, that runs the visual chain beside the geometric one."""
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vgnav-visual")
+        return _pool
 
 
 @dataclass(frozen=True)
@@ -97,10 +122,11 @@ class FrameResult:
     timings: dict[str, float] = field(default_factory=dict)       # ms spent in each stage this run
     recomputed: dict[str, bool] = field(default_factory=dict)     # False: served from the cache
     warnings: list[str] = field(default_factory=list)
+    wall_ms: float = 0.0                                          # wall time of the whole run (ms)
 
     @property
     def total_ms(self) -> float:
-        """Wall time of this run's recomputed stages (ms)."""
+        """Sum of this run's stage times (ms); more than wall_ms when the two chains ran side by side."""
         return float(sum(self.timings.values()))
 
 
@@ -118,30 +144,49 @@ def _fit_gp(kernel: KernelParams, num_inducing: int, inducing: str, config: Conf
 
 
 class _Run:
-    """One run of the pipeline: stage keys, timings and recompute flags for this frame and config."""
+    """One run of the pipeline: every needed stage's key, planned up front, and the timings and flags."""
 
-    def __init__(self, cache: dict[str, tuple[str, Any]], frame: Frame, config: Config) -> None:
+    def __init__(self, cache: dict[str, tuple[str, Any]], frame: Frame, config: Config,
+                 needed: tuple[str, ...], plan_deps: tuple[str, ...]) -> None:
         self.cache, self.frame, self.config = cache, frame, config
         self.keys: dict[str, str] = {}
+        for name in needed:   # `needed` lists every stage after its inputs
+            deps = plan_deps if name == "plan" else DEPS[name]
+            parts = [str(frame.uid), section_hash(config, *READS[name]) if READS[name] else "",
+                     *(self.keys[d] for d in deps)]
+            self.keys[name] = hashlib.blake2b("|".join(parts).encode(), digest_size=8).hexdigest()
         self.timings: dict[str, float] = {}
         self.recomputed: dict[str, bool] = {}
 
-    def stage(self, name: str, deps: tuple[str, ...], compute: Callable[[], Any]) -> Any:
-        """Serve `name` from the cache when its key is unchanged, else compute it and time it."""
-        parts = [str(self.frame.uid), section_hash(self.config, *READS[name]) if READS[name] else "",
-                 *(self.keys[d] for d in deps)]
-        key = hashlib.blake2b("|".join(parts).encode(), digest_size=8).hexdigest()
-        self.keys[name] = key
+    def dirty(self, name: str) -> bool:
+        """True when `name` must be computed (its cached key differs)."""
         cached = self.cache.get(name)
-        if cached is not None and cached[0] == key:
+        return cached is None or cached[0] != self.keys[name]
+
+    def stage(self, name: str, compute: Callable[[], Any]) -> Any:
+        """Serve `name` from the cache when its key is unchanged, else compute it and time it (ms)."""
+        if not self.dirty(name):
             self.timings[name], self.recomputed[name] = 0.0, False
-            return cached[1]
+            return self.cache[name][1]
         start = time.perf_counter()
         value = compute()
         self.timings[name] = (time.perf_counter() - start) * 1e3
         self.recomputed[name] = True
-        self.cache[name] = (key, value)
+        self.cache[name] = (self.keys[name], value)
         return value
+
+
+@contextmanager
+def _threads(count: int) -> Iterator[None]:
+    """Run the block with `count` torch threads (0: leave as is), restoring the previous count."""
+    before = torch.get_num_threads()
+    if count > 0 and count != before:
+        torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != before:
+            torch.set_num_threads(before)
 
 
 class Pipeline:
@@ -156,54 +201,77 @@ class Pipeline:
         self._cache.clear()
 
     def run(self, frame: Frame, config: Config | None = None) -> FrameResult:
-        """Compute (or reuse) every stage the mode needs for this frame; `config` replaces self.config."""
+        """Compute (or reuse) every stage the mode needs for this frame; `config` replaces self.config.
+
+        When both the G-SGP and a visual SGP must be fitted they run side by side, one torch thread each
+        (`engine.parallel_chains`); FrameResult.wall_ms is the run's wall time, timings are per stage.
+        """
+        started = time.perf_counter()
         if config is not None:
             self.config = config
         cfg = self.config
-        if cfg.engine.threads > 0 and torch.get_num_threads() != cfg.engine.threads:
-            torch.set_num_threads(cfg.engine.threads)
         torch.set_flush_denormal(True)
-        run = _Run(self._cache, frame, cfg)
         warnings: list[str] = []
-        geo = cfg.geometry
-
-        # --- geometry: S_g -> G-SGP -> S_mu_g, S_sigma_g -> V_th -> G-LNPs
-        occ = run.stage("occupancy", (), lambda: geometry.occupancy_surface(
-            frame.lidar_points, geo, organized_shape=frame.meta.get("lidar_shape")))
-        g_gp, g_summary = run.stage("g_sgp", ("occupancy",), lambda: self._g_sgp(occ, cfg))
-        surface, thr_grid, lnp_grid = run.stage("g_predict", ("g_sgp",), lambda: self._g_predict(g_gp, cfg))
-        if g_summary.num_inducing < geo.num_inducing:
-            warnings.append(f"G-SGP: only {g_summary.num_data} points, so {g_summary.num_inducing} inducing "
-                            f"points instead of {geo.num_inducing}")
-
-        def g_lnps_stage() -> tuple[float, LNPSet, np.ndarray]:
-            v_th = geometry.variance_threshold(thr_grid, geo)
-            lnps, free, _ = geometry.find_g_lnps(lnp_grid, v_th, geo, frame.T_world_lidar)
-            return v_th, lnps, free
-
-        v_th, g_lnps, free = run.stage("g_lnps", ("g_predict",), g_lnps_stage)
-        result = FrameResult(frame=frame, config=cfg, mode=cfg.planner.mode, mode_used=cfg.planner.mode,
-                             occupancy=occ, g_gp=g_summary, surface=surface, threshold_grid=thr_grid,
-                             lnp_grid=lnp_grid, v_th=v_th, free=free, g_lnps=g_lnps, warnings=warnings)
-
-        # --- visual side, only when the mode (or the display) needs it
         mode = cfg.planner.mode
         if mode in ("VG", "V") and not frame.has_camera:
             warnings.append(f"frame has no camera data: {mode}-Nav ran as G-Nav")
-            result.mode_used = mode = "G"
-        if mode in ("VG", "V") or (frame.has_camera and cfg.visual.d_sgp_always):
-            self._visual(run, result, need_d=(mode == "V" or cfg.visual.d_sgp_always), need_n=mode != "G")
+            mode = "G"
+        need_n = mode != "G"
+        need_d = frame.has_camera and (mode == "V" or cfg.visual.d_sgp_always)
+        visual_stages = (("nav_image", "camera_cloud", "nav_cloud", "n_sgp") if need_n else ("camera_cloud",)) \
+            + (("d_sgp",) if need_d else ())
+        visual_stages = visual_stages if (need_n or need_d) else ()
+        judge = ("vg_lnps",) if need_n else ()
+        judge += ("v_lnps",) if mode == "V" else ()
+        run = _Run(self._cache, frame, cfg, (*GEOMETRY_CHAIN, *visual_stages, *judge, "plan"), PLAN_DEPS[mode])
 
-        # --- costs, selection, command
-        deps = {"G": ("g_lnps", "g_predict"), "VG": ("vg_lnps", "g_predict", "n_sgp"),
-                "V": ("v_lnps", "g_predict", "n_sgp")}[mode]
-        plan = run.stage("plan", deps, lambda: self._plan(result, mode))
+        # Fit the geometric and the visual SGPs side by side when both are due (one thread each: on a laptop
+        # CPU that beats two threads per fit, since most of each fit is single-threaded M x M algebra).
+        parallel = cfg.engine.parallel_chains and run.dirty("g_sgp") and \
+            any(run.dirty(s) for s in ("n_sgp", "d_sgp") if s in visual_stages)
+        vis = None
+        with _threads(1 if parallel else cfg.engine.threads):
+            future = _visual_pool().submit(self._visual_chain, run, need_n, need_d) if parallel else None
+            try:
+                geo = self._geometry_chain(run)
+            finally:
+                vis = future.result() if future is not None else None
+            if future is None and visual_stages:
+                vis = self._visual_chain(run, need_n, need_d)
+        occ, (_, g_summary), (surface, thr_grid, lnp_grid), (v_th, g_lnps, free) = geo
+        if g_summary.num_inducing < cfg.geometry.num_inducing:
+            warnings.append(f"G-SGP: only {g_summary.num_data} points, so {g_summary.num_inducing} inducing "
+                            f"points instead of {cfg.geometry.num_inducing}")
+        result = FrameResult(frame=frame, config=cfg, mode=cfg.planner.mode, mode_used=mode, occupancy=occ,
+                             g_gp=g_summary, surface=surface, threshold_grid=thr_grid, lnp_grid=lnp_grid,
+                             v_th=v_th, free=free, g_lnps=g_lnps, warnings=warnings)
+        if vis is not None:
+            self._judge(run, result, vis, mode)
+        plan = run.stage("plan", lambda: self._plan(result, mode))
         result.g_lnps, result.vg_lnps, result.v_lnps, result.lnps, result.selected, result.command, \
             result.goal_xy = plan
         result.timings, result.recomputed = run.timings, run.recomputed
+        result.wall_ms = (time.perf_counter() - started) * 1e3
         return result
 
     # ----------------------------------------------------------------- stages
+    @staticmethod
+    def _geometry_chain(run: _Run) -> tuple:
+        """S_g -> G-SGP -> S_mu_g, S_sigma_g -> V_th -> G-LNPs."""
+        frame, cfg = run.frame, run.config
+        geo = cfg.geometry
+        occ = run.stage("occupancy", lambda: geometry.occupancy_surface(
+            frame.lidar_points, geo, organized_shape=frame.meta.get("lidar_shape")))
+        g_gp, g_summary = run.stage("g_sgp", lambda: Pipeline._g_sgp(occ, cfg))
+        grids = run.stage("g_predict", lambda: Pipeline._g_predict(g_gp, cfg))
+
+        def g_lnps_stage() -> tuple[float, LNPSet, np.ndarray]:
+            v_th = geometry.variance_threshold(grids[1], geo)
+            lnps, free, _ = geometry.find_g_lnps(grids[2], v_th, geo, frame.T_world_lidar)
+            return v_th, lnps, free
+
+        return occ, (g_gp, g_summary), grids, run.stage("g_lnps", g_lnps_stage)
+
     @staticmethod
     def _g_sgp(occ: geometry.OccupancySurface, cfg: Config) -> tuple[SGPR, GPSummary]:
         geo = cfg.geometry
@@ -222,32 +290,58 @@ class Pipeline:
         surface, thr, lnp = split_predictions(axes, mean, var)
         return surface, thr, lnp
 
-    def _visual(self, run: _Run, result: FrameResult, *, need_d: bool, need_n: bool) -> None:
+    @staticmethod
+    def _visual_chain(run: _Run, need_n: bool, need_d: bool) -> dict[str, Any]:
+        """I_nav -> camera cloud -> navigability cloud -> N-SGP, and the D-SGP; independent of the geometry."""
+        torch.set_flush_denormal(True)   # per thread
         frame, cfg = run.frame, run.config
         vis = cfg.visual
-        cam = run.stage("camera_cloud", (), lambda: visual.camera_cloud(frame, vis))
-        result.camera = cam
+        out: dict[str, Any] = {}
+        cam = out["camera"] = run.stage("camera_cloud", lambda: visual.camera_cloud(frame, vis))
         if cam.azimuth.size == 0:
             raise FrameError(f"no camera points between {vis.cloud_r_min_m} m and {vis.cloud_r_max_m} m")
-        grid_axes_v = grid_axes(vis.grid)
+        axes = grid_axes(vis.grid)
+        shape = (axes[1].size, axes[0].size)
         if need_n:
-            nav = run.stage("nav_image", (), lambda: visual.navigability_image(frame, vis.segmenter))
-            if nav.unknown_classes:
-                result.warnings.append(f"navigable classes not in this frame: {', '.join(nav.unknown_classes)} "
-                                       f"(frame classes: {', '.join(frame.class_names)})")
-            values = run.stage("nav_cloud", ("camera_cloud", "nav_image"),
-                               lambda: visual.navigability_values(cam, nav))
+            nav = out["nav_image"] = run.stage("nav_image", lambda: visual.navigability_image(frame, vis.segmenter))
+            values = out["nav_values"] = run.stage("nav_cloud", lambda: visual.navigability_values(cam, nav))
 
             def n_stage() -> tuple[SGPR, GPSummary, GridPrediction]:
                 inputs = np.stack([cam.azimuth, cam.elevation], axis=1)
                 gp = _fit_gp(vis.n_kernel, vis.n_num_inducing, vis.n_inducing, cfg, inputs, values)
-                mean = gp.predict_mean(grid_points(*grid_axes_v))
-                grid = GridPrediction(*grid_axes_v, mean.reshape(grid_axes_v[1].size, -1), None)
-                return gp, _gp_summary(gp, values.size), grid
+                mean = gp.predict_mean(grid_points(*axes))
+                return gp, _gp_summary(gp, values.size), GridPrediction(*axes, mean.reshape(shape), None)
 
-            n_gp, result.n_gp, result.n_grid = run.stage("n_sgp", ("nav_cloud",), n_stage)
-            result.nav_image, result.nav_values = nav, values
+            out["n_gp"], out["n_summary"], out["n_grid"] = run.stage("n_sgp", n_stage)
+        if need_d:
+            def d_stage() -> tuple[GPSummary, GridPrediction] | tuple[None, None]:
+                near = cam.rng < vis.rho_d_m
+                if near.sum() < 2:
+                    return None, None
+                inputs = np.stack([cam.azimuth[near], cam.elevation[near]], axis=1)
+                gp = _fit_gp(vis.d_kernel, vis.d_num_inducing, "stride", cfg, inputs, vis.rho_v_m - cam.rng[near])
+                mean, var = gp.predict(grid_points(*axes))
+                return _gp_summary(gp, int(near.sum())), GridPrediction(*axes, mean.reshape(shape), var.reshape(shape))
 
+            out["d_summary"], out["d_grid"] = run.stage("d_sgp", d_stage)
+        return out
+
+    @staticmethod
+    def _judge(run: _Run, result: FrameResult, vis_out: dict[str, Any], mode: str) -> None:
+        """Fill the visual fields of the result, the VG-LNPs (G-LNPs judged by the N-SGP) and the V-LNPs."""
+        cfg, frame = run.config, run.frame
+        vis = cfg.visual
+        result.camera = vis_out["camera"]
+        result.nav_image, result.nav_values = vis_out.get("nav_image"), vis_out.get("nav_values")
+        result.n_gp, result.n_grid = vis_out.get("n_summary"), vis_out.get("n_grid")
+        result.d_gp, result.d_grid = vis_out.get("d_summary"), vis_out.get("d_grid")
+        if result.nav_image is not None and result.nav_image.unknown_classes:
+            result.warnings.append(f"navigable classes not in this frame: {', '.join(result.nav_image.unknown_classes)}"
+                                   f" (frame classes: {', '.join(frame.class_names)})")
+        if "d_grid" in vis_out and result.d_grid is None:
+            result.warnings.append(f"D-SGP: fewer than 2 camera points nearer than rho_d = {vis.rho_d_m} m")
+        n_gp = vis_out.get("n_gp")
+        if n_gp is not None:
             def vg_stage() -> LNPSet:
                 lnps = result.g_lnps
                 if vis.lnp_navigability == "point":
@@ -258,32 +352,17 @@ class Pipeline:
                                                   cfg.geometry.lnp_grid.azimuth_step_rad)
                 return visual.judge_lnps(lnps, nav_score=score, params=vis, point_test=False)
 
-            result.vg_lnps = run.stage("vg_lnps", ("g_lnps", "n_sgp"), vg_stage)
-        if need_d:
-            def d_stage() -> tuple[GPSummary, GridPrediction] | tuple[None, None]:
-                near = cam.rng < vis.rho_d_m
-                if near.sum() < 2:
-                    return None, None
-                inputs = np.stack([cam.azimuth[near], cam.elevation[near]], axis=1)
-                gp = _fit_gp(vis.d_kernel, vis.d_num_inducing, "stride", cfg, inputs, vis.rho_v_m - cam.rng[near])
-                mean, var = gp.predict(grid_points(*grid_axes_v))
-                shape = (grid_axes_v[1].size, grid_axes_v[0].size)
-                return _gp_summary(gp, int(near.sum())), GridPrediction(*grid_axes_v, mean.reshape(shape),
-                                                                        var.reshape(shape))
+            result.vg_lnps = run.stage("vg_lnps", vg_stage)
+        if mode == "V":
+            def v_stage() -> LNPSet:
+                if result.d_grid is None:
+                    return LNPSet("V", *(np.zeros(0),) * 3, np.zeros((0, 3)), np.zeros((0, 3)),
+                                  np.zeros(0, bool), np.zeros(0, bool), np.zeros(0))
+                azimuths = grid_axes(cfg.geometry.lnp_grid)[0]
+                return visual.find_v_lnps(result.d_grid, result.n_grid, azimuths=azimuths, geometry=cfg.geometry,
+                                          params=vis, T_world_lidar=frame.T_world_lidar)
 
-            result.d_gp, result.d_grid = run.stage("d_sgp", ("camera_cloud",), d_stage)
-            if result.d_grid is None:
-                result.warnings.append(f"D-SGP: fewer than 2 camera points nearer than rho_d = {vis.rho_d_m} m")
-            if need_n and cfg.planner.mode == "V":
-                def v_stage() -> LNPSet:
-                    if result.d_grid is None:
-                        return LNPSet("V", *(np.zeros(0),) * 3, np.zeros((0, 3)), np.zeros((0, 3)),
-                                      np.zeros(0, bool), np.zeros(0, bool), np.zeros(0))
-                    azimuths = grid_axes(cfg.geometry.lnp_grid)[0]
-                    return visual.find_v_lnps(result.d_grid, result.n_grid, azimuths=azimuths,
-                                              geometry=cfg.geometry, params=vis, T_world_lidar=frame.T_world_lidar)
-
-                result.v_lnps = run.stage("v_lnps", ("d_sgp", "n_sgp"), v_stage)
+            result.v_lnps = run.stage("v_lnps", v_stage)
 
     def _plan(self, result: FrameResult, mode: str) -> tuple:
         cfg, frame = result.config, result.frame

@@ -248,7 +248,8 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
 
 def config_to_yaml(config: Config) -> str:
     """Our full config as YAML text, sections in the method's order."""
-    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)   # libyaml's C dumper where present: 3x faster
+    return yaml.dump(config.model_dump(mode="json"), Dumper=dumper, sort_keys=False)
 
 
 def save_config(config: Config, path: str | os.PathLike[str]) -> None:
