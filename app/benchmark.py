@@ -1,8 +1,10 @@
 """Engine benchmark: per-stage medians over repeated runs, and the G-SGP accuracy readout.
 
 Measures, on one 16-beam frame (VLP-16 at 0.2 deg azimuth step, 320 x 240 RGB-D):
-  g_sgp_fit_predict  the G-SGP fit + prediction on the display, threshold and LNP grids (stage g_sgp + g_predict)
-  vg_frame           a full VG-Nav frame from a cold cache (every stage recomputed)
+  g_sgp_fit_predict  the G-SGP fit + prediction on the display, threshold and LNP grids (stages g_sgp + g_predict
+                     of a cold G-Nav frame, so with all the threads asked for)
+  vg_frame           a full VG-Nav frame from a cold cache (every stage recomputed; the G-SGP and N-SGP fit side
+                     by side, one thread each)
   g_frame            a full G-Nav frame from a cold cache
   cost_update        a cost-only update (k_nav changed): the planner stage alone
 plus the median of each stage of the cold VG-Nav frame, and the accuracy readout: with noise variance 0.01 and
@@ -49,14 +51,14 @@ def bench_frame(frame: Frame, config: Config, *, repeats: int = 20, warmup: int 
         pipeline.run(frame, with_changes(vg, {"planner.k_nav": k_nav}))
         cost_ms = (time.perf_counter() - start) * 1e3
         start = time.perf_counter()
-        Pipeline(g).run(frame)
+        g_result = Pipeline(g).run(frame)
         g_ms = (time.perf_counter() - start) * 1e3
         if i < warmup:
             continue
         vg_total.append(vg_ms)
         cost.append(cost_ms)
         g_total.append(g_ms)
-        gsgp.append(result.timings["g_sgp"] + result.timings["g_predict"])
+        gsgp.append(g_result.timings["g_sgp"] + g_result.timings["g_predict"])   # alone, with all threads
         for name, ms in result.timings.items():
             stage_samples.setdefault(name, []).append(ms)
     return {
@@ -118,7 +120,7 @@ def format_report(report: dict[str, Any]) -> str:
     targets = {"g_sgp_fit_predict": "<= 15", "vg_frame": "<= 40", "cost_update": "<= 2"}
     for key in ("g_sgp_fit_predict", "vg_frame", "g_frame", "cost_update"):
         lines.append(f"  {key:<24}{report[key]:>10.2f}   {targets.get(key, '')}")
-    lines.append("  stages of a cold VG-Nav frame:")
+    lines.append("  stages of a cold VG-Nav frame (G and visual chains side by side):")
     for name, ms in report["stages"].items():
         lines.append(f"    {name:<22}{ms:>10.2f}")
     acc = report["accuracy"]
