@@ -43,6 +43,7 @@ class LatencyMeter:
         self._newest_drawn = 0
         self.samples: dict[str, deque[float]] = {}
         self.last: tuple[str, float] | None = None
+        self.last_stamps: tuple[int, float, float] | None = None   # (generation, input s, drawn s) perf_counter
         self._on_sample = on_sample
 
     def input(self, generation: int, stamp: float) -> None:
@@ -50,7 +51,7 @@ class LatencyMeter:
         with self._lock:
             if generation in self._drawn:
                 drawn, kind = self._drawn.pop(generation)
-                sample = self._record(kind, (drawn - stamp) * 1e3)
+                sample = self._record(kind, generation, stamp, drawn)
             elif generation < self._newest_drawn:
                 return                                          # overtaken by a newer change: not measured
             else:
@@ -68,7 +69,7 @@ class LatencyMeter:
             for gen in [g for g in self._inputs if g < generation]:
                 del self._inputs[gen]                           # overtaken inputs
             if generation in self._inputs:
-                sample = self._record(kind, (now - self._inputs.pop(generation)) * 1e3)
+                sample = self._record(kind, generation, self._inputs.pop(generation), now)
             else:
                 self._drawn[generation] = (now, kind)
                 for gen in sorted(self._drawn)[:-KEEP_DRAWN]:
@@ -76,9 +77,11 @@ class LatencyMeter:
         if sample is not None:
             self._notify(sample)
 
-    def _record(self, kind: str, ms: float) -> tuple[str, float]:
+    def _record(self, kind: str, generation: int, stamp: float, drawn: float) -> tuple[str, float]:
+        ms = (drawn - stamp) * 1e3
         self.samples.setdefault(kind, deque(maxlen=KEEP)).append(ms)
         self.last = (kind, ms)
+        self.last_stamps = (generation, stamp, drawn)
         return kind, ms
 
     def _notify(self, sample: tuple[str, float]) -> None:

@@ -1,17 +1,19 @@
 """Workbench latency: medians over 20 changes of each kind (cost only, G-SGP refit, class toggle), in ms.
 
     python benchmarks/bench_latency.py             # in-process: GUI callback -> scene messages handed to viser
-    python benchmarks/bench_latency.py --browser   # headless Chromium against `vgnav serve` (input event -> page)
+    python benchmarks/bench_latency.py --browser   # headless Chromium against `vgnav serve`: the timeline
 
 The in-process run drives the same path a browser change takes on the server (the control's async callback,
-the applier, the session, the pipeline, the scene and panels); the browser run adds the page: its input event,
-the websocket and the client's processing and software-WebGL rendering.
+the applier, the session, the pipeline, the scene and panels); the browser run measures in the page, from the
+input event to the websocket frame carrying the result (the acceptance figure) and on to the frame that shows
+it, step by step (tests/browser_timeline.py says what each step is).
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import statistics
 import sys
 import tempfile
@@ -79,32 +81,25 @@ def _in_process(count: int) -> dict[str, dict[str, float]]:
     return out
 
 
-def _browser(count: int) -> dict[str, dict[str, float]]:
+def _browser(count: int, viewport: tuple[int, int]) -> str:
     import browser_harness as bh
     from playwright.sync_api import sync_playwright
 
+    background = os.getloadavg()[0]           # before this run adds its own server and browser
     folder = Path(tempfile.mkdtemp())
     sources = bh.write_sources(folder)
     server = bh.Serve([str(sources["sequence"]), "--port", "0", "--state-dir", str(folder / "state")]).start()
-    out = {}
     try:
         with sync_playwright() as p:
             browser = bh.launch(p)
-            page = bh.Page(browser, server.url, viewport=(1280, 800))
-            runs = {"cost only (k_nav)": bh.measure(page, "k_nav", ["ArrowRight", "ArrowLeft"] * count, count),
-                    "G-SGP refit (num_inducing)": bh.measure(page, "num_inducing", ["ArrowRight", "ArrowLeft"] * count,
-                                                             count)}
-            page.tab("Frames")
-            page.press("Frame", "ArrowRight")
-            page.wait_status(lambda s: s.get("frame") == "1" and s.get("state") == "ok")
-            page.tab("Method")
-            runs["class toggle (mud)"] = bh.measure_clicks(page, "mud navigable", count)
+            page = bh.Page(browser, server.url, viewport=viewport)
+            page.settled()
+            runs = bh.latency_runs(page, count)
             browser.close()
-        for name, samples in runs.items():
-            out[name] = {where: statistics.median(samples[where]) for where in ("browser", "server", "engine")}
     finally:
         server.stop()
-    return out
+    return (f"{bh.median_table(runs)}\nload average (1 min): {background:.2f} before the run, "
+            f"{os.getloadavg()[0]:.2f} at its end (this run included)")
 
 
 def main() -> None:
@@ -112,8 +107,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--browser", action="store_true", help="measure in headless Chromium (slow)")
     parser.add_argument("--count", type=int, default=20, help="changes of each kind (default 20)")
+    parser.add_argument("--viewport", default="1280x800", help="browser viewport WxH (default 1280x800)")
     args = parser.parse_args()
-    results = _browser(args.count) if args.browser else _in_process(args.count)
+    if args.browser:
+        print(_browser(args.count, tuple(int(v) for v in args.viewport.split("x"))))
+        return
+    results = _in_process(args.count)
     print(f"median latency over {args.count} changes (ms; engine = the pipeline's own stage time):")
     for name, values in results.items():
         print(f"  {name:28s} " + "  ".join(f"{k} {v:7.1f}" for k, v in values.items()))

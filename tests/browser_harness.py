@@ -1,10 +1,11 @@
 """Support for the browser tests and the latency benchmark: a real `vgnav serve` subprocess, headless Chromium,
 the page's input and status times, and a decoder of viser's websocket frames.
 
-Timing: a page init script records `performance.now()` of every keydown / pointerdown (the input event) and of
-every change of the status element, which the workbench sends in the same atomic message group as the scene
-updates of that result (the frame log below checks that the scene updates really are in that group). The
-latency of a change is the time from its input event to the status showing the result that reflects it.
+Timing (browser_timeline.py): a page init script stamps every input event, the client's websocket traffic (in
+viser's websocket worker), the message batches reaching the page, every change of the status element (sent in
+the same atomic message group as the scene updates of a result) and every animation frame. The latency of a
+change is the time from its input event to the websocket frame carrying the scene message of its result, with
+the steps in between and after (the server's part from its own stamps).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import browser_timeline
 import msgspec
 import numpy as np
 import zstandard
@@ -31,26 +33,7 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--ena
                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
                  "--no-first-run"]
 
-PAGE_PROBE = """
-(() => {
-  const log = {inputs: [], status: []};
-  window.__wb = log;
-  const stamp = (kind) => (e) => log.inputs.push([performance.now(), kind, e.key || '']);
-  document.addEventListener('keydown', stamp('key'), true);
-  document.addEventListener('pointerdown', stamp('pointer'), true);
-  let last = '';
-  const look = () => {
-    const el = document.querySelector('[data-testid=status]');
-    if (!el) return;
-    const attrs = {};
-    for (const a of el.attributes) if (a.name.startsWith('data-')) attrs[a.name.slice(5)] = a.value;
-    const key = JSON.stringify(attrs);
-    if (key !== last) { last = key; log.status.push([performance.now(), attrs]); }
-  };
-  new MutationObserver(look).observe(document, {subtree: true, childList: true, attributes: true,
-                                                characterData: true});
-})();
-"""
+PAGE_PROBE = browser_timeline.PROBE_JS
 
 
 # --------------------------------------------------------------------------- server
@@ -145,6 +128,8 @@ class Page:
         self.page = browser.new_page(viewport={"width": viewport[0], "height": viewport[1]})
         self.page.add_init_script(PAGE_PROBE)
         self.frames: list[tuple[float, bytes]] = []
+        self.wire = browser_timeline.Wire()
+        self._wire_seen = {"ws": 0, "batches": 0}
         self.requests: list[str] = []
         self.page.on("request", lambda request: self.requests.append(request.url))
         self.page.on("websocket", lambda ws: ws.on("framereceived",
@@ -196,13 +181,19 @@ class Page:
 
     # --------------------------------------------------------------- status
     def probe(self) -> dict[str, Any]:
-        """The page probe's logs: inputs [(t_ms, kind, key)], status [(t_ms, attrs)]."""
-        return self.page.evaluate("window.__wb")
+        """The page probe's input and status logs: inputs [(t_ms, kind, key, event t_ms)], status [(t_ms, attrs)]."""
+        return self.page.evaluate("({inputs: window.__wb.inputs, status: window.__wb.status})")
 
     def status(self) -> dict[str, str]:
         """The latest status attributes."""
-        log = self.probe()["status"]
-        return log[-1][1] if log else {}
+        return self.page.evaluate("(window.__wb.status.at(-1) || [0, {}])[1]")
+
+    def sync_wire(self) -> browser_timeline.Wire:
+        """Bring `wire` up to date with the frames received so far (the worker's stamps and their content)."""
+        fresh = browser_timeline.since(self.page, self._wire_seen)
+        self._wire_seen = {key: self._wire_seen[key] + len(fresh[key]) for key in self._wire_seen}
+        self.wire.add(fresh["ws"], fresh["batches"], [payload for _, payload in self.frames[len(self.wire.data):]])
+        return self.wire
 
     def wait_status(self, predicate, timeout: float = 60.0) -> dict[str, str]:
         """Wait until the status satisfies `predicate(attrs)`; returns the attrs."""
@@ -252,46 +243,102 @@ def latency_ms(probe: dict[str, Any], input_index: int, predicate) -> float | No
     return None
 
 
-def _server_count(page: Page) -> int:
-    return int(page.page.locator("[data-testid=latency]").first.get_attribute("data-count") or 0)
-
-
-def _measure_one(page: Page, act) -> tuple[float, float, str, float]:
-    """(browser ms, server ms, change kind, engine ms) of one input made by `act()`, after letting the page go
-    idle."""
-    page.page.wait_for_timeout(IDLE_MS)
-    before, samples = page.status(), _server_count(page)
-    index = len(page.probe()["inputs"])
-    act()
-
-    def newer(s: dict) -> bool:
-        return int(s["generation"]) > int(before["generation"]) and s.get("state") != "computing"
-
-    status = page.wait_status(newer)
-    page.page.wait_for_function(f"() => Number(document.querySelector('[data-testid=latency]')"
-                                f".dataset.count) > {samples}", timeout=30_000)
+def _server_line(page: Page) -> dict[str, str]:
     line = page.page.locator("[data-testid=latency]").first
-    return latency_ms(page.probe(), index, newer), float(line.get_attribute("data-last-ms")), \
-        line.get_attribute("data-last-kind"), float(status.get("engine-ms", "nan"))
+    return {name: line.get_attribute(f"data-{name}") or "" for name in
+            ("count", "last-kind", "last-ms", "last-generation", "last-in-s", "last-out-s")}
 
 
-def measure(page: Page, label: str, keys: list[str], count: int) -> dict[str, list]:
-    """Latencies of `count` key presses on the control `label`: browser and server ms, and the change kinds."""
-    return _collect(_measure_one(page, lambda key=key: page.press(label, key)) for key in keys[:count])
+def _measure_one(page: Page, act, node: str) -> dict[str, Any]:
+    """The timeline of one input made by `act()` (after letting the page go idle): ms from the input event to
+    each of browser_timeline.STEPS, the server's own figure, the change kind and the engine's ms."""
+    page.page.wait_for_timeout(IDLE_MS)
+    before, samples = page.status(), int(_server_line(page)["count"] or 0)
+    marks = browser_timeline.mark(page.page)
+    start = len(page.sync_wire().received)
+    act()
+    page.page.wait_for_function("([g, n]) => { const s = (window.__wb.status.at(-1) || [0, {}])[1];"
+                                " const line = document.querySelector('[data-testid=latency]');"
+                                " return Number(s.generation) > g && s.state !== 'computing' && line &&"
+                                " Number(line.dataset.count) > n; }",
+                                arg=[int(before["generation"]), samples], polling=20, timeout=60_000)
+    server = _server_line(page)
+    generation = int(server["last-generation"])
+    status = page.status()
+    assert int(status["generation"]) == generation, (status, server)
+    page.page.wait_for_function("(t) => window.__wb.frames.some(([s, end]) => end !== null && end >= t)",
+                                arg=next(t for t, a in page.probe()["status"][::-1] if a == status),
+                                polling=20, timeout=30_000)
+    page.page.wait_for_timeout(50)      # Playwright's copies of the frames trail the page a little
+    wire = page.sync_wire()
+    steps = browser_timeline.timeline(browser_timeline.since(page.page, marks), wire, start,
+                                      {"in": float(server["last-in-s"]), "out": float(server["last-out-s"])}, node,
+                                      generation)
+    return {**steps, "server": float(server["last-ms"]), "kind": server["last-kind"],
+            "engine": float(status.get("engine-ms", "nan"))}
 
 
-def measure_clicks(page: Page, label: str, count: int) -> dict[str, list]:
-    """Latencies of `count` clicks on the checkbox `label` (the input event is its pointerdown)."""
-    return _collect(_measure_one(page, lambda: page.control(label).click()) for _ in range(count))
+def measure(page: Page, label: str, keys: list[str], count: int, node: str) -> dict[str, list]:
+    """Timelines of `count` key presses on the control `label` whose result updates the scene node `node`."""
+    return _collect(_measure_one(page, lambda key=key: page.press(label, key), node) for key in keys[:count])
+
+
+def measure_clicks(page: Page, label: str, count: int, node: str) -> dict[str, list]:
+    """Timelines of `count` clicks on the checkbox `label` (the input event is its pointerdown)."""
+    return _collect(_measure_one(page, lambda: page.control(label).click(), node) for _ in range(count))
+
+
+def latency_runs(page: Page, count: int) -> dict[str, dict[str, list]]:
+    """The acceptance's three changes, `count` times each, on the write_sources sequence: k_nav (cost only, its
+    result in the LNP layers), the G-SGP inducing count (a refit: the variance layer) on frame 0, and the mud class
+    (the VG-LNP colours) on frame 1; leaves the page on frame 0 with the config it found."""
+    keys = ["ArrowRight", "ArrowLeft"] * count
+    runs = {"cost only (k_nav)": measure(page, "k_nav", keys, count, "/lnp/")}
+    # M 420 <-> 430 changes the G-SGP's inducing set (422 <-> 460 points by stride; 400 <-> 410 would not)
+    _step_to(page, "num_inducing", "ArrowRight", 2, 420)
+    runs["G-SGP refit (num_inducing)"] = measure(page, "num_inducing", keys, count, "/geometry/variance/")
+    _step_to(page, "num_inducing", "ArrowLeft", 2, 400)
+    page.tab("Frames")
+    page.press("Frame", "ArrowRight")
+    page.wait_status(lambda s: s.get("frame") == "1" and s.get("state") == "ok")
+    page.tab("Method")
+    runs["class toggle (mud)"] = measure_clicks(page, "mud navigable", count + count % 2, "/lnp/vg/")
+    page.tab("Frames")
+    page.press("Frame", "Home")
+    page.wait_status(lambda s: s.get("frame") == "0" and s.get("state") == "ok")
+    page.tab("Method")
+    return runs
+
+
+def _step_to(page: Page, label: str, key: str, times: int, value: float) -> None:
+    for _ in range(times):
+        page.press(label, key)
+    deadline = time.monotonic() + 30
+    while page.slider_value(label) != value and time.monotonic() < deadline:
+        page.page.wait_for_timeout(50)
+    page.settled()
+
+
+def median_table(runs: dict[str, dict[str, list]]) -> str:
+    """Medians per change: each step's ms from the input event, and the step's own share."""
+    import statistics
+
+    lines = [f"{'ms from the input event (median)':34s}" + "".join(f"{step:>11s}" for step in browser_timeline.STEPS)]
+    for name, samples in runs.items():
+        medians = [statistics.median(samples[step]) for step in browser_timeline.STEPS]
+        shares = [b - a for a, b in zip([0.0, *medians[:-1]], medians, strict=True)]
+        lines.append(f"{name:34s}" + "".join(f"{m:11.1f}" for m in medians))
+        lines.append(f"{'  step by step (difference)':34s}" + "".join(f"{d:11.1f}" for d in shares))
+        lines.append(f"{'  server (own clock), engine':34s}{statistics.median(samples['server']):11.1f}"
+                     f"{statistics.median(samples['engine']):11.1f}   n = {len(samples['received'])}")
+    return "\n".join(lines)
 
 
 def _collect(samples) -> dict[str, list]:
-    out: dict[str, list] = {"browser": [], "server": [], "kinds": [], "engine": []}
-    for browser_ms, server_ms, kind, engine_ms in samples:
-        out["browser"].append(browser_ms)
-        out["server"].append(server_ms)
-        out["kinds"].append(kind)
-        out["engine"].append(engine_ms)
+    out: dict[str, list] = {}
+    for sample in samples:
+        for key, value in sample.items():
+            out.setdefault(key, []).append(value)
     return out
 
 

@@ -3,7 +3,7 @@
 One server and one tab serve most tests, in order (each leaves the config as it found it); the restart test
 has its own server. Scene content is checked in the decoded websocket frames, the result in the status
 element that the workbench sends in the same atomic message group. Latency medians are measured and reported
-(`test_latency_medians`), not asserted: on this machine they are dominated by software WebGL (see the report).
+step by step (`test_latency_medians`, tests/browser_timeline.py), not asserted.
 """
 
 from __future__ import annotations
@@ -311,24 +311,19 @@ def test_lidar_only_source_runs_g_nav_with_visual_layers_unavailable(page, sourc
 
 
 def test_latency_medians(page, tmp_path):
-    """Input event to the result on the page, and input to scene messages on the server (ms, medians of 20)."""
-    report = {}
-    report["cost only (k_nav)"] = bh.measure(page, "k_nav", ["ArrowRight", "ArrowLeft"] * 10, 20)
-    report["G-SGP refit (num_inducing)"] = bh.measure(page, "num_inducing", ["ArrowRight", "ArrowLeft"] * 10, 20)
-    page.tab("Frames")
-    before = page.status()
-    page.press("Frame", "ArrowRight")
-    _next_generation(page, before, frame="1")
-    page.tab("Method")
-    report["class toggle (mud)"] = bh.measure_clicks(page, "mud navigable", 20)
-    summary = {f"{where}: {name}": round(statistics.median(samples[where]), 1)
-               for name, samples in report.items() for where in ("browser", "server", "engine")}
-    print("\nlatency medians (ms):", summary)
+    """Input event to the websocket frame carrying the result, and each step before and after (ms, medians of 20;
+    reported, not asserted: timings go in benchmarks, and this machine's are noisy)."""
+    runs = bh.latency_runs(page, 20)
+    print("\n" + bh.median_table(runs))
     out = Path(os.environ.get("VGNAV_LATENCY_JSON", tmp_path / "latency.json"))
-    bh.dump(out, {"medians_ms": summary, "samples_ms": report})
-    for name, kind in zip(report, SERVER_SIDE, strict=True):
-        assert len(report[name]["browser"]) == 20 and len(report[name]["server"]) == 20
-        assert set(report[name]["kinds"]) == {kind}, (name, report[name]["kinds"])
+    bh.dump(out, {"medians_ms": {name: {key: statistics.median(values) for key, values in samples.items()
+                                        if key != "kind"} for name, samples in runs.items()},
+                  "samples_ms": runs})
+    for name, kind in zip(runs, SERVER_SIDE, strict=True):
+        samples = runs[name]
+        assert len(samples["received"]) == 20 and set(samples["kind"]) == {kind}, (name, samples["kind"])
+        for sent, server_in, received in zip(samples["sent"], samples["server in"], samples["received"], strict=True):
+            assert 0 <= sent <= server_in <= received, (name, sent, server_in, received)   # one clock
 
 
 def test_kill_9_after_a_change_keeps_it(browser, sources, tmp_path):

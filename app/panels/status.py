@@ -117,8 +117,11 @@ class StatusPanel:
         medians = " &middot; ".join(f"{k} {m:.0f} ms (n={n})" for k, (m, n) in sorted(meter.medians().items()))
         data = " ".join(f'data-median-{k.replace(" ", "-").lower()}="{m:.2f}"' for k, (m, _) in meter.medians().items())
         count = sum(n for _, n in meter.medians().values())
+        generation, stamp, drawn = meter.last_stamps or (0, 0.0, 0.0)
+        # the stamps (perf_counter s) let a browser test place the server's part on its own clock
         self.latency_line.content = (f'<div data-testid="latency" data-count="{count}" data-last-kind="{kind}" '
-                                     f'data-last-ms="{ms:.2f}" '
+                                     f'data-last-ms="{ms:.2f}" data-last-generation="{generation}" '
+                                     f'data-last-in-s="{stamp:.6f}" data-last-out-s="{drawn:.6f}" '
                                      f'{data} style="font-size:0.7em;color:#555">input to scene (server side): last '
                                      f'<b>{ms:.0f} ms</b> ({kind}); medians: {medians}</div>')
 
