@@ -16,6 +16,7 @@ import statistics
 from pathlib import Path
 
 import browser_harness as bh
+import browser_timeline
 import numpy as np
 import pytest
 import yaml
@@ -113,6 +114,21 @@ def test_k_nav_changes_the_selected_lnp(page):
     assert moved, "the highlight of the selected LNP did not move"
     page.press("k_nav", "Home")
     _next_generation(page, after, k_nav="0.5000", selected_status="outside-fov")
+
+
+def test_arrow_keys_on_a_slider_move_the_slider_not_the_camera(page):
+    before = page.status()
+    marks = browser_timeline.mark(page.page)
+    page.control("k_nav").focus()
+    page.page.keyboard.down("ArrowRight")        # held: viser's client would turn the camera while it is down
+    page.page.wait_for_timeout(600)
+    page.page.keyboard.up("ArrowRight")
+    after = _next_generation(page, before, k_nav="0.5100")
+    page.page.wait_for_timeout(800)
+    sent = [kind for _, kind in browser_timeline.since(page.page, marks)["sends"]]
+    assert "GuiUpdateMessage" in sent and "ViewerCameraMessage" not in sent, sent
+    page.press("k_nav", "ArrowLeft")
+    _next_generation(page, after, k_nav="0.5000")
 
 
 def test_frame_slider_loads_another_frame(page, sources):

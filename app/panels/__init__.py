@@ -23,6 +23,7 @@ from ..session import Session, Update
 from ..snapshot import SnapshotPanel
 from ..tour import TourPanel
 from .classes import ClassesPanel
+from .client import add_client_fixes
 from .compare import ComparePanel
 from .fit import FitPanel
 from .frames import FramesPanel
@@ -75,6 +76,7 @@ class Panels:
         self.server, self.session, self.scene = server, session, scene
         gui = server.gui
         self.status = StatusPanel(gui)
+        add_client_fixes(gui)          # arrow keys on sliders must not move the camera (see client.py)
         self.history = add_history(gui, session)
         self.tabs = gui.add_tab_group()
         self.latency = LatencyMeter(on_sample=lambda kind, ms: self.status.latency(self.latency))
