@@ -53,8 +53,20 @@ def test_tiny_run_prints_one_json_object(vgnav, capsys, tmp_path):
     assert [t["row"] for t in data["trials"]] == ["G-Nav"]
     assert {"mode", "success", "path_m", "mud", "high_slope", "stuck"} <= set(data["trials"][0])
     assert data["summary"]["G-Nav"]["trials"] == 1
+    assert data["summary"]["G-Nav"]["settings"] == {"planner.k_nav": 0.7}      # paper_hsg's documented setting
+    report = json.loads((out / "report.json").read_text())
+    assert report["scenario_settings"]["paper_hsg"][0]["path"] == "planner.k_nav"
     assert (out / "report.json").exists() and (out / "map.png").exists()
     assert "[1/1] G-Nav #0" in captured.err
+
+
+def test_user_settings_beat_scenario_settings(vgnav, capsys, tmp_path):
+    base = ["sim", "--mode", "G", "--trials", "1", "--json", "--out", str(tmp_path), "--set", "sim.time_limit_s=1",
+            "--set", "sim.terrain_min_cell_m=0.25", "--set", "sim.terrain_slope_tol_deg=3"]
+    assert vgnav([*base, "--set", "planner.k_nav=0.6"]) == 0
+    assert json.loads(capsys.readouterr().out)["summary"]["G-Nav"]["settings"] == {}
+    assert vgnav([*base, "--no-scenario-settings"]) == 0
+    assert json.loads(capsys.readouterr().out)["summary"]["G-Nav"]["settings"] == {}
 
 
 def test_record_writes_frames_and_a_ros2_bag(vgnav, capsys, tmp_path):

@@ -14,7 +14,7 @@ from core.errors import ConfigError
 from core.sim.report import report_data, write_json, write_map
 from core.sim.table import claims, format_table, summarize
 from core.sim.trials import TrialResult, jittered_start, run_trial, run_trials, trial_specs
-from core.sim.world import load_world
+from core.sim.world import load_world, world_from_dict
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +66,25 @@ def test_short_trial_runs_and_reruns_identically(world, short):
     assert a.plans == 15 and a.path_m > 1.0                              # 5 Hz planning, moving
     assert np.allclose(a.trajectory, b.trajectory, rtol=0, atol=1e-9)
     assert a.trajectory.shape == (31, 4)                                 # 10 Hz control, t = 0 .. 3 s
+
+
+def test_scenario_settings_ride_with_the_trials(world, short):
+    specs = trial_specs(world, mode="all", scenario="paper_hsg", trials=1, seed=0)
+    assert {s.settings for s in specs} == {(("planner.k_nav", 0.7),)}          # both paper scenarios
+    for options in ({"keep": {"planner.k_nav"}}, {"settings": False}):             # the caller's, or none
+        assert trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0, **options)[0].settings == ()
+    data = world.spec.model_dump(mode="json")
+    data["scenarios"]["paper_hsg"]["settings"] = [{"path": "sim.time_limit_s", "value": 1.0, "source": "test"}]
+    timed = world_from_dict(data)
+    spec = trial_specs(timed, mode="G", scenario="paper_hsg", trials=1, seed=0)[0]
+    cfg = with_changes(short, {"engine.threads": 1})
+    result = run_trials([spec], timed, cfg)[0]
+    assert result.time_s == pytest.approx(1.0) and result.settings == {"sim.time_limit_s": 1.0}   # applied
+    kept = trial_specs(timed, mode="G", scenario="paper_hsg", trials=1, seed=0, keep={"sim.time_limit_s"})[0]
+    assert run_trials([kept], timed, cfg)[0].time_s == pytest.approx(3.0)                       # the caller's wins
+    summary = summarize([result])
+    assert summary["G-Nav"]["settings"] == {"sim.time_limit_s": 1.0}
+    assert "scenario paper_hsg: sim.time_limit_s = 1.0 (test)" in format_table(summary, timed)
 
 
 def _fake(row, mode, i, success, mud, slope, path=25.0, stuck=False):

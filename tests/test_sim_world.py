@@ -99,6 +99,22 @@ def test_wrong_world_field_is_named(tmp_path):
         load_world(tmp_path / "missing.yaml")
 
 
+def test_scenario_settings_are_cited_and_checked(world):
+    for name in ("paper_hsg", "paper_flat"):        # the paper's Fig. 5 caption: k_nav > 0.5 in simulation
+        (setting,) = world.scenario(name).settings
+        assert (setting.path, setting.value) == ("planner.k_nav", 0.7) and "Fig. 5" in setting.source
+    data = yaml.safe_load(DEFAULT_WORLD.read_text())
+    data["scenarios"]["paper_hsg"]["settings"] = [{"path": "planner.k_nav", "value": 3, "source": "x"}]
+    with pytest.raises(ConfigError, match="scenarios.paper_hsg.settings planner.k_nav"):
+        world_from_dict(data)
+    data["scenarios"]["paper_hsg"]["settings"] = [{"path": "planner.nothing", "value": 1, "source": "x"}]
+    with pytest.raises(ConfigError, match="unknown parameter 'planner.nothing'"):
+        world_from_dict(data)
+    data["scenarios"]["paper_hsg"]["settings"] = [{"path": "planner.k_nav", "value": 0.6}]
+    with pytest.raises(ConfigError, match="settings.0.source: missing field"):
+        world_from_dict(data)
+
+
 @pytest.mark.skipif(not (SHARED / "world.json").exists(), reason="shared world description not present")
 def test_facts_carried_over_from_the_shared_world(world):
     ref = json.loads((SHARED / "world.json").read_text())

@@ -69,6 +69,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one parameter, e.g. --set planner.k_nav=0.7 (repeatable)")
     parser.add_argument("--world", metavar="FILE", help="a world file in our format (default: the grass-mud world)")
+    parser.add_argument("--no-scenario-settings", action="store_true",
+                        help="ignore the settings the world's scenarios document for the paper's simulation (e.g. "
+                             "paper_hsg's planner.k_nav = 0.7) and run the config alone; without this flag they apply "
+                             "to every parameter that --config/--set leave at its reference default")
     parser.add_argument("--out", metavar="DIR", default="out/sim",
                         help="where report.json and map.png go (default: out/sim)")
     parser.add_argument("--record", metavar="DIR",
@@ -104,7 +108,7 @@ def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any
 
 def run(args: argparse.Namespace) -> int:
     """Run the trials, print Table I (or JSON), write the report and the map; exit 0."""
-    from core.config import Config, load_config, with_changes
+    from core.config import Config, diff_from_defaults, load_config, with_changes
     from core.sim.report import report_data, write_json, write_map
     from core.sim.table import claims, format_table, summarize
     from core.sim.trials import run_trials, trial_specs
@@ -113,12 +117,14 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config) if args.config else Config()
     if args.set:
         config = with_changes(config, dict(args.set))
+    user_paths = set(diff_from_defaults(config)) | {path for path, _ in args.set}   # these beat scenario settings
     changes = {f"sim.{k}": v for k, v in (("trials", args.trials), ("seed", args.seed), ("workers", args.workers))
                if v is not None}
     config = with_changes(config, changes) if changes else config
     world = load_world(args.world)
     specs = trial_specs(world, mode=args.mode, scenario=args.scenario, trials=config.sim.trials,
-                        seed=config.sim.seed, start=args.start, goal=args.goal)
+                        seed=config.sim.seed, start=args.start, goal=args.goal,
+                        settings=not args.no_scenario_settings, keep=user_paths)
     started = time.perf_counter()
     print(f"vgnav sim: {len(specs)} trials ({', '.join(dict.fromkeys(s.row for s in specs))}) on "
           f"{config.sim.workers} worker(s)", file=sys.stderr, flush=True)

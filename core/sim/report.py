@@ -34,9 +34,22 @@ def report_data(results: Sequence[TrialResult], summary: dict[str, Any], claims:
         "claims": claims,
         "paper_table_1": world.spec.paper_table_1.rows if world.spec.paper_table_1 else None,
         "config_changes": {k: list(v) for k, v in diff_from_defaults(config).items()},
+        "scenario_settings": _settings_used(results, world),
         "config": config.model_dump(mode="json"),
         **(extra or {}),
     }
+
+
+def _settings_used(results: Sequence[TrialResult], world: World) -> dict[str, list[dict[str, Any]]]:
+    """{scenario: [{path, value, source}]} of the documented scenario settings the trials ran with."""
+    used: dict[str, list[dict[str, Any]]] = {}
+    for result in results:
+        if result.scenario in used or not result.settings:
+            continue
+        sources = {s.path: s.source for s in world.scenario(result.scenario).settings}
+        used[result.scenario] = [{"path": path, "value": value, "source": sources.get(path, "")}
+                                 for path, value in result.settings.items()]
+    return used
 
 
 def write_json(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:

@@ -47,6 +47,7 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, dict[str, Any]]:
             "no_lnp_plans": sum(t.no_lnp_plans for t in trials), "plans": sum(t.plans for t in trials),
             "engine_ms": float(np.median([t.engine_ms for t in trials])),
             "render_ms": float(np.median([t.render_ms for t in trials])),
+            "settings": dict(trials[0].settings),
         }
     return summary
 
@@ -88,7 +89,7 @@ def _pm(stats: dict[str, float] | None, digits: int = 2) -> str:
 
 
 def format_table(summary: dict[str, dict[str, Any]], world: World) -> str:
-    """Table I as text: our value | the paper's, per row and column."""
+    """Table I as text: our value | the paper's, per row and column; then the scenario settings used."""
     paper = world.spec.paper_table_1.rows if world.spec.paper_table_1 else {}
     head = (f"{'':<12} {'Path [m]':<33} {'avg(v_max) [m/s]':<31} {'Avoid M':<12} {'Avoid S':<12} "
             f"{'reached':>7} {'stuck':>5}")
@@ -99,4 +100,8 @@ def format_table(summary: dict[str, dict[str, Any]], world: World) -> str:
         mud, slope = f"{s['avoid_mud']:.0%} | {ref[2]}", f"{s['avoid_slope']:.0%} | {ref[3]}"
         lines.append(f"{row:<12} {path:<33} {vmax:<31} {mud:<12} {slope:<12} "
                      f"{s['reached']:>3}/{s['trials']:<3} {s['stuck']:>5}")
+    used = {(s["scenario"], path, repr(value)) for s in summary.values() for path, value in s["settings"].items()}
+    for scenario, path, value in sorted(used):
+        source = next(x.source for x in world.scenario(scenario).settings if x.path == path)
+        lines.append(f"scenario {scenario}: {path} = {value} ({source})")
     return "\n".join(lines)

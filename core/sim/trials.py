@@ -7,6 +7,9 @@ sensors are rendered and the engine selects a new one. This is the reference's s
 the selected LNP as a world sub-goal that a separate controller tracks at its own rate (5 Hz); when the node
 finds no LNP it publishes nothing and the controller keeps the last sub-goal, as here.
 
+Each trial runs with its scenario's documented settings (world file, scenarios.<name>.settings: e.g. the
+paper's k_nav > 0.5 in simulation) applied over the config, except for parameters the caller keeps.
+
 A trial ends when the robot's base is within planner.goal_tolerance_m of the goal (success), when it stayed
 within sim.stuck_radius_m of one place for sim.stuck_timeout_s (stuck), or at sim.time_limit_s. It enters
 mud / high-slope ground when its base point is on a mud patch / on ground steeper than sim.high_slope_deg.
@@ -17,7 +20,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -53,6 +56,7 @@ class TrialSpec:
     seed: int
     start: tuple[float, float, float]      # nominal (x m, y m, yaw rad), before jitter
     goal: tuple[float, float]
+    settings: tuple[tuple[str, Any], ...] = ()   # the scenario's documented settings (path, value) applied
 
 
 @dataclass
@@ -81,6 +85,7 @@ class TrialResult:
     engine_ms: float                        # median wall time of one engine run
     render_ms: float                        # median wall time of one sensor render
     trajectory: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 4)))   # (N, 4) t, x, y, yaw
+    settings: dict[str, Any] = field(default_factory=dict)   # the scenario settings the trial ran with
 
     def to_dict(self, *, trajectory: bool = True) -> dict[str, Any]:
         """JSON-ready fields; the trajectory as [[t, x, y, yaw], ...] when asked."""
@@ -107,9 +112,19 @@ def row_label(mode: str, scenario: str, custom: bool) -> str:
     return f"{mode}-Nav:{'custom' if custom else scenario}"
 
 
+def scenario_settings(world: World, scenario: str, keep: Collection[str] = ()) -> tuple[tuple[str, Any], ...]:
+    """The scenario's documented settings as (path, value), without those whose path is in `keep`."""
+    return tuple((s.path, s.value) for s in world.scenario(scenario).settings if s.path not in keep)
+
+
 def trial_specs(world: World, *, mode: str, scenario: str, trials: int, seed: int,
-                start: Sequence[float] | None = None, goal: Sequence[float] | None = None) -> list[TrialSpec]:
-    """The trials of a run: `mode` G, V, VG or 'all' (Table I's four rows on the paper's scenarios)."""
+                start: Sequence[float] | None = None, goal: Sequence[float] | None = None,
+                settings: bool = True, keep: Collection[str] = ()) -> list[TrialSpec]:
+    """The trials of a run: `mode` G, V, VG or 'all' (Table I's four rows on the paper's scenarios).
+
+    Each trial carries its scenario's documented settings (unless `settings` is False), except for the
+    parameters named in `keep` (the ones the user set, which win).
+    """
     if trials <= 0:
         raise ConfigError(f"trials must be a positive count, not {trials}")
     spec = world.scenario(scenario)
@@ -135,7 +150,9 @@ def trial_specs(world: World, *, mode: str, scenario: str, trials: int, seed: in
             other = world.scenario(row_scenario)
             row_start = (other.start.x_m, other.start.y_m, other.start.yaw_rad)
             row_goal = (other.goal.x_m, other.goal.y_m)
-        out += [TrialSpec(label, row_mode, row_scenario, i, seed, row_start, row_goal) for i in range(trials)]
+        row_settings = scenario_settings(world, row_scenario, keep) if settings else ()
+        out += [TrialSpec(label, row_mode, row_scenario, i, seed, row_start, row_goal, row_settings)
+                for i in range(trials)]
     return out
 
 
@@ -164,7 +181,7 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
     """Run one closed-loop trial of the engine in mode spec.mode; on_frame(i, frame) sees every planning frame."""
     from ..pipeline import Pipeline
 
-    cfg = mode_config(config, spec.mode)
+    cfg = mode_config(with_changes(config, dict(spec.settings)) if spec.settings else config, spec.mode)
     p = cfg.sim
     start = jittered_start(world, spec, cfg)
     sim = Simulator(world, cfg, scenario=spec.scenario, start=start, goal=spec.goal, scene=scene)
@@ -216,7 +233,8 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
         max_speed_mps=float(steps.max() / sim.dt) if steps.size else 0.0, mud=mud, high_slope=steep,
         stuck=outcome == "stuck", goal_distance_m=float(math.dist(xy[-1], goal)), plans=len(engine_ms),
         no_lnp_plans=no_lnp, engine_ms=float(np.median(engine_ms)) if engine_ms else 0.0,
-        render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=np.asarray(rows, dtype=float))
+        render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=np.asarray(rows, dtype=float),
+        settings=dict(spec.settings))
 
 
 def recorded_trial(spec: TrialSpec, world: World, config: Config, *, every: int = 5,

@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ..config import Config, with_changes
 from ..errors import ConfigError
 
 DEFAULT_WORLD = Path(__file__).resolve().parents[2] / "samples" / "worlds" / "grass_mud.yaml"
@@ -113,12 +114,23 @@ class PoseSpec(_Spec):
     yaw_rad: float = 0.0
 
 
+class SettingSpec(_Spec):
+    """One engine or simulator parameter a paper documents for its simulation, with where it says so."""
+
+    path: str = Field(description="Dotted config path, e.g. planner.k_nav.")
+    value: Any
+    source: str = Field(min_length=1, description="The citation: where the paper or the reference documents it.")
+
+
 class ScenarioSpec(_Spec):
-    """A start pose and a goal."""
+    """A start pose and a goal, and the settings documented for the simulation it reproduces."""
 
     start: PoseSpec
     goal: PoseSpec
     note: str = ""
+    settings: list[SettingSpec] = Field(
+        default_factory=list, description="Applied over the user's config in this scenario's trials (not over "
+                                          "parameters the user set), and shown in the report.")
 
 
 class PaperTableSpec(_Spec):
@@ -325,9 +337,16 @@ def world_from_dict(data: Any, *, source: str = "world") -> World:
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: expected a mapping, got {type(data).__name__}")
     try:
-        return World(WorldSpec.model_validate(data), path=source)
+        spec = WorldSpec.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(f"{source}: {_describe(exc)}") from None
+    for name, scenario in spec.scenarios.items():
+        for setting in scenario.settings:
+            try:
+                with_changes(Config(), {setting.path: setting.value})
+            except ConfigError as exc:
+                raise ConfigError(f"{source}: scenarios.{name}.settings {setting.path}: {exc}") from None
+    return World(spec, path=source)
 
 
 def load_world(path: str | os.PathLike[str] | None = None) -> World:

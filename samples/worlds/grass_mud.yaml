@@ -1,7 +1,9 @@
 # The grass-mud world of the paper's simulation (IROS 2024, Table I), in the workbench's world format.
 # Facts carried over from the reconstruction of the paper's Gazebo world (shared worlds/grass_mud/world.json):
 # six plateau hills, seven 8 x 10 m mud patches (visual only), oak trunks, the Jackal's mounts, the paper's
-# start and goal. Units: metres, radians. Read and validated by core/sim/world.py (unknown keys are errors).
+# start and goal; and, per scenario, the settings the paper documents for its simulation (applied over the
+# config's reference defaults, shown in every report). Units: metres, radians. Read and validated by
+# core/sim/world.py (unknown keys are errors).
 name: grass_mud
 source: "reconstructed from the Gazebo world of the paper's grass-mud simulation (heightmap terrain, 7 mud patches of 8 x 10 m, oak trees)"
 terrain:
@@ -75,10 +77,18 @@ scenarios:
     start: {x_m: 15.0, y_m: -4.0, yaw_rad: -1.5707963}
     goal: {x_m: -4.0, y_m: -16.0, yaw_rad: 3.1415927}
     note: "the paper's start and goal poses (x, y, yaw); the robot initially faces the high-slope grass (HSG) and a mud area lies on the straight path to the goal"
+    settings:
+      # k_nav > 0.5 in the simulation: the paper's Fig. 5 caption; its real-robot Fig. 6 caption says K_nav = 0.5, and
+      # the reference's vg_nav.yaml carries "k_nav: 0.5 #0.7" (0.5 the real-robot value, 0.7 the other one).
+      - {path: planner.k_nav, value: 0.7, source: "paper Fig. 5 caption (k_nav > 0.5 in simulation); reference vg_nav.yaml 'k_nav: 0.5 #0.7'"}
   paper_flat:
     start: {x_m: 15.0, y_m: -4.0, yaw_rad: 3.1415927}
     goal: {x_m: -4.0, y_m: -16.0, yaw_rad: 3.1415927}
     note: "same start position re-oriented to face flat terrain (the paper's V-Nav:Flat case; the paper gives no heading, this one faces west over flat grass)"
+    settings:
+      # k_nav > 0.5 in the simulation: the paper's Fig. 5 caption; its real-robot Fig. 6 caption says K_nav = 0.5, and
+      # the reference's vg_nav.yaml carries "k_nav: 0.5 #0.7" (0.5 the real-robot value, 0.7 the other one).
+      - {path: planner.k_nav, value: 0.7, source: "paper Fig. 5 caption (k_nav > 0.5 in simulation); reference vg_nav.yaml 'k_nav: 0.5 #0.7'"}
 paper_table_1:
   trials_per_method: 15
   columns: [path_m, avg_vmax_mps, avoid_mud, avoid_slope]
