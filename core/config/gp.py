@@ -38,7 +38,8 @@ class FitParams(Section):
     iterations: int = param(
         50, ge=1, le=5000, step=1, help="Optimiser iterations when fitting hyperparameters.")
     learning_rate: float = param(
-        0.05, gt=0.0, le=10.0, step=0.01, help="Adam step size / L-BFGS initial step length.")
+        0.05, gt=0.0, le=10.0, step=0.01,
+        help="Adam's step size (in log-parameter units); L-BFGS chooses its steps by line search and ignores it.")
     fit_inducing: bool = param(
         False, help="Also move the inducing points to maximise the ELBO (slower; the reference keeps them).")
     fit_noise: bool = param(
