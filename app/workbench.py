@@ -88,6 +88,8 @@ class Workbench:
         self.server.gui.main_panel.dock_right()
         self.server.gui.set_panel_label(TITLE)
         self.server.scene.configure_environment_map(None)
+        # Nothing in the scene casts a shadow; the lights' three cascaded shadow maps were rendered every frame.
+        self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.scene = WorkbenchScene(self.server, on_goal_moved=self._goal_moved, on_pick=self._picked)
         self.panels = Panels(self.server, self.session, self.scene, state_dir=self.state_dir,
                              open_source=lambda path: open_path(path, self.session.config))
