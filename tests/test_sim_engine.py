@@ -68,11 +68,14 @@ def test_vg_marks_mud_lnps_non_navigable_and_g_does_not(world, sim):
     assert np.array_equal(g.azimuth, vg.azimuth) and g.navigable.all()  # G: the same LNPs, all navigable
 
 
-@pytest.mark.xfail(reason="engine: the strip test counts the whole N-SGP column, and the steep hill's grass "
-                          "beyond mud patch 6 (and the N-SGP's extrapolation above it) outnumbers the mud rows",
+@pytest.mark.xfail(reason="method (as the reference's): with the camera cloud cut at 8 m the LNPs at -0.54..+0.16 "
+                          "(mud over 87-99 % of their ground from 1 to 8 m) score 2-16 rows < 16.5, but +0.26..+0.46 "
+                          "score 17-26: their mud (37-80 % of 1-8 m) lies between near grass and grass at 7-8 m where "
+                          "the ground rises, and the N-SGP's zero-mean extrapolation above the farthest points "
+                          "(no sky data) adds about 8 rows of whatever class lies farthest",
                    strict=False)
 def test_vg_marks_mud_non_navigable_with_grass_beyond(world, sim):
-    # North of mud patch 6, facing south: 2 m of grass, the mud to 10 m, the steep hill's grass behind it.
+    # North of mud patch 6, facing south: 2 m of grass, then the mud, grass again where the ground rises.
     vg, _, ahead = _mud_ahead(world, sim, (12.916, -1.317, -math.pi / 2))
     assert ahead.sum() >= 5
     assert not vg.navigable[ahead].any()
