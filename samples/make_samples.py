@@ -2,7 +2,8 @@
 
     python samples/make_samples.py            # rewrites samples/sequence, sample_ros1.bag, sample_ros2/
 
-What it writes (deterministic: the same bytes on every run):
+What it writes (deterministic on one machine: the same bytes on every run; the engine steers the simulated
+robot, on one thread, so another machine's float rounding may change the drive slightly):
   samples/sequence/frame_000000.npz ...   our frame format (core.io.npz), what `open_source("sample")` opens
   samples/sample_ros1.bag                 the same frames as a ROS 1 bag (lz4 chunks)
   samples/sample_ros2/                    the same frames as a ROS 2 bag (mcap, zstd chunks)
@@ -12,14 +13,15 @@ format), so all three hold exactly the same frames. The camera cloud is not stor
 the intrinsics (`Frame.camera_cloud()`). Label class names in the bags come from the config
 (`sensors.class_names`; ids 0 and 1 are grass and mud there too). Everything in samples/ must stay <= 10 MB.
 
-The frames come from `source_frames()`, the one function to swap: today the synthetic scene of
-core.synthetic (a drive forward past the wall, the slope and the mud strip); later the grass-mud simulator.
+The frames come from `source_frames()`, the one function to swap: the first seconds of one VG-Nav trial of the
+paper's scenario (paper_hsg, with its documented settings) in the grass-mud simulator (core.sim), one frame
+every 0.4 s: the robot starts at the edge of a mud patch facing the high-slope hill behind it and drives along
+the patch towards the hill, so mud, grass and the hill are in view in every frame.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import shutil
 import sys
 from pathlib import Path
@@ -33,29 +35,41 @@ from core.frame import Frame  # noqa: E402
 from core.io import NpzSequence, open_source, save_sequence, write_ros1_bag, write_ros2_bag  # noqa: E402
 
 COUNT = 8              # frames
-PERIOD_S = 0.5         # 2 Hz: a 10 Hz drive kept every 5th frame
+PERIOD_S = 0.4         # every 2nd planning frame of the 5 Hz loop
 START_S = 100.0
 BUDGET_BYTES = 10_000_000
 OUTPUTS = ("sequence", "sample_ros1.bag", "sample_ros2")
 
 
 def source_frames(count: int = COUNT) -> list[Frame]:
-    """The raw frames of the sample drive (swap this for the simulator's frames)."""
-    from core.synthetic import make_frame
+    """The raw frames of the sample drive: a VG-Nav trial on paper_hsg, every PERIOD_S of simulated time."""
+    from core.config import Config, with_changes
+    from core.sim import load_world, recorded_trial, trial_specs
 
-    return [make_frame(x=0.35 * i, y=0.0, yaw=0.05 * math.sin(i), goal=(10.0, 0.0), range_noise_m=0.01, seed=i)
-            for i in range(count)]
+    world = load_world()
+    spec = trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0)[0]
+    config = with_changes(Config(), {"engine.threads": 1, "sim.raycast_threads": 1,
+                                     "sim.time_limit_s": count * PERIOD_S})
+    every = round(PERIOD_S * config.sim.plan_rate_hz)
+    _, frames = recorded_trial(spec, world, config, every=every)
+    if len(frames) < count:
+        raise RuntimeError(f"the trial ended after {len(frames)} sample frames, {count} wanted")
+    return frames[:count]
 
 
 def prepare(frame: Frame, index: int) -> Frame:
-    """A frame as shipped: stamped, depth in whole mm (0 = no return), no stored camera cloud."""
+    """A frame as shipped: stamped, depth (0 = no return) and LiDAR points in whole mm, no stored camera cloud.
+
+    Whole millimetres (the simulated LiDAR's range noise is 1 cm) let the frames compress to about two thirds.
+    """
+    points = (np.rint(frame.lidar_points.astype(np.float64) * 1000.0) / 1000.0).astype(np.float32)
     depth = frame.depth
     if depth is not None:
         mm = np.rint(np.where(np.isfinite(depth) & (depth > 0), depth, 0.0) * 1000.0)
         depth = (mm / 1000.0).astype(np.float32)
     meta = {"lidar_shape": list(frame.meta["lidar_shape"])} if "lidar_shape" in frame.meta else {}
-    return dataclasses.replace(frame, stamp=START_S + PERIOD_S * index, depth=depth, camera_points=None,
-                               index=index, source="samples/make_samples.py", meta=meta)
+    return dataclasses.replace(frame, stamp=START_S + PERIOD_S * index, lidar_points=points, depth=depth,
+                               camera_points=None, index=index, source="samples/make_samples.py", meta=meta)
 
 
 def check_same(frames: list[Frame], path: Path) -> None:

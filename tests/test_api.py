@@ -118,7 +118,7 @@ def test_result_waits_for_a_generation(client, session) -> None:
 def test_frames_list_and_select(client, session) -> None:
     frames = client.get("/api/frames").json()
     assert frames["count"] == 8 and frames["current"] == 0 and len(frames["frames"]) == 8
-    assert frames["frames"][1]["stamp"] == pytest.approx(100.5)
+    assert frames["frames"][1]["stamp"] == pytest.approx(session.source[1].stamp)       # the shipped sample's
     assert client.put("/api/frames/current", json={"index": 5}).status_code == 200
     assert session.frame_index == 5
     response = client.put("/api/frames/current", json={"index": 8})

@@ -70,7 +70,8 @@ def test_text_lines_and_mode_override(vgnav: Run) -> None:
     status, out, _ = vgnav("run", "sample", "--frames", "-1", "--mode", "G")
     lines = out.strip().splitlines()
     assert status == 0 and len(lines) == 2
-    assert lines[0].startswith("frame     7") and " G " in lines[0] and "m/s" in lines[0]
+    last = len(open_source("sample")) - 1
+    assert lines[0].startswith(f"frame {last:>5}") and " G " in lines[0] and "m/s" in lines[0]
     assert lines[1].startswith("summary: 1/1 frames in G-Nav")
 
 
@@ -78,7 +79,8 @@ def test_user_errors_exit_2_with_one_line(vgnav: Run, tmp_path) -> None:
     status, out, err = vgnav("run", tmp_path / "missing.bag")
     assert (status, out) == (2, "") and err.count("\n") == 1 and "missing.bag" in err
     status, out, err = vgnav("run", "sample", "--frames", "20:30")
-    assert (status, out) == (2, "") and "selects no frame" in err and "8 frame" in err
+    count = len(open_source("sample"))
+    assert (status, out) == (2, "") and "selects no frame" in err and f"the source has {count} frame" in err
     bad = tmp_path / "bad.yaml"
     bad.write_text("planner:\n  k_nav: 3\n")
     status, _, err = vgnav("run", "sample", "--config", bad)

@@ -3,10 +3,10 @@ rosbag2_bagfile_information:
   compression_mode: ''
   custom_data: null
   duration:
-    nanoseconds: 3500000000
+    nanoseconds: 2800000000
   files:
   - duration:
-      nanoseconds: 3500000000
+      nanoseconds: 2800000000
     message_count: 57
     path: sample_ros2.mcap
     starting_time:
