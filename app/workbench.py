@@ -4,9 +4,10 @@
     print(handle.url)            # the port viser really got (it moves on silently when one is busy)
     handle.stop()
 
-Every finished run of the session is drawn in one atomic group of messages (the layers that changed, the
-status, legends and timings), from the session's worker thread, so results are shown in order and a stale
-one never overwrites a newer one. viser's share-URL feature (a public tunnel through a third-party server) is
+Every finished run of the session is drawn in two atomic groups of messages from the session's worker thread:
+the layers that changed with the status and legends, then the rest of the panels (timings, images, presets),
+so results are shown in order, a stale one never overwrites a newer one, and the scene update waits for no
+image encoding. viser's share-URL feature (a public tunnel through a third-party server) is
 switched off: its button is hidden and a client's request for it is answered with a notice, nothing else.
 """
 
@@ -106,8 +107,11 @@ class Workbench:
                     self.panels.show(update, sent)
                 self.last_sent = sent
                 self.server.flush()          # send now rather than at the next message window
-                self.draws += 1
                 self.panels.drawn(update)
+                with self.server.atomic():
+                    self.panels.show_details(update)
+                self.server.flush()
+                self.draws += 1
             except Exception:
                 log.exception("drawing result %s failed", update.generation)
 

@@ -1,7 +1,8 @@
 """The workbench's GUI: status, every config parameter grouped as the method is, layers, frames, tools.
 
     panels = Panels(server, session, scene, state_dir=...)
-    panels.show(update)          # after a run: status, legends, timings, images, sync
+    panels.show(update)          # after a run: status, legends (with the scene's update)
+    panels.show_details(update)  # then timings, images, classes, presets, ...
     panels.pending(generation)   # a change was scheduled: 'computing' badge, GUI sync
 
 Parameter controls are built from the config model (`params.py`); the layout below only says which folder
@@ -157,15 +158,22 @@ class Panels:
         self.params.sync(self.session.config)
 
     def show(self, update: Update, sent: list[str] | None = None) -> None:
-        """A run finished: status, layers (legends of the layers in `sent`), timings, images, classes, frames,
-        presets."""
+        """A run finished: the status and the layers' availability and legends (of the layers in `sent`), sent
+        with the scene's update; the rest follows in show_details."""
         result = update.result
-        session = self.session
         if result is None:
             self.status.show_error(f"Engine: {update.error}")
             return
-        self.status.shown(result, update.generation, session.generation, update.error)
+        self.status.shown(result, update.generation, self.session.generation, update.error)
         self.layers.show(result, sent)
+
+    def show_details(self, update: Update) -> None:
+        """After the result is on its way: timings, images, classes, frames, presets, fit, tour and compare view
+        (images take milliseconds to encode, which the scene update need not wait for)."""
+        result = update.result
+        session = self.session
+        if result is None:
+            return
         if update.error is None:
             self.status.timings(result)
         self.images.show(result)
