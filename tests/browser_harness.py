@@ -330,7 +330,8 @@ def median_table(runs: dict[str, dict[str, list]]) -> str:
         lines.append(f"{name:34s}" + "".join(f"{m:11.1f}" for m in medians))
         lines.append(f"{'  step by step (difference)':34s}" + "".join(f"{d:11.1f}" for d in shares))
         lines.append(f"{'  server (own clock), engine':34s}{statistics.median(samples['server']):11.1f}"
-                     f"{statistics.median(samples['engine']):11.1f}   n = {len(samples['received'])}")
+                     f"{statistics.median(samples['engine']):11.1f}   n = {len(samples['received'])}; WebGL "
+                     f"frames drawn before the result arrived: {sum(samples['frames'])} in all")
     return "\n".join(lines)
 
 

@@ -8,7 +8,8 @@ performance.timeOrigin + now(), shared by the page and its workers):
   receives (viser's client runs its WebSocket in a worker; the probe wraps `Worker` so that a few lines run in
   the worker before viser's code and wrap its `WebSocket`);
 - each message batch the worker hands back to the page, each change of the status element, and each
-  animation frame (its start and when the next task could run, i.e. when the frame's work was done).
+  animation frame (its start, when the next task could run, i.e. when the frame's work was done, and whether it
+  drew the WebGL scene).
 
 The server says when it received the change and when it handed the result to the websocket (perf_counter s, in
 the latency line's data attributes); every viser frame carries the server's perf_counter at serialization, so
@@ -60,10 +61,18 @@ PROBE_JS = r"""
   const channel = new MessageChannel();
   const open = [];
   channel.port1.onmessage = () => { const f = open.shift(); if (f) f[1] = now(); };
+  let drawing = null;
   window.requestAnimationFrame = (cb) => raf((t) => {
-    const f = [now(), null]; log.frames.push(f); open.push(f);
-    try { cb(t); } finally { channel.port2.postMessage(0); }
+    const f = [now(), null, 0]; log.frames.push(f); open.push(f);
+    drawing = f;
+    try { cb(t); } finally { drawing = null; channel.port2.postMessage(0); }
   });
+  // Which frames drew the WebGL scene (others only ran page scripts, such as a GUI transition).
+  for (const ctx of [window.WebGLRenderingContext, window.WebGL2RenderingContext]) {
+    if (!ctx) continue;
+    const clear = ctx.prototype.clear;
+    ctx.prototype.clear = function (mask) { if (drawing) drawing[2] = 1; return clear.call(this, mask); };
+  }
   // viser's websocket lives in a worker: run a WebSocket wrapper there before viser's code.
   const HOOK = `(() => {
     const now = () => performance.timeOrigin + performance.now();
@@ -167,7 +176,8 @@ class Wire:
 
 def timeline(logs: dict[str, list], wire: Wire, start: int, server: dict[str, float], node: str,
              generation: int) -> dict[str, float]:
-    """ms from the input event to each step of STEPS for one change.
+    """ms from the input event to each step of STEPS for one change, and "frames": how many frames the page
+    rendered in WebGL from the input to "received" (each one software rendering beside the server's compute).
 
     `logs`: the probe's entries since the change's mark (the first input is the change's); `start`: the index of
     the first frame received after the mark; `server`: the change's {"in", "out"} stamps (s, server clock); `node`:
@@ -179,11 +189,12 @@ def timeline(logs: dict[str, list], wire: Wire, start: int, server: dict[str, fl
     hit = wire.first_touching(start, node)
     shown = next(t for t, attrs in logs["status"] if int(attrs.get("generation", -1)) >= generation
                  and attrs.get("state") != "computing")
-    done = [end for _, end in logs["frames"] if end is not None and end >= shown]
+    done = [end for _, end, _ in logs["frames"] if end is not None and end >= shown]
     steps = {"sent": out[0] if out else float("nan"),
              "server in": wire.page_ms(server["in"]), "server out": wire.page_ms(server["out"]),
              "serialized": wire.page_ms(wire.data[hit]["timestampSec"]),
              "received": wire.received[hit][0],
              "applied": wire.applied[hit] if hit < len(wire.applied) else float("nan"),
              "shown": shown, "painted": min(done) if done else float("nan")}
-    return {name: steps[name] - t0 for name in STEPS}
+    busy = sum(drew for start, _, drew in logs["frames"] if t0 <= start <= steps["received"])
+    return {**{name: steps[name] - t0 for name in STEPS}, "frames": busy}
