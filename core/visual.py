@@ -129,26 +129,26 @@ def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, poi
 
 def find_v_lnps(d_grid: GridPrediction, n_grid: GridPrediction, *, azimuths: np.ndarray,
                 geometry: GeometryParams, params: VisualParams, T_world_lidar: np.ndarray) -> LNPSet:
-    """V-LNPs: per candidate azimuth in the FoV, the farthest certain D-SGP cell inside the safe elevations.
+    """V-LNPs: certain D-SGP cells inside the safe elevations, in the FoV columns nearest `azimuths` (rad).
 
-    Certain: D-SGP variance below V_d_th and predicted range rho_v - mean within rho_d. No geometric check:
-    a grassy slope is as good as flat grass. Navigability is the N-SGP mean at that cell.
+    Certain: D-SGP variance below V_d_th and predicted range rho_v - mean within rho_d. With
+    v_lnp_candidates = "cells" every such cell of those columns is a candidate (the paper); with "farthest"
+    only the farthest per column. No geometric check: a grassy slope is as good as flat grass.
+    Navigability is the N-SGP mean at the cell.
     """
     in_fov = azimuths[np.abs(azimuths) < params.fov_half_azimuth_rad]
     rng = params.rho_v_m - d_grid.mean                                                      # (rows, cols)
     certain = (d_grid.var < params.d_var_threshold) & (rng > 0) & (rng <= params.rho_d_m)
     safe = (d_grid.elevation >= geometry.b_min_s_rad) & (d_grid.elevation <= geometry.b_max_s_rad)
-    usable = certain & safe[:, None]
     cols = np.argmin(np.abs(d_grid.azimuth[None, :] - in_fov[:, None]), axis=1)             # (k,)
-    chosen_a, chosen_row, chosen_col = [], [], []
-    for a, col in zip(in_fov, cols, strict=True):
-        rows = np.flatnonzero(usable[:, col])
-        if rows.size:
-            chosen_a.append(a)
-            chosen_row.append(rows[np.argmax(rng[rows, col])])
-            chosen_col.append(col)
-    row_idx, col_idx = np.asarray(chosen_row, int), np.asarray(chosen_col, int)
-    lnps = make_lnps("V", np.asarray(chosen_a, float), d_grid.elevation[row_idx], rng[row_idx, col_idx],
-                     T_world_lidar)
+    usable = (certain & safe[:, None])[:, cols]                                             # (rows, k)
+    if params.v_lnp_candidates == "farthest":
+        far = np.argmax(np.where(usable, rng[:, cols], -np.inf), axis=0)                   # (k,)
+        keep = usable[far, np.arange(cols.size)]
+        row_idx, pick = far[keep], np.flatnonzero(keep)
+    else:
+        row_idx, pick = np.nonzero(usable)
+    col_idx = cols[pick]
+    lnps = make_lnps("V", in_fov[pick], d_grid.elevation[row_idx], rng[row_idx, col_idx], T_world_lidar)
     score = n_grid.mean[row_idx, col_idx]
     return lnps.with_(in_fov=np.ones(len(lnps), bool), navigable=score > params.nav_threshold, nav_score=score)

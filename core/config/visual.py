@@ -102,6 +102,10 @@ class VisualParams(Section):
     fov_half_azimuth_rad: float = param(
         0.55, gt=0.0, le=math.pi, step=0.01, unit="rad",
         help="Camera field of view in the LiDAR frame: LNPs with |a| below this are judged by the camera.")
+    v_lnp_candidates: Literal["cells", "farthest"] = param(
+        "cells", help="V-LNP (V-Nav candidate) set: every certain D-SGP cell inside the safe elevations (the "
+                      "paper: 'points within the safe elevation boundaries are considered as LNP candidates'), "
+                      "or per azimuth only the farthest such cell.")
     lnp_navigability: Literal["strip", "point"] = param(
         "strip", help="Navigability of an LNP: the N-SGP grid columns in its azimuth strip (reference) or "
                       "the N-SGP mean at the LNP itself (the paper's literal reading).")
