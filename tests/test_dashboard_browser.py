@@ -5,29 +5,18 @@ from __future__ import annotations
 
 import os
 import shutil
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import httpx
 import pytest
 from api_support import running, sample_session
+from waiting import until
 
 pytestmark = pytest.mark.browser
 
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
                  "--no-first-run"]
-
-
-def _until(condition: Callable[[], object], seconds: float = 20.0) -> object:
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError("condition not met in time")
 
 
 @pytest.fixture(scope="module")
@@ -63,15 +52,15 @@ def test_dashboard_edits_k_nav_and_follows_the_scene(chromium, tmp_path: Path) -
             k_nav.fill("0.8")
             k_nav.press("Enter")
             api = f"http://{origin}/api"
-            _until(lambda: httpx.get(f"{api}/config").json()["planner"]["k_nav"] == 0.8)
+            until(lambda: httpx.get(f"{api}/config").json()["planner"]["k_nav"] == 0.8)
             session.wait(timeout=60)
             assert session.result.config.planner.k_nav == 0.8             # what the scene draws
             control = handle.scene.workbench.panels.params.controls["planner.k_nav"]
-            _until(lambda: abs(control.handle.value - 0.8) < 1e-9)        # the scene's own slider
+            until(lambda: abs(control.handle.value - 0.8) < 1e-9)        # the scene's own slider
             scene = page.frame_locator("#scene-frame")
             label = scene.locator("label", has_text="k_nav").first
             thumb = scene.locator(f"[id='{label.get_attribute('for')}'] [role=slider]")
-            _until(lambda: thumb.get_attribute("aria-valuenow") == "0.8")  # as the browser shows it
+            until(lambda: thumb.get_attribute("aria-valuenow") == "0.8")  # as the browser shows it
 
             # a value out of range: the form says why, nothing is sent
             k_nav.fill("1.5")
@@ -86,8 +75,8 @@ def test_dashboard_edits_k_nav_and_follows_the_scene(chromium, tmp_path: Path) -
             page.locator("h2").first.click()                              # leave the field
             thumb.focus()
             thumb.press("ArrowRight")
-            _until(lambda: httpx.get(f"{api}/config").json()["planner"]["k_nav"] == pytest.approx(0.81))
-            _until(lambda: k_nav.input_value() == "0.81")
+            until(lambda: httpx.get(f"{api}/config").json()["planner"]["k_nav"] == pytest.approx(0.81))
+            until(lambda: k_nav.input_value() == "0.81")
 
             shot = Path(os.environ.get("VGNAV_SCREENSHOT", tmp_path / "dashboard.png"))
             page.wait_for_timeout(1500)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import viser
 from viser import _messages
+from waiting import until
 
 from app.latency import LatencyMeter, change_kind
 from app.panels import NOT_IN_LAYOUT, _matches
@@ -25,16 +26,6 @@ from core.pipeline import Pipeline
 from core.synthetic import Scene, make_frame
 
 
-def _until(condition, seconds: float = 60.0):
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError("condition not met in time")
-
-
 @pytest.fixture(scope="module")
 def bench(frame, frame_no_mud, tmp_path_factory):
     """A workbench on three frames: default scene, no mud, and one every point of which is out of range."""
@@ -43,7 +34,7 @@ def bench(frame, frame_no_mud, tmp_path_factory):
     session = Session([frame, frame_no_mud, Frame(far)], source_name="test", state_dir=state)
     handle = start_workbench(session, port=0)
     session.wait(timeout=120)
-    _until(lambda: handle.workbench.draws >= 1)
+    until(lambda: handle.workbench.draws >= 1)
     yield handle, session
     handle.stop()
     session.close()
@@ -62,7 +53,7 @@ def _settle(handle, session) -> None:
     panels = handle.workbench.panels
     assert panels.params.applier.idle(30)
     session.wait(timeout=60)
-    _until(lambda: handle.workbench.draws and session.result is not None)
+    until(lambda: handle.workbench.draws and session.result is not None)
 
 
 def test_every_parameter_has_one_control_with_the_model_range(bench):
@@ -91,7 +82,7 @@ def test_changes_apply_in_order_and_the_last_wins(bench):
         _user_change(handle, "planner.k_dir", value)
     _settle(handle, session)
     assert session.config.planner.k_dir == values[-1]
-    _until(lambda: session.result.config.planner.k_dir == values[-1])
+    until(lambda: session.result.config.planner.k_dir == values[-1])
     assert handle.workbench.panels.params.controls["planner.k_dir"].handle.value == values[-1]
     session.reset()
     _settle(handle, session)
@@ -124,11 +115,11 @@ def test_engine_failure_keeps_the_last_good_result(bench):
     session.select_frame(2)
     update = session.wait(timeout=60)
     assert "rho_g" in update.error and update.result is good
-    _until(lambda: "Engine:" in handle.workbench.panels.status._error_text)
+    until(lambda: "Engine:" in handle.workbench.panels.status._error_text)
     assert 'data-state="error"' in handle.workbench.panels.status.status.content
     session.select_frame(0)
     _settle(handle, session)
-    _until(lambda: handle.workbench.panels.status._error_text == "")
+    until(lambda: handle.workbench.panels.status._error_text == "")
 
 
 def test_class_checkboxes_follow_the_frame_and_submit_the_list(bench):
@@ -142,10 +133,10 @@ def test_class_checkboxes_follow_the_frame_and_submit_the_list(bench):
         asyncio.run(callback(event))
     _settle(handle, session)
     assert session.config.visual.segmenter.navigable_classes == ["grass", "mud"]
-    _until(lambda: session.result.vg_lnps.navigable.all())
+    until(lambda: session.result.vg_lnps.navigable.all())
     session.reset()
     _settle(handle, session)
-    _until(lambda: not classes.boxes["mud"].value)
+    until(lambda: not classes.boxes["mud"].value)
 
 
 def test_share_url_requests_open_nothing(monkeypatch):

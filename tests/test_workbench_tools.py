@@ -9,21 +9,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import yaml
+from waiting import until
 
 from app.session import Session
 from app.snapshot import Recorder, config_in
 from app.workbench import start_workbench
 from core.synthetic import Scene, make_frame
-
-
-def _until(condition, seconds: float = 60.0):
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError("condition not met in time")
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +24,7 @@ def bench(frame, frame_no_mud, tmp_path_factory):
                       state_dir=state)
     handle = start_workbench(session, port=0)
     session.wait(timeout=120)
-    _until(lambda: handle.workbench.draws >= 1)
+    until(lambda: handle.workbench.draws >= 1)
     yield handle, session, state
     handle.stop()
     session.close()
@@ -70,7 +61,7 @@ def test_recording_plays_back_offline(bench, tmp_path):
     recorder.start()
     for index in (1, 2, 0):
         session.wait(session.select_frame(index), timeout=60)
-        _until(lambda index=index: handle.workbench.scene.result.frame is session.frame(index))
+        until(lambda index=index: handle.workbench.scene.result.frame is session.frame(index))
         assert recorder.result_drawn()
     path = recorder.stop(session.config, notes="three frames")
     page = path.read_text()
@@ -83,7 +74,7 @@ def test_clicking_an_lnp_shows_its_numbers(bench):
     handle, session, _ = bench
     session.wait(session.select_frame(0), timeout=60)
     scene = handle.workbench.scene
-    _until(lambda: scene.result is not None and scene.result.frame is session.frame(0))
+    until(lambda: scene.result is not None and scene.result.frame is session.frame(0))
     lnps = scene.result.vg_lnps
     target = lnps.xyz_world[3]
     origin = target + np.array([0.0, 0.0, 6.0])
@@ -110,9 +101,9 @@ def test_play_advances_frames_and_pause_stops(bench):
     frames.rate.value = 20.0
     start = session.frame_index
     frames.play()
-    _until(lambda: session.frame_index != start, 60)
+    until(lambda: session.frame_index != start, 60)
     frames.pause()
-    _until(lambda: not frames.playing, 60)
+    until(lambda: not frames.playing, 60)
     stopped = session.frame_index
     time.sleep(0.5)
     assert session.frame_index == stopped
