@@ -179,8 +179,8 @@ class WorldScene:
 
     def cast(self, rays: np.ndarray, nthreads: int = 0) -> dict[str, np.ndarray]:
         """Cast (..., 6) rays [origin, direction] (float32); t_hit in units of the direction's length."""
-        result = self.scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays, dtype=np.float32)),
-                                      nthreads=nthreads)
+        rays = np.ascontiguousarray(rays, dtype=np.float32)
+        result = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=nthreads)   # shared, not copied
         return {key: value.numpy() for key, value in result.items()}
 
 

@@ -34,10 +34,17 @@ _BASE_RGB = np.array([SKY_RGB, GRASS_RGB, MUD_RGB, TREE_RGB], dtype=np.float32) 
 _TEXTURE_TINT = np.array([0.9, 1.0, 0.7], dtype=np.float32)
 
 
-def _rotate(directions: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    """(N, 3) directions rotated by a 3 x 3 matrix, without BLAS: OpenBLAS's threads would spin on after the
-    product and take the cores open3d's ray-casting threads need (a 2-thread step ran 40 ms instead of 26)."""
-    return np.einsum("ij,kj->ik", directions, rotation)
+def _rotate_into(out: np.ndarray, columns: tuple[np.ndarray, np.ndarray, np.ndarray], rotation: np.ndarray) -> None:
+    """Write rotation @ d for each direction d given by its three (N,) component columns into out (N, 3).
+
+    Column by column, with the same products and sums in the same order as a row-by-row 3 x 3 product: an
+    (N, 3) einsum or broadcast runs inner loops of length 3 and is several times slower. No BLAS: OpenBLAS's
+    threads would spin on after the product and take the cores open3d's ray-casting threads need.
+    """
+    dx, dy, dz = columns
+    for k in range(3):
+        np.add(dx * rotation[k, 0], dy * rotation[k, 1], out=out[:, k])
+        out[:, k] += dz * rotation[k, 2]
 
 
 class NoisePool:
@@ -67,6 +74,7 @@ class Lidar:
         self.shape = (elevation.size, columns)
         self.directions = np.stack([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)],
                                    axis=-1).reshape(-1, 3).astype(np.float32)     # [16 C, 3] unit, LiDAR frame
+        self._columns = tuple(np.ascontiguousarray(self.directions[:, k]) for k in range(3))  # 3 x [16 C]
         self.noise_m = params.lidar_range_noise_m
         self.max_range_m = params.lidar_max_range_m
         self.threads = params.raycast_threads
@@ -76,13 +84,17 @@ class Lidar:
         """(16 C, 3) float32 points in the LiDAR frame (m), ring-major; NaN rows where nothing returns."""
         rotation, origin = T_world_lidar[:3, :3].astype(np.float32), T_world_lidar[:3, 3].astype(np.float32)
         rays = np.empty((len(self.directions), 6), dtype=np.float32)
-        rays[:, :3] = origin
-        rays[:, 3:] = _rotate(self.directions, rotation)
+        for k in range(3):
+            rays[:, k] = origin[k]
+        _rotate_into(rays[:, 3:], self._columns, rotation)
         t_hit = scene.cast(rays, self.threads)["t_hit"]
         if self.noise_m > 0:
             t_hit = t_hit + self._noise.take(rng, t_hit.size) * np.float32(self.noise_m)
         t_hit[~(t_hit <= self.max_range_m) | (t_hit <= 0)] = np.nan
-        return self.directions * t_hit[:, None]
+        points = np.empty_like(self.directions)
+        for k, column in enumerate(self._columns):
+            np.multiply(column, t_hit, out=points[:, k])
+        return points
 
 
 @dataclass(frozen=True)
@@ -106,7 +118,11 @@ def _texture(seed: int, size: int, smooth: int) -> np.ndarray:
 
 
 class Camera:
-    """A pinhole RGB-D camera; depth along the optical axis, colours from the class of the surface hit."""
+    """A pinhole RGB-D camera; depth along the optical axis, colours from the class of the surface hit.
+
+    A render works on flat (H W,) arrays over every pixel, a miss standing at the camera (t = 0) until the
+    class code masks it out: cheaper than gathering the hits' rows and scattering the results back.
+    """
 
     def __init__(self, params: SimParams) -> None:
         w, h = params.camera_width_px, params.camera_height_px
@@ -115,61 +131,106 @@ class Camera:
         cx, cy = (w - 1) / 2, (h - 1) / 2
         self.size = (h, w)
         self.intrinsics = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        self.directions = np.stack([(u - cx) / fx, (v - cy) / fy, np.ones_like(u)],
-                                   -1).reshape(-1, 3).astype(np.float32)                  # z = 1
+        self._u = ((np.arange(w, dtype=np.float64) - cx) / fx).astype(np.float32)     # [W] x / z of a column
+        self._v = ((np.arange(h, dtype=np.float64) - cy) / fy).astype(np.float32)     # [H] y / z of a row
         self.depth_range_m = (params.camera_depth_min_m, params.camera_depth_max_m)
         self.depth_noise_m = params.camera_depth_noise_m
         self.rgb_noise = params.camera_rgb_noise
         self.texture_strength = params.camera_texture
         self.shading = params.camera_shading
         self.threads = params.raycast_threads
-        self._fine = _texture(11, 512, 3)        # texel 4 cm: blades and clods
-        self._coarse = _texture(23, 256, 6)      # texel 40 cm: patches
+        self._fine = (0.6 * _texture(11, 512, 3)).ravel()        # texel 4 cm: blades and clods, weighted
+        self._coarse = (0.8 * _texture(23, 256, 6)).ravel()      # texel 40 cm: patches, weighted
         self._noise = NoisePool()
 
     def _texture_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        fine = self._fine[(y * 25.0).astype(np.int32) & 511, (x * 25.0).astype(np.int32) & 511]   # 4 cm texels
-        coarse = self._coarse[(y * 2.5).astype(np.int32) & 255, (x * 2.5).astype(np.int32) & 255]  # 40 cm
-        return 0.6 * fine + 0.8 * coarse
+        """Texture value (unit-free, before camera_texture) at world (x, y) (m), float32."""
+        fine = (y * 25.0).astype(np.int32) & 511                 # 4 cm texels, wrapping every 20.48 m
+        fine <<= 9
+        fine |= (x * 25.0).astype(np.int32) & 511
+        coarse = (y * 2.5).astype(np.int32) & 255                # 40 cm texels
+        coarse <<= 8
+        coarse |= (x * 2.5).astype(np.int32) & 255
+        return np.take(self._fine, fine) + np.take(self._coarse, coarse)
+
+    def _rays(self, rotation: np.ndarray, origin: np.ndarray) -> np.ndarray:
+        """(H, W, 6) float32 rays: d = u R[:, 0] + v R[:, 1] + R[:, 2] for a pixel's (u, v, 1) direction."""
+        h, w = self.size
+        rays = np.empty((h, w, 6), dtype=np.float32)
+        for k in range(3):                                   # component by component: long inner loops
+            rays[..., k] = origin[k]
+            np.add(self._u * rotation[k, 0], (self._v * rotation[k, 1])[:, None], out=rays[..., 3 + k])
+            rays[..., 3 + k] += rotation[k, 2]
+        return rays
 
     def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
                rng: np.random.Generator) -> CameraImage:
         """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4)."""
         h, w = self.size
         rotation, origin = T_world_camera[:3, :3].astype(np.float32), T_world_camera[:3, 3].astype(np.float32)
-        rays = np.empty((h * w, 6), dtype=np.float32)
-        rays[:, :3] = origin
-        rays[:, 3:] = _rotate(self.directions, rotation)
+        rays = self._rays(rotation, origin).reshape(h * w, 6)
         hit = scene.cast(rays, self.threads)
         t = hit["t_hit"]                                       # = depth, since the directions have z = 1
         found = np.isfinite(t)
-        idx = np.flatnonzero(found)
-        p = origin + rays[idx, 3:] * t[idx, None]              # world points of the hits
-        code = np.zeros(h * w, dtype=np.int64)                 # 0 sky, 1 ground, 2 mud, 3 trunk
-        trunk = hit["geometry_ids"][idx] == scene.trunk_id
-        mud = ~trunk & world.in_mud(p[:, 0], p[:, 1], z=p[:, 2])
-        code[idx] = np.where(trunk, 3, np.where(mud, 2, 1))
-        labels = np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
-                          dtype=np.int32)[code]
+        t0 = np.where(found, t, np.float32(0.0))               # [H W] m; misses at the camera
+        x, y, z = (origin[k] + rays[:, 3 + k] * t0 for k in range(3))   # [H W] world points of the hits
+        code = self._codes(scene, world, hit, found, x, y, z)
+        labels = np.take(np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
+                                  dtype=np.int32), code)
+        rgb = self._colours(code, hit["primitive_normals"], found, x, y, rng)
+        depth, points = self._depth(t0, found, rng)
+        return CameraImage(rgb=rgb.reshape(h, w, 3), depth=depth, labels=labels.reshape(h, w), points=points)
 
-        light = np.clip(np.einsum("ij,j->i", hit["primitive_normals"][idx], _SUN32), 0.0, 1.0) - _SUN32[2]
-        shade = np.ones(h * w, dtype=np.float32)
-        shade[idx] = np.clip(1.0 + self.shading * light, 0.6, 1.25)
-        texture = np.zeros(h * w, dtype=np.float32)
-        texture[idx] = self._texture_at(p[:, 0], p[:, 1]) * self.texture_strength
-        rgb = _BASE_RGB[code] * shade[:, None] + texture[:, None] * _TEXTURE_TINT
-        if self.rgb_noise > 0:
-            rgb += self._noise.take(rng, rgb.size).reshape(rgb.shape) * self.rgb_noise
-        rgb = np.clip(rgb + 0.5, 0, 255).astype(np.uint8)
+    @staticmethod
+    def _codes(scene: WorldScene, world: World, hit: dict[str, np.ndarray], found: np.ndarray, x: np.ndarray,
+               y: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """[H W] intp class code of each pixel: 0 sky, 1 ground, 2 mud, 3 trunk."""
+        trunk = np.zeros_like(found) if scene.trunk_id is None else hit["geometry_ids"] == scene.trunk_id
+        mud = world.in_mud(x, y, z=z)
+        mud &= found
+        mud &= ~trunk
+        code = found.astype(np.intp)
+        code += mud
+        code += 2 * trunk
+        return code
 
-        depth = np.zeros(h * w, dtype=np.float32)
-        depth[idx] = t[idx]
+    def _colours(self, code: np.ndarray, normals: np.ndarray, found: np.ndarray, x: np.ndarray, y: np.ndarray,
+                 rng: np.random.Generator) -> np.ndarray:
+        """[H W, 3] uint8 RGB: class colour x sun shading + texture + noise, computed channel by channel."""
+        n = code.size
+        light = normals[:, 0] * _SUN32[0]
+        light += normals[:, 1] * _SUN32[1]
+        light += normals[:, 2] * _SUN32[2]
+        light = np.clip(light, 0.0, 1.0) - _SUN32[2]
+        shade = np.where(found, np.clip(1.0 + self.shading * light, 0.6, 1.25), np.float32(1.0))
+        texture = self._texture_at(x, y) * self.texture_strength
+        texture *= found
+        noise = self._noise.take(rng, 3 * n).reshape(n, 3) if self.rgb_noise > 0 else None
+        rgb = np.empty((n, 3), dtype=np.uint8)
+        for c in range(3):
+            channel = np.take(_BASE_RGB[:, c], code)
+            channel *= shade
+            channel += texture * _TEXTURE_TINT[c]
+            if noise is not None:
+                channel += noise[:, c] * self.rgb_noise
+            channel += 0.5
+            np.clip(channel, 0, 255, out=channel)
+            rgb[:, c] = channel
+        return rgb
+
+    def _depth(self, t0: np.ndarray, found: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """(H, W) float32 depth (m, 0 = no return) with range noise, and the (H, W, 3) organized cloud (NaN)."""
+        h, w = self.size
+        depth = t0
         if self.depth_noise_m > 0:
-            depth[idx] += self._noise.take(rng, idx.size) * (self.depth_noise_m * t[idx] ** 2)
+            noise = np.zeros(h * w, dtype=np.float32)
+            noise[found] = self._noise.take(rng, int(np.count_nonzero(found)))
+            depth = depth + noise * (self.depth_noise_m * depth ** 2)
+        depth = depth.reshape(h, w)
         valid = (depth >= self.depth_range_m[0]) & (depth <= self.depth_range_m[1])
-        depth[~valid] = 0.0
-        points = self.directions * depth[:, None]
-        points[~valid] = np.nan
-        return CameraImage(rgb=rgb.reshape(h, w, 3), depth=depth.reshape(h, w), labels=labels.reshape(h, w),
-                           points=points.reshape(h, w, 3))
+        ranged = np.where(valid, depth, np.float32(np.nan))   # [H, W] m, NaN = no return
+        points = np.empty((h, w, 3), dtype=np.float32)
+        np.multiply(self._u, ranged, out=points[..., 0])
+        np.multiply(self._v[:, None], ranged, out=points[..., 1])
+        points[..., 2] = ranged
+        return np.where(valid, depth, np.float32(0.0)), points

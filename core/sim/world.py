@@ -176,6 +176,7 @@ class World:
         self._mcos, self._msin = _rotations(np.array([p.yaw_rad for p in patches], dtype=float))
         self._mhalf = np.array([p.size_m for p in patches], dtype=float).reshape(-1, 2) / 2.0
         self._mud_raster: np.ndarray | None = None
+        self._mud_padded: np.ndarray | None = None
         self.trunk_centers = np.array([t.center_m for t in spec.trees.trunks], dtype=float).reshape(-1, 2)
         self.trunk_base_z = np.array([t.base_z_m for t in spec.trees.trunks], dtype=float)
 
@@ -227,11 +228,14 @@ class World:
 
     # -- class layers and obstacles ------------------------------------------------------------------------
     def _in_patch(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        dx = x[..., None] - self._mc[:, 0]
-        dy = y[..., None] - self._mc[:, 1]
-        along = self._mcos * dx + self._msin * dy
-        across = -self._msin * dx + self._mcos * dy
-        return ((np.abs(along) <= self._mhalf[:, 0]) & (np.abs(across) <= self._mhalf[:, 1])).any(-1)
+        """True where world (x, y) (m) lies inside a mud rectangle (boundary included), any matching shapes."""
+        xf, yf = np.ravel(x), np.ravel(y)
+        dx = xf - self._mc[:, 0, None]                                   # [P, N], patch-major: long inner loops
+        dy = yf - self._mc[:, 1, None]
+        along = self._mcos[:, None] * dx + self._msin[:, None] * dy
+        across = -self._msin[:, None] * dx + self._mcos[:, None] * dy
+        inside = (np.abs(along) <= self._mhalf[:, 0, None]) & (np.abs(across) <= self._mhalf[:, 1, None])
+        return inside.any(0).reshape(np.shape(x))
 
     def _mud_cells(self) -> np.ndarray:
         """Per _MUD_CELL_M cell of the map: 0 clear of patches, 1 wholly inside one, 2 on a patch edge."""
@@ -253,6 +257,17 @@ class World:
             self._mud_raster = cells
         return self._mud_raster
 
+    def _mud_states(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The `_mud_cells` state (0, 1, 2) of the cell holding each world (x, y) (m); 2 off the map (exact test)."""
+        if self._mud_padded is None:                                     # the raster in a border of 2s, flat
+            self._mud_padded = np.pad(self._mud_cells(), 1, constant_values=2)
+        rows, cols = self._mud_padded.shape
+        x0, _, y0, _ = self.bounds
+        # floor, then clamped onto the border (fmax/fmin also send NaN there): off the map reads 2.
+        col = np.fmin(np.fmax(np.floor((x - x0) / _MUD_CELL_M), -1.0), cols - 2.0).astype(np.intp)
+        row = np.fmin(np.fmax(np.floor((y - y0) / _MUD_CELL_M), -1.0), rows - 2.0).astype(np.intp)
+        return np.take(self._mud_padded, (row + 1) * cols + (col + 1))
+
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is mud: inside a patch (boundary included) and not higher
         than the patches' surface (where a hill rises inside a patch, its grass shows). `z`, the ground's
@@ -260,18 +275,14 @@ class World:
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         if len(self._mc) == 0:
             return np.zeros(x.shape, dtype=bool)
-        x0, _, y0, _ = self.bounds
-        cells = self._mud_cells()
-        col = np.floor((x - x0) / _MUD_CELL_M).astype(np.int64)
-        row = np.floor((y - y0) / _MUD_CELL_M).astype(np.int64)
-        on_map = (col >= 0) & (col < cells.shape[1]) & (row >= 0) & (row < cells.shape[0])
-        state = np.where(on_map, cells[np.clip(row, 0, cells.shape[0] - 1), np.clip(col, 0, cells.shape[1] - 1)],
-                         2)
+        state = self._mud_states(x, y)
         result = np.asarray(state == 1)
-        edge = np.asarray(state == 2)
-        result[edge] = self._in_patch(x[edge], y[edge])
-        ground = self.height(x[result], y[result]) if z is None else np.broadcast_to(z, x.shape)[result]
-        result[result] = ground <= self.spec.mud.surface_height_m
+        edge = np.flatnonzero(np.asarray(state == 2))
+        result.flat[edge] = self._in_patch(x.flat[edge], y.flat[edge])
+        if z is None:
+            result[result] = self.height(x[result], y[result]) <= self.spec.mud.surface_height_m
+        else:
+            result &= np.broadcast_to(z, x.shape) <= self.spec.mud.surface_height_m
         return result
 
     def mud_corners(self) -> np.ndarray:
