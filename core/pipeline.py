@@ -49,8 +49,9 @@ READS: dict[str, tuple[str, ...]] = {
               "engine"),
     "vg_lnps": ("visual.fov_half_azimuth_rad", "visual.lnp_navigability", "visual.nav_rows_threshold",
                 "visual.nav_threshold", "geometry.lnp_grid"),
-    "v_lnps": ("visual.fov_half_azimuth_rad", "visual.v_lnp_candidates", "visual.nav_threshold", "visual.d_var_threshold", "visual.rho_v_m",
-               "visual.rho_d_m", "geometry.b_min_s_rad", "geometry.b_max_s_rad", "geometry.lnp_grid"),
+    "v_lnps": ("visual.fov_half_azimuth_rad", "visual.v_lnp_candidates", "visual.nav_threshold",
+               "visual.d_var_threshold", "visual.rho_v_m", "visual.rho_d_m", "geometry.b_min_s_rad",
+               "geometry.b_max_s_rad", "geometry.lnp_grid"),
     "plan": ("planner", "motion", "visual.fov_half_azimuth_rad", "visual.nav_rows_threshold",
              "visual.nav_threshold", "geometry.lnp_grid", "geometry.rho_g_m", "visual.rho_d_m"),
 }
