@@ -8,18 +8,14 @@ from core.pipeline import FrameResult
 
 from . import surfaces
 from .colors import LIDAR_RGB, THRESHOLD_RGB, Scale, fitted_scale, legend_html
-from .layer import Layer, PointsNode, draw_grid
+from .layer import Layer, PointsLayer, PointsNode, draw_grid
 from .markers import Markers
 
 
-class RawCloud(Layer):
+class RawCloud(PointsLayer):
     """The frame's LiDAR cloud P_l, in the LiDAR frame."""
 
     key, title, path = "raw", "Raw LiDAR cloud P_l", "/lidar/raw"
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points")
 
     def inputs(self, result: FrameResult) -> tuple:
         return (result.frame, self.view.point_size)
@@ -28,9 +24,6 @@ class RawCloud(Layer):
         points = result.frame.lidar_points
         finite = points[np.all(np.isfinite(points), axis=1)]
         self.points.set(finite, LIDAR_RGB, point_size=self.view.point_size * 0.6)
-
-    def clear(self) -> None:
-        self.points.hide()
 
     def legend(self, result: FrameResult) -> str:
         n = result.frame.lidar_points.shape[0]
@@ -42,15 +35,11 @@ def _omega_scale(values: np.ndarray, rho_g: float) -> Scale:
     return fitted_scale("turbo_r", values, unit="m", low=0.0, high=rho_g, low_text="far", high_text="near")
 
 
-class Occupancy(Layer):
+class Occupancy(PointsLayer):
     """S_g: each kept point at (a, b), coloured by its occupancy Omega = rho_g - r."""
 
     key, title, path = "occupancy", "Occupancy surface S_g", "/geometry/occupancy"
     default_visible = False
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points")
 
     def inputs(self, result: FrameResult) -> tuple:
         return (result.occupancy, self.view.key())
@@ -63,9 +52,6 @@ class Occupancy(Layer):
                              level="occupancy", rng=rho_g - omega)
         self.points.set(pos, _omega_scale(omega, rho_g).colors(omega), point_size=self.view.point_size)
 
-    def clear(self) -> None:
-        self.points.hide()
-
     def legend(self, result: FrameResult) -> str:
         occ = result.occupancy
         scale = _omega_scale(occ.occupancy, result.config.geometry.rho_g_m)
@@ -74,15 +60,12 @@ class Occupancy(Layer):
                                 f"+{occ.n_seam} seam copies")
 
 
-class Inducing(Layer):
+class Inducing(PointsLayer):
     """The G-SGP's inducing inputs Z, on the S_g sphere."""
 
     key, title, path = "inducing", "G-SGP inducing points Z", "/geometry/inducing"
+    point_shape = "diamond"
     default_visible = False
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points", point_shape="diamond")
 
     def inputs(self, result: FrameResult) -> tuple:
         return (result.g_gp, self.view.key())
@@ -94,25 +77,17 @@ class Inducing(Layer):
                              radius=self.view.radii["occupancy"] * 0.995, level="occupancy")
         self.points.set(pos, (230, 30, 200), point_size=self.view.point_size * 2.5)
 
-    def clear(self) -> None:
-        self.points.hide()
-
     def legend(self, result: FrameResult) -> str:
         gp = result.g_gp
         return legend_html(self.title, swatches={f"M = {gp.num_inducing} of n = {gp.num_data:,}": (230, 30, 200)},
                            note=f"ELBO {gp.elbo:.1f} nats")
 
 
-class MeanSurface(Layer):
+class MeanSurface(PointsLayer):
     """S_mu_g: the G-SGP's predicted occupancy on the display grid."""
 
     key, title, path = "mean", "Predicted surface S_mu_g", "/geometry/mean"
     default_visible = False
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points")
-        self.mesh = None
 
     def inputs(self, result: FrameResult) -> tuple:
         return (result.surface, self.view.key())
@@ -125,11 +100,6 @@ class MeanSurface(Layer):
         colors = _omega_scale(grid.mean, rho_g).colors(grid.mean.ravel())
         self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, colors)
 
-    def clear(self) -> None:
-        self.points.hide()
-        if self.mesh is not None:
-            self.mesh.visible = False
-
     def legend(self, result: FrameResult) -> str:
         grid = result.surface
         return legend_html(f"{self.title}: mean of Omega", _omega_scale(grid.mean, result.config.geometry.rho_g_m),
@@ -140,16 +110,14 @@ def _variance_scale(var: np.ndarray) -> Scale:
     return fitted_scale("gray", var, low_text="occupied", high_text="free")
 
 
-class VarianceSurface(Layer):
+class VarianceSurface(PointsLayer):
     """S_sigma_g coloured by predicted variance (white = free), with the iso-level var = V_th in orange."""
 
     key, title, path = "variance", "Variance surface S_sigma_g", "/geometry/variance"
 
     def __init__(self, scene, view) -> None:
         super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points")
         self.iso = PointsNode(scene, f"{self.path}/threshold", point_shape="circle")
-        self.mesh = None
 
     def inputs(self, result: FrameResult) -> tuple:
         return (result.surface, result.v_th, self.view.key())
@@ -166,10 +134,8 @@ class VarianceSurface(Layer):
         self.iso.set(iso, THRESHOLD_RGB, point_size=self.view.point_size * 2.0)
 
     def clear(self) -> None:
-        self.points.hide()
+        super().clear()
         self.iso.hide()
-        if self.mesh is not None:
-            self.mesh.visible = False
 
     def legend(self, result: FrameResult) -> str:
         grid, geo = result.surface, result.config.geometry

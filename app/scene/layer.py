@@ -115,6 +115,23 @@ class Layer:
         return ""
 
 
+class PointsLayer(Layer):
+    """A layer drawn as one point cloud child (`points`), plus a surface mesh where the layer sends one."""
+
+    point_shape: str = "circle"
+
+    def __init__(self, scene: viser.SceneApi, view: View) -> None:
+        super().__init__(scene, view)
+        self.points = PointsNode(scene, f"{self.path}/points", point_shape=self.point_shape)
+        self.mesh: viser.MeshHandle | None = None
+
+    def clear(self) -> None:
+        """Hide the points and the mesh."""
+        self.points.hide()
+        if self.mesh is not None:
+            self.mesh.visible = False
+
+
 class PointsNode:
     """A point cloud child that is created once and then updated in place (float32 positions)."""
 

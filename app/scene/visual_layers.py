@@ -11,7 +11,7 @@ from core.pipeline import FrameResult
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, OUTSIDE_FOV_RGB, Scale, fitted_scale, legend_html
 from .geometry_layers import cost_scale
-from .layer import Layer, PointsNode, draw_grid
+from .layer import Layer, PointsLayer, draw_grid
 from .markers import Markers
 
 NO_CAMERA = "unavailable: this frame has no camera"
@@ -25,16 +25,13 @@ def _visual_missing(result: FrameResult, what: str) -> str | None:
     return None
 
 
-class CameraRgb(Layer):
+class CameraRgb(PointsLayer):
     """The organized camera cloud in the LiDAR frame, coloured by the RGB image (every 4th pixel)."""
 
     key, title, path = "camera_rgb", "Camera cloud (RGB)", "/camera/rgb"
+    point_shape = "square"
     default_visible = False
     STRIDE = 4
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points", point_shape="square")
 
     def unavailable(self, result: FrameResult) -> str | None:
         return None if result.frame.has_camera else NO_CAMERA
@@ -50,21 +47,14 @@ class CameraRgb(Layer):
         finite = np.all(np.isfinite(cloud), axis=1)
         self.points.set(cloud[finite], rgb[finite], point_size=self.view.point_size * 0.8)
 
-    def clear(self) -> None:
-        self.points.hide()
-
     def legend(self, result: FrameResult) -> str:
         return legend_html(self.title, note="colour = camera RGB")
 
 
-class CameraNav(Layer):
+class CameraNav(PointsLayer):
     """P_v: the camera points the visual SGPs use, coloured by their navigability iota (0 / 255)."""
 
     key, title, path = "camera_nav", "Navigability cloud P_v", "/camera/nav"
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points")
 
     def unavailable(self, result: FrameResult) -> str | None:
         return _visual_missing(result, "nav_values")
@@ -79,9 +69,6 @@ class CameraNav(Layer):
         else:
             self.points.set(result.camera.points, colors, point_size=self.view.point_size * 1.2)
 
-    def clear(self) -> None:
-        self.points.hide()
-
     def legend(self, result: FrameResult) -> str:
         cam = result.camera
         classes = ", ".join(result.config.visual.segmenter.navigable_classes) or "none"
@@ -94,15 +81,11 @@ def _nav_scale() -> Scale:
     return Scale("RdYlGn", 0.0, 255.0, low_text="not navigable", high_text="navigable")
 
 
-class NSgpGrid(Layer):
+class NSgpGrid(PointsLayer):
     """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend."""
 
     key, title, path = "n_sgp", "N-SGP navigability", "/camera/n_sgp"
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points", point_shape="square")
-        self.mesh = None
+    point_shape = "square"
 
     def unavailable(self, result: FrameResult) -> str | None:
         return _visual_missing(result, "n_grid")
@@ -116,11 +99,6 @@ class NSgpGrid(Layer):
         pos = surfaces.grid_positions(grid, projection=projection, radius=self.view.radii["n_sgp"], level="n_sgp")
         self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, _nav_scale().colors(grid.mean.ravel()))
 
-    def clear(self) -> None:
-        self.points.hide()
-        if self.mesh is not None:
-            self.mesh.visible = False
-
     def legend(self, result: FrameResult) -> str:
         vis = result.config.visual
         gp = result.n_gp
@@ -129,15 +107,11 @@ class NSgpGrid(Layer):
                                 f"{result.n_grid.shape[1]} grid")
 
 
-class DSgpCloud(Layer):
+class DSgpCloud(PointsLayer):
     """The D-SGP's predicted cloud on the visual grid, grey by variance (dark = certain, used for V-LNPs)."""
 
     key, title, path = "d_sgp", "D-SGP depth cloud", "/camera/d_sgp"
     default_visible = False
-
-    def __init__(self, scene, view) -> None:
-        super().__init__(scene, view)
-        self.points = PointsNode(scene, f"{self.path}/points")
 
     def unavailable(self, result: FrameResult) -> str | None:
         missing = _visual_missing(result, "d_grid")
@@ -156,9 +130,6 @@ class DSgpCloud(Layer):
                              rng=rng)
         self.points.set(pos, _depth_scale(grid.var, vis.d_var_threshold).colors(grid.var.ravel()),
                         point_size=self.view.point_size * 1.2)
-
-    def clear(self) -> None:
-        self.points.hide()
 
     def legend(self, result: FrameResult) -> str:
         vis = result.config.visual
