@@ -1,4 +1,4 @@
-"""Shared fixtures: synthetic frames are ray-cast once per session (they take a second or two each)."""
+"""Shared fixtures: synthetic frames and the grass-mud world are built once per session (seconds each)."""
 
 from __future__ import annotations
 
@@ -27,3 +27,19 @@ def frame():
 def frame_no_mud():
     """The same scene without the mud strip: all ground is grass."""
     return make_frame(Scene(mud_ahead=False))
+
+
+@pytest.fixture(scope="session")
+def world():
+    """The grass-mud world of samples/worlds."""
+    from core.sim.world import load_world
+
+    return load_world()
+
+
+@pytest.fixture(scope="session")
+def sim_config():
+    """The default config with a coarser terrain mesh: quick to build; for simulator checks on flat ground."""
+    from core.config import Config, with_changes
+
+    return with_changes(Config(), {"sim.terrain_min_cell_m": 0.125, "sim.terrain_slope_tol_deg": 2.0})

@@ -12,14 +12,8 @@ from core.config import Config, with_changes
 from core.pipeline import Pipeline
 from core.sgp import SGPR
 from core.sim.simulator import Simulator
-from core.sim.world import load_world
 
 STEEP = 5          # the steep hill south of the paper's start: north edge at about (10.9, -11.3)
-
-
-@pytest.fixture(scope="module")
-def world():
-    return load_world()
 
 
 @pytest.fixture(scope="module")

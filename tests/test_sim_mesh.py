@@ -10,12 +10,6 @@ import pytest
 from core.config import Config
 from core.sim.mesh import build_scene, terrain_mesh
 from core.sim.simulator import scene_for
-from core.sim.world import load_world
-
-
-@pytest.fixture(scope="module")
-def world():
-    return load_world()
 
 
 @pytest.fixture(scope="module")

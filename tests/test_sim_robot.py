@@ -9,12 +9,6 @@ import pytest
 
 from core.config import Config, with_changes
 from core.sim.robot import Jackal, RobotState
-from core.sim.world import load_world
-
-
-@pytest.fixture(scope="module")
-def world():
-    return load_world()
 
 
 @pytest.fixture(scope="module")

@@ -11,27 +11,14 @@ import pytest
 from core.config import Config, with_changes
 from core.sim.sensors import UNLABELLED
 from core.sim.simulator import Simulator
-from core.sim.world import load_world
 from core.transforms import apply, jackal_base_to_camera, jackal_base_to_lidar
 
 FACING_MUD = (12.916, -2.317, -math.pi / 2)       # 6 m north of mud patch 6's centre, facing it (south)
 
 
 @pytest.fixture(scope="module")
-def world():
-    return load_world()
-
-
-@pytest.fixture(scope="module")
-def config():
-    # A coarser mesh than the default keeps the module fast; the checks below are on flat ground.
-    return with_changes(Config(), {"sim.terrain_min_cell_m": 0.125, "sim.terrain_slope_tol_deg": 2.0})
-
-
-@pytest.fixture(scope="module")
-def sim(world, config):
-    return Simulator(world, config, start=FACING_MUD)
-
+def sim(world, sim_config):
+    return Simulator(world, sim_config, start=FACING_MUD)
 
 
 def _pixel(frame, point_world):
@@ -57,22 +44,22 @@ def test_lidar_is_an_organized_vlp16_scan(sim):
     assert np.allclose(frame.T_base_camera, jackal_base_to_camera())
 
 
-def test_lidar_ranges_on_flat_ground(world, config):
-    quiet = with_changes(config, {"sim.lidar_range_noise_m": 0.0})
+def test_lidar_ranges_on_flat_ground(world, sim_config):
+    quiet = with_changes(sim_config, {"sim.lidar_range_noise_m": 0.0})
     sim = Simulator(world, quiet, start=(-20.0, -25.0, 0.3))       # flat grass, far from the hills
     frame = sim.reset(0)
     height = frame.T_world_lidar[2, 3] - world.height(-20.0, -25.0)
     rings = frame.lidar_points.reshape(16, 1800, 3)
     r = np.linalg.norm(rings[0], axis=1)                           # the -15 deg ring
     assert np.median(r) == pytest.approx(height / math.sin(math.radians(15)), rel=2e-3)
-    noisy = Simulator(world, config, start=(-20.0, -25.0, 0.3)).reset(0)
+    noisy = Simulator(world, sim_config, start=(-20.0, -25.0, 0.3)).reset(0)
     spread = np.linalg.norm(noisy.lidar_points.reshape(16, 1800, 3)[0], axis=1) - r
-    assert np.std(spread) == pytest.approx(config.sim.lidar_range_noise_m, rel=0.1)
+    assert np.std(spread) == pytest.approx(sim_config.sim.lidar_range_noise_m, rel=0.1)
 
 
-def test_label_image_agrees_with_the_mud_layer_at_hand_checked_points(world, config):
+def test_label_image_agrees_with_the_mud_layer_at_hand_checked_points(world, sim_config):
     # Robot at (4, -9) facing east, toward mud patch 6 (centre (12.916, -8.317), yaw 0.8108, 8 x 10 m).
-    frame = Simulator(world, config, start=(4.0, -9.0, 0.0)).reset(0)
+    frame = Simulator(world, sim_config, start=(4.0, -9.0, 0.0)).reset(0)
     names = frame.class_names
     # In the patch's frame, (along, across) = (cos y dx + sin y dy, -sin y dx + cos y dy) with half sizes 4, 5:
     checks = [((6.0, -9.0), "grass"),    # (-5.26, 4.54): 1.26 m past the patch's short side, 2 m ahead
@@ -85,7 +72,7 @@ def test_label_image_agrees_with_the_mud_layer_at_hand_checked_points(world, con
         assert names[frame.labels[v, u]] == expected
     # A trunk seen from 3 m: tree in the image centre; the top row is sky.
     cx, cy = world.trunk_centers[12]
-    tree = Simulator(world, config, start=(cx, cy + 3.0, -math.pi / 2)).reset(0)
+    tree = Simulator(world, sim_config, start=(cx, cy + 3.0, -math.pi / 2)).reset(0)
     assert tree.class_names[tree.labels[120, 160]] == "tree"
     assert frame.labels[0, 160] == UNLABELLED
 

@@ -7,25 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from core.config import Config, with_changes
+from core.config import with_changes
 from core.errors import ConfigError
 from core.sim.simulator import Simulator
-from core.sim.world import load_world
 
 
 @pytest.fixture(scope="module")
-def world():
-    return load_world()
-
-
-@pytest.fixture(scope="module")
-def config():
-    return with_changes(Config(), {"sim.terrain_min_cell_m": 0.125, "sim.terrain_slope_tol_deg": 2.0})
-
-
-@pytest.fixture(scope="module")
-def sim(world, config):
-    return Simulator(world, config)
+def sim(world, sim_config):
+    return Simulator(world, sim_config)
 
 
 def _drive(sim, seed, steps=6):
@@ -63,16 +52,16 @@ def test_same_seed_same_run_other_seed_other_noise(sim):
     assert not np.array_equal(a[-1].lidar_points, c[-1].lidar_points, equal_nan=True)
 
 
-def test_bad_start_goal_and_scenario(world, config, sim):
+def test_bad_start_goal_and_scenario(world, sim_config, sim):
     cx, cy = world.trunk_centers[12]
     with pytest.raises(ConfigError, match=r"inside tree 12"):
         sim.reset(0, start=(cx + 0.2, cy, 0.0))
     with pytest.raises(ConfigError, match="off the map"):
-        Simulator(world, config, start=(40.0, 0.0, 0.0), scene=sim.scene)
+        Simulator(world, sim_config, start=(40.0, 0.0, 0.0), scene=sim.scene)
     with pytest.raises(ConfigError, match="goal .* off the map"):
-        Simulator(world, config, goal=(0.0, 99.0), scene=sim.scene)
+        Simulator(world, sim_config, goal=(0.0, 99.0), scene=sim.scene)
     with pytest.raises(ConfigError, match="unknown scenario"):
-        Simulator(world, config, scenario="nowhere", scene=sim.scene)
-    renamed = with_changes(config, {"sensors.class_names": ["grass", "water", "tree"]})
+        Simulator(world, sim_config, scenario="nowhere", scene=sim.scene)
+    renamed = with_changes(sim_config, {"sensors.class_names": ["grass", "water", "tree"]})
     with pytest.raises(ConfigError, match="lacks the world's class 'mud'"):
         Simulator(world, renamed, scene=sim.scene)

@@ -14,12 +14,7 @@ from core.errors import ConfigError
 from core.sim.report import report_data, write_json, write_map
 from core.sim.table import claims, format_table, summarize
 from core.sim.trials import TrialResult, jittered_start, run_trial, run_trials, trial_specs
-from core.sim.world import load_world, world_from_dict
-
-
-@pytest.fixture(scope="module")
-def world():
-    return load_world()
+from core.sim.world import world_from_dict
 
 
 @pytest.fixture(scope="module")

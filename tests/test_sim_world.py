@@ -16,11 +16,6 @@ from core.sim.world import DEFAULT_WORLD, load_world, world_from_dict
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "worlds" / "grass_mud"
 
 
-@pytest.fixture(scope="module")
-def world():
-    return load_world()
-
-
 def test_height_at_hand_derived_points(world):
     hill = world.spec.terrain.hills[5]              # the steep hill south of the start, H = 1.992, w = 0.648
     cx, cy = hill.center_m
