@@ -53,7 +53,8 @@ def _azimuth_columns(azimuth: np.ndarray, shape: tuple[int, int] | None) -> np.n
 
 def occupancy_surface(points: np.ndarray, params: GeometryParams, *,
                       organized_shape: tuple[int, int] | None = None) -> OccupancySurface:
-    """Build S_g from an (N, 3) LiDAR cloud (m): stride over azimuth, keep r_min < r < rho_g, copy the seam."""
+    """Build S_g from an (N, 3) LiDAR cloud (m): stride over azimuth, keep r > r_min (and r < rho_g unless
+    far_points is data), copy the seam."""
     n_raw = int(points.shape[0])
     if n_raw == 0:
         raise FrameError("LiDAR cloud is empty")
@@ -63,12 +64,15 @@ def occupancy_surface(points: np.ndarray, params: GeometryParams, *,
         raise FrameError(f"LiDAR cloud has no finite points (all {n_raw} are NaN or Inf)")
     azimuth, elevation, rng = to_spherical(points.astype(np.float64))
     keep = finite & (_azimuth_columns(azimuth, organized_shape) % params.azimuth_stride == 0)
-    keep &= (rng > params.r_min_m) & (rng < params.rho_g_m)
+    keep &= rng > params.r_min_m
+    if params.far_points == "free":
+        keep &= rng < params.rho_g_m
     if not keep.any():
         near = rng[finite & (rng > params.r_min_m)]
         nearest = f"; the nearest is at {near.min():.2f} m" if near.size else ""
-        raise EngineError(f"no LiDAR points between r_min = {params.r_min_m} m and rho_g = {params.rho_g_m} m "
-                          f"({n_finite} finite points{nearest}): nothing to fit the G-SGP to")
+        where = (f"between r_min = {params.r_min_m} m and rho_g = {params.rho_g_m} m" if params.far_points == "free"
+                 else f"beyond r_min = {params.r_min_m} m")
+        raise EngineError(f"no LiDAR points {where} ({n_finite} finite points{nearest}): nothing to fit the G-SGP to")
     a, b, omega = azimuth[keep], elevation[keep], params.rho_g_m - rng[keep]
     margin = params.seam_margin_rad
     low, high = a < -np.pi + margin, a > np.pi - margin

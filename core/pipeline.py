@@ -34,7 +34,8 @@ from .sgp import SGPR
 
 # Config parts each stage reads (dotted paths); the cache key hashes exactly these.
 READS: dict[str, tuple[str, ...]] = {
-    "occupancy": ("geometry.rho_g_m", "geometry.r_min_m", "geometry.azimuth_stride", "geometry.seam_margin_rad"),
+    "occupancy": ("geometry.rho_g_m", "geometry.far_points", "geometry.r_min_m", "geometry.azimuth_stride",
+                  "geometry.seam_margin_rad"),
     "g_sgp": ("geometry.kernel", "geometry.num_inducing", "geometry.inducing", "geometry.fit",
               "geometry.fit_every_frame", "engine"),
     "g_predict": ("geometry.surface_grid", "geometry.threshold_grid", "geometry.lnp_grid"),

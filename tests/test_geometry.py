@@ -22,6 +22,19 @@ def test_occupancy_keeps_inside_rho_g_and_strides_azimuth():
     np.testing.assert_allclose(np.sort(occ.azimuth), np.linspace(-3, 3, 12)[::3])
 
 
+def test_far_points_as_data_keep_negative_occupancy():
+    # The reference node fits every return: a point at 9 m is data with Omega = 8 - 9 = -1, not free space.
+    a = np.linspace(-3, 3, 6)
+    r = np.array([2.0, 9.0, 30.0, 0.1, 5.0, 60.0])
+    pts = from_spherical(a, np.zeros_like(a), r)
+    free = geometry.occupancy_surface(pts, GeometryParams(azimuth_stride=1, seam_margin_rad=0.0))
+    data = geometry.occupancy_surface(pts, GeometryParams(azimuth_stride=1, seam_margin_rad=0.0, far_points="data"))
+    np.testing.assert_allclose(np.sort(free.occupancy), [3.0, 6.0])                 # 5 m and 2 m
+    np.testing.assert_allclose(np.sort(data.occupancy), [-52.0, -22.0, -1.0, 3.0, 6.0])  # r_min still drops 0.1 m
+    with pytest.raises(EngineError, match="beyond r_min = 0.3 m"):
+        geometry.occupancy_surface(np.array([[0.1, 0, 0]]), GeometryParams(far_points="data"))
+
+
 def test_seam_copies_cross_pi():
     a = np.array([3.1, -3.1, 0.0])
     occ = geometry.occupancy_surface(from_spherical(a, np.zeros(3), np.full(3, 3.0)),

@@ -40,7 +40,8 @@ __all__ = ["LAYOUT", "Panels"]
 LAYOUT: tuple[tuple[tuple[str, ...], bool, tuple[str, ...]], ...] = (
     (("Mode and costs (II-C, II-D)",), True, ("planner.",)),
     (("Geometry (II-A)", "S_g: occupancy surface"), False,
-     ("geometry.rho_g_m", "geometry.r_min_m", "geometry.azimuth_stride", "geometry.seam_margin_rad")),
+     ("geometry.rho_g_m", "geometry.far_points", "geometry.r_min_m", "geometry.azimuth_stride",
+      "geometry.seam_margin_rad")),
     (("Geometry (II-A)", "G-SGP"), True,
      ("geometry.num_inducing", "geometry.inducing", "geometry.kernel.", "geometry.fit_every_frame")),
     (("Geometry (II-A)", "Fit hyperparameters (ELBO)"), False, ("geometry.fit.",)),

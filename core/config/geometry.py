@@ -55,7 +55,12 @@ class GeometryParams(Section):
     rho_g_m: float = param(
         8.0, ge=0.5, le=100.0, step=0.5, unit="m", ros1="oc_srfc_rds",
         help="rho_g, radius of the occupancy surface S_g: points nearer than rho_g become occupancy "
-             "Omega = rho_g - r; points beyond it are free space, not data.")
+             "Omega = rho_g - r; what happens to points beyond it is far_points.")
+    far_points: Literal["free", "data"] = param(
+        "free", help="LiDAR returns beyond rho_g: free = dropped, so only ground and obstacles nearer than rho_g "
+                     "make space occupied; data = kept with a negative occupancy Omega = rho_g - r, as the "
+                     "reference node does (it fits every return), so any return in a direction, however far, "
+                     "makes it occupied and only directions open to the sky stay free.")
     r_min_m: float = param(
         0.3, ge=0.0, le=10.0, step=0.05, unit="m",
         help="Points nearer than this are dropped (the robot's own body, sensor noise at the housing).")
