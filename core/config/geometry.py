@@ -59,8 +59,8 @@ class GeometryParams(Section):
     far_points: Literal["free", "data"] = param(
         "free", help="LiDAR returns beyond rho_g: free = dropped, so only ground and obstacles nearer than rho_g "
                      "make space occupied; data = kept with a negative occupancy Omega = rho_g - r, as the "
-                     "reference node does (it fits every return), so any return in a direction, however far, "
-                     "makes it occupied and only directions open to the sky stay free.")
+                     "reference node does (it fits every return), so returns from distant terrain lower the "
+                     "variance too and fewer directions read as free.")
     r_min_m: float = param(
         0.3, ge=0.0, le=10.0, step=0.05, unit="m",
         help="Points nearer than this are dropped (the robot's own body, sensor noise at the housing).")
