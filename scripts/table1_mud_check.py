@@ -2,9 +2,9 @@
 
     .venv/bin/python scripts/table1_mud_check.py [--mode VG] [--trials 15] [--plane 0.01] [--set PATH=VALUE]
 
-Our world shows a mud patch where the parametric terrain is at most `mud.surface_height_m` (0.05 m) above 0.
-The hills are a fit to the Gazebo heightmap with a mean error of 0.047 m, the size of any plausible mud-plane
-height, so which part of a patch shows is decided by the fit's error: around patch 7, next to the paper's
+Our world shows a mud patch where the parametric terrain is at most `mud.surface_height_m` (0.10 m) above 0.
+The hills are a fit to the Gazebo heightmap with a mean error of 0.047 m, so for a low mud surface which part
+of a patch shows is decided by the fit's error: around patch 7, next to the paper's
 start, the fit is flat (0.00-0.01 m) where the heightmap is raised (0.02-0.03 m) and raised (0.05-0.30 m, hill
 5's tail) where the heightmap is flat (0.00 m). This script reads the heightmap kept beside world.json in
 shared/ (a file for checking only: it never enters the project or its defaults) and shows mud inside a patch

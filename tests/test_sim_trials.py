@@ -130,10 +130,16 @@ def test_report_files(world, tmp_path):
 def test_vg_nav_closed_loop_trial(world):
     """One full VG-Nav trial of the paper's scenario with the default config (about a minute)."""
     spec = trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0)[0]
-    result = run_trial(spec, world, Config())
+    cfg = Config()
+    result = run_trial(spec, world, cfg)
     assert result.outcome in ("goal", "stuck", "time limit")
     assert result.plans > 20 and result.path_m > 3.0
-    assert not result.high_slope or result.outcome != "goal"
+    x, y = result.trajectory[:, 1:3].T
+    assert result.mud == bool(world.in_mud(x, y).any())                                # the flags are the
+    assert result.high_slope == bool((world.slope_deg(x, y) > cfg.sim.high_slope_deg).any())   # trajectory's
+    assert result.path_m == pytest.approx(np.hypot(np.diff(x), np.diff(y)).sum())
+    end = math.dist((x[-1], y[-1]), spec.goal)
+    assert (end <= cfg.planner.goal_tolerance_m) == (result.outcome == "goal")
 
 
 @pytest.mark.slow

@@ -72,7 +72,8 @@ class MudSpec(_Spec):
     """The mud class layer: flat patches at surface_height_m; a hill rising above that inside a patch shows grass."""
 
     class_name: str
-    surface_height_m: float = Field(0.05, description="Height of the flat patches above the 0 m ground.")
+    surface_height_m: float = Field(0.10, description="Height of the flat patches above the 0 m ground "
+                                                         "(the top of a Gazebo mud_box at z = 0).")
     patches: list[MudPatchSpec]
 
 

@@ -25,9 +25,11 @@ terrain:
 mud:
   # Flat rectangles lying on the flat ground: a class layer only, geometrically the ground is unchanged.
   # size_m is (along the patch's yawed x axis, along its y axis). Where a hill rises inside a rectangle above
-  # surface_height_m (our modelling choice, not a fact of the original world), its grass shows.
+  # surface_height_m, its grass shows. 8 x 10 m is the size of Gazebo's mud_box model (a box 8 x 10 x 0.2 m
+  # centred on its pose), so its top lies 0.1 m above its pose; the world file gives no pose height, so
+  # 0.10 assumes the Gazebo default z = 0 (docs/table1.md, "Third look").
   class_name: mud
-  surface_height_m: 0.05
+  surface_height_m: 0.10
   patches:
     - {center_m: [-7.39, -8.264], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
     - {center_m: [-0.691, -7.088], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
