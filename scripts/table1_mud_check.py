@@ -1,6 +1,7 @@
 """Table I diagnostic: rerun trials with the mud shown where the ORIGINAL world would show it.
 
     .venv/bin/python scripts/table1_mud_check.py [--mode VG] [--trials 15] [--plane 0.01] [--set PATH=VALUE]
+    .venv/bin/python scripts/table1_mud_check.py --compare-masks     # our mud against the heightmap's
 
 Our world shows a mud patch where the parametric terrain is at most `mud.surface_height_m` (0.10 m) above 0.
 The hills are a fit to the Gazebo heightmap with a mean error of 0.047 m, so for a low mud surface which part
@@ -60,6 +61,25 @@ class HeightmapMudWorld(World):
         return result.reshape(x.shape)
 
 
+def compare_masks(base: World, heightmap_m: np.ndarray, scenario: str, planes: list[float],
+                  cell_m: float = 0.1) -> None:
+    """Print, per surface height (m), the mud our fit shows and the heightmap shows: areas, IoU, start distance."""
+    x0, x1, y0, y1 = base.bounds
+    xs, ys = np.meshgrid(np.arange(x0, x1, cell_m), np.arange(y0, y1, cell_m))
+    inside = base._in_patch(xs.ravel(), ys.ravel()).reshape(xs.shape)
+    fit, original = base.height(xs, ys), HeightmapMudWorld(base, heightmap_m, 0.0).original_height(xs, ys)
+    start = base.scenario(scenario).start
+    sx, sy = start.x_m, start.y_m
+    print(f"inside the patches (0 m ground, {inside.sum() * cell_m ** 2:.0f} m2 in all); start of {scenario} "
+          f"at ({sx}, {sy})")
+    print("surface   fit's mud   heightmap's mud   IoU    nearest mud to the start: fit | heightmap")
+    for plane in planes:
+        a, b = inside & (fit <= plane), inside & (original <= plane)
+        near = [float(np.hypot(xs[m] - sx, ys[m] - sy).min()) if m.any() else float("nan") for m in (a, b)]
+        print(f"{plane:5.2f} m   {a.sum() * cell_m ** 2:6.0f} m2   {b.sum() * cell_m ** 2:10.0f} m2   "
+              f"{(a & b).sum() / max(1, (a | b).sum()):.2f}   {near[0]:5.2f} m | {near[1]:5.2f} m")
+
+
 _RUN: dict[str, object] = {}
 
 
@@ -77,11 +97,16 @@ def main() -> int:
     ap.add_argument("--plane", type=float, default=0.01, help="mud plane height over the heightmap's 0 (m)")
     ap.add_argument("--heightmap", type=Path, default=HEIGHTMAP)
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    ap.add_argument("--compare-masks", action="store_true",
+                    help="only print our fit's mud against the heightmap's at several surface heights")
     args = ap.parse_args()
     if not args.heightmap.is_file():
         print(f"table1_mud_check: no heightmap at {args.heightmap} (it lives in shared/, beside world.json)")
         return 2
     grey = np.asarray(Image.open(args.heightmap).convert("L"), dtype=float)
+    if args.compare_masks:
+        compare_masks(load_world(), grey * 2.0 / 255.0, args.scenario, [0.01, 0.02, 0.03, 0.05, 0.10, 0.15])
+        return 0
     changes = dict(s.split("=", 1) for s in args.set)
     config = with_changes(Config(), changes) if changes else Config()
     world = HeightmapMudWorld(load_world(), grey * 2.0 / 255.0, args.plane)   # grey 0..255 -> 0..2 m
