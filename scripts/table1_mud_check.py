@@ -70,8 +70,7 @@ def compare_masks(base: World, heightmap_m: np.ndarray, scenario: str, planes: l
     fit, original = base.height(xs, ys), HeightmapMudWorld(base, heightmap_m, 0.0).original_height(xs, ys)
     start = base.scenario(scenario).start
     sx, sy = start.x_m, start.y_m
-    print(f"inside the patches (0 m ground, {inside.sum() * cell_m ** 2:.0f} m2 in all); start of {scenario} "
-          f"at ({sx}, {sy})")
+    print(f"the patches cover {inside.sum() * cell_m ** 2:.0f} m2 (overlaps once); start of {scenario} at ({sx}, {sy})")
     print("surface   fit's mud   heightmap's mud   IoU    nearest mud to the start: fit | heightmap")
     for plane in planes:
         a, b = inside & (fit <= plane), inside & (original <= plane)
