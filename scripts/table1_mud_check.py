@@ -35,20 +35,20 @@ from core.sim.world import World, load_world  # noqa: E402
 HEIGHTMAP = ROOT.parent / "shared" / "worlds" / "grass_mud" / "heightmap.png"
 
 
+def original_height(heightmap_m: np.ndarray, world: World, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """The heightmap's ground (m) at world (x, y) (m), bilinear; pixel (r, c) at x0 + c step, y1 - r step."""
+    x0, x1, _, y1 = world.bounds
+    step = (x1 - x0) / (heightmap_m.shape[1] - 1)
+    rows, cols = (y1 - y) / step, (x - x0) / step
+    return map_coordinates(heightmap_m, [rows.ravel(), cols.ravel()], order=1, mode="nearest").reshape(x.shape)
+
+
 class HeightmapMudWorld(World):
     """The world with mud inside a patch where the original heightmap is at most `plane_m` (m)."""
 
     def __init__(self, base: World, heightmap_m: np.ndarray, plane_m: float) -> None:
         super().__init__(base.spec, path=base.path)
         self._hm, self._plane = heightmap_m, plane_m
-        x0, x1, _, y1 = self.bounds
-        self._x0, self._y1 = x0, y1
-        self._step = (x1 - x0) / (heightmap_m.shape[1] - 1)    # pixel (r, c) at x0 + c step, y1 - r step
-
-    def original_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The heightmap's ground (m) at world (x, y), bilinear."""
-        rows, cols = (self._y1 - y) / self._step, (x - self._x0) / self._step
-        return map_coordinates(self._hm, [rows.ravel(), cols.ravel()], order=1, mode="nearest").reshape(x.shape)
 
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where (x, y) lies in a patch and the original ground there is at most the plane."""
@@ -57,7 +57,7 @@ class HeightmapMudWorld(World):
         result = np.zeros(xf.shape, dtype=bool)
         inside = np.flatnonzero(np.isfinite(xf) & np.isfinite(yf))
         inside = inside[self._in_patch(xf[inside], yf[inside])]
-        result[inside] = self.original_height(xf[inside], yf[inside]) <= self._plane
+        result[inside] = original_height(self._hm, self, xf[inside], yf[inside]) <= self._plane
         return result.reshape(x.shape)
 
 
@@ -67,7 +67,7 @@ def compare_masks(base: World, heightmap_m: np.ndarray, scenario: str, planes: l
     x0, x1, y0, y1 = base.bounds
     xs, ys = np.meshgrid(np.arange(x0, x1, cell_m), np.arange(y0, y1, cell_m))
     inside = base._in_patch(xs.ravel(), ys.ravel()).reshape(xs.shape)
-    fit, original = base.height(xs, ys), HeightmapMudWorld(base, heightmap_m, 0.0).original_height(xs, ys)
+    fit, original = base.height(xs, ys), original_height(heightmap_m, base, xs, ys)
     start = base.scenario(scenario).start
     sx, sy = start.x_m, start.y_m
     print(f"the patches cover {inside.sum() * cell_m ** 2:.0f} m2 (overlaps once); start of {scenario} at ({sx}, {sy})")

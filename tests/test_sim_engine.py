@@ -69,10 +69,10 @@ def test_vg_marks_mud_lnps_non_navigable_and_g_does_not(world, sim):
                           "the ground rises, and the N-SGP's zero-mean extrapolation above the farthest points "
                           "(no sky data) adds about 8 rows of whatever class lies farthest",
                    strict=True)
-def test_vg_marks_mud_non_navigable_with_grass_beyond(world):
+def test_vg_marks_mud_non_navigable_with_grass_beyond(world, sim):
     # North of mud patch 6, facing south: 2 m of grass, then the mud, grass again where the ground rises above the
     # mud's surface. That needs a low surface (0.05 m): at the default 0.10 the mud reaches up the rise to 8 m.
     low = World(world.spec.model_copy(update={"mud": world.spec.mud.model_copy(update={"surface_height_m": 0.05})}))
-    vg, _, ahead = _mud_ahead(low, Simulator(low, Config()), (12.916, -1.317, -math.pi / 2))
+    vg, _, ahead = _mud_ahead(low, Simulator(low, Config(), scene=sim.scene), (12.916, -1.317, -math.pi / 2))
     assert ahead.sum() >= 5
     assert not vg.navigable[ahead].any()

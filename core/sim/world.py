@@ -177,7 +177,6 @@ class World:
         self._mcos, self._msin = _rotations(np.array([p.yaw_rad for p in patches], dtype=float))
         self._mhalf = np.array([p.size_m for p in patches], dtype=float).reshape(-1, 2) / 2.0
         self._mud_raster: np.ndarray | None = None
-        self._mud_padded: np.ndarray | None = None
         self.trunk_centers = np.array([t.center_m for t in spec.trees.trunks], dtype=float).reshape(-1, 2)
         self.trunk_base_z = np.array([t.base_z_m for t in spec.trees.trunks], dtype=float)
 
@@ -239,7 +238,8 @@ class World:
         return inside.any(0).reshape(np.shape(x))
 
     def _mud_cells(self) -> np.ndarray:
-        """Per _MUD_CELL_M cell of the map: 0 clear of patches, 1 wholly inside one, 2 on a patch edge."""
+        """Per _MUD_CELL_M cell of the map: 0 clear of patches, 1 wholly inside one, 2 on a patch edge; in a
+        border of 2s one cell wide (off the map: the exact test)."""
         if self._mud_raster is None:
             x0, x1, y0, y1 = self.bounds
             cx = x0 + (np.arange(int(np.ceil((x1 - x0) / _MUD_CELL_M))) + 0.5) * _MUD_CELL_M
@@ -255,19 +255,18 @@ class World:
             cells = np.full(gx.shape, 2, dtype=np.uint8)
             cells[(distance > half_diagonal).all(-1)] = 0
             cells[(distance < -half_diagonal).any(-1)] = 1
-            self._mud_raster = cells
+            self._mud_raster = np.pad(cells, 1, constant_values=2)
         return self._mud_raster
 
     def _mud_states(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The `_mud_cells` state (0, 1, 2) of the cell holding each world (x, y) (m); 2 off the map (exact test)."""
-        if self._mud_padded is None:                                     # the raster in a border of 2s, flat
-            self._mud_padded = np.pad(self._mud_cells(), 1, constant_values=2)
-        rows, cols = self._mud_padded.shape
+        raster = self._mud_cells()
+        rows, cols = raster.shape
         x0, _, y0, _ = self.bounds
         # floor, then clamped onto the border (fmax/fmin also send NaN there): off the map reads 2.
         col = np.fmin(np.fmax(np.floor((x - x0) / _MUD_CELL_M), -1.0), cols - 2.0).astype(np.intp)
         row = np.fmin(np.fmax(np.floor((y - y0) / _MUD_CELL_M), -1.0), rows - 2.0).astype(np.intp)
-        return np.take(self._mud_padded, (row + 1) * cols + (col + 1))
+        return np.take(raster, (row + 1) * cols + (col + 1))
 
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is mud: inside a patch (boundary included) and not higher
