@@ -31,6 +31,7 @@ from .frame import Frame
 from .grids import GridPrediction, grid_axes, grid_points, split_predictions
 from .lnp import Command, LNPSet, Selection
 from .sgp import SGPR
+from .threads import resolve_threads
 
 # Config parts each stage reads (dotted paths); the cache key hashes exactly these.
 READS: dict[str, tuple[str, ...]] = {
@@ -232,7 +233,7 @@ class Pipeline:
         parallel = cfg.engine.parallel_chains and run.dirty("g_sgp") and \
             any(run.dirty(s) for s in ("n_sgp", "d_sgp") if s in visual_stages)
         vis = None
-        with _threads(1 if parallel else cfg.engine.threads):
+        with _threads(1 if parallel else resolve_threads(cfg.engine.threads)):
             future = _visual_pool().submit(self._visual_chain, run, need_n, need_d) if parallel else None
             try:
                 geo = self._geometry_chain(run)

@@ -15,10 +15,10 @@ class EngineParams(Section):
     device: str = param("cpu", help="torch device for the GPs: cpu, cuda or cuda:N.")
     dtype: Literal["float32", "float64"] = param(
         "float32", help="Float type of the GP computations (float64 is slower and exact to 1e-12).")
-    threads: int = param(1, ge=0, le=256, step=1,
-                         help="torch CPU threads of a run (0: torch's default, one per core). 1 by default: the GPs' "
-                              "M x M algebra gains little from more, and OpenMP threads stall badly when the cores "
-                              "are shared with the browser or the simulator.")
+    threads: int = param(0, ge=0, le=256, step=1,
+                         help="torch CPU threads of a run; 0 (default): the cores this process may use (its CPU "
+                              "affinity). Idle OpenMP threads sleep rather than spin (core/threads.py), so a "
+                              "machine shared with the browser or the simulator costs a little speed, not 10x.")
     parallel_chains: bool = param(
         True, help="Fit the G-SGP and the visual SGPs side by side, one torch thread each, when both are due.")
     jitter: float = param(1e-6, ge=0.0, le=1.0, help="Jitter added to Kuu's diagonal, relative to s2.")

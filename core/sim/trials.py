@@ -31,6 +31,7 @@ from ..errors import ConfigError
 from ..frame import Frame
 from ..lnp import Command, Selection
 from ..planner import motion_command
+from ..threads import WAIT_POLICY_ENV, usable_cores
 from .mesh import WorldScene
 from .simulator import Simulator, check_goal, check_pose, scene_for
 from .world import World, world_from_dict
@@ -278,7 +279,7 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
     """
     import torch
 
-    threads = config.engine.threads or max(1, (os.cpu_count() or 1) // workers)
+    threads = config.engine.threads or max(1, usable_cores() // workers)
     results: list[TrialResult | None] = [None] * len(specs)
     if workers <= 1:
         before = torch.get_num_threads()
@@ -299,6 +300,7 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
     world_data = world.spec.model_dump(mode="json")
     # The workers' numpy BLAS and OpenMP pools get the same thread count (read when they import numpy).
     limits = {name: str(threads) for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    limits[WAIT_POLICY_ENV] = os.environ.get(WAIT_POLICY_ENV, "PASSIVE")   # sleeping, not spinning (core/threads.py)
     saved = {name: os.environ.get(name) for name in limits}
     os.environ.update(limits)
     try:
