@@ -149,4 +149,4 @@ class SnapshotPanel:
         size = path.stat().st_size / 1e6
         self.info.content = f"Saved `{path}` ({size:.1f} MB)."
         if client is not None:
-            client.send_file_download(path.name, path.read_bytes())
+            client.send_file_download(path.name, path.read_bytes(), save_immediately=True)

@@ -9,9 +9,35 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from core.pipeline import FrameResult
+from core.pipeline import FrameResult, GPSummary
+from core.sgp.inducing import stride_indices
 
 NEED_VISUAL = "*Not computed for this frame: the visual side runs in VG-Nav and V-Nav on frames with a camera.*"
+
+
+def ordinal(k: int) -> str:
+    """1st, 2nd, 3rd, 4th, ..., 11th, 12th, 13th, ..., 21st, 22nd, ..."""
+    suffix = "th" if k % 100 in (11, 12, 13) else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
+
+
+def every(k: int, what: str) -> str:
+    """'every azimuth column' for k = 1, 'every 3rd azimuth column' for k = 3."""
+    return f"every {what}" if k == 1 else f"every {ordinal(k)} {what}"
+
+
+def inducing_count(gp: GPSummary, asked: int, method: str) -> str:
+    """M as the user set it and as the SGP used it, with the reason when they differ (markdown)."""
+    used = gp.num_inducing
+    if used == asked:
+        return f"**M = {used}** inducing points"
+    if used == gp.num_data and used < asked:
+        return f"**M = {used}** inducing points (all n: M = {asked} was asked, more than the data has)"
+    if method == "stride":
+        step = stride_indices(gp.num_data, asked).step
+        return (f"**M = {used}** inducing points (M = {asked} asked: the reference's even stride keeps "
+                f"{every(step, 'point')} of the n, which gives {used})")
+    return f"**M = {used}** inducing points (M = {asked} asked, {method} gives {used})"
 
 
 @dataclass(frozen=True)
@@ -33,18 +59,21 @@ def _raw(r: FrameResult) -> str:
 def _occupancy(r: FrameResult) -> str:
     o, g = r.occupancy, r.config.geometry
     return (f"Each point with r_min < r < rho_g becomes (a_i, b_i) with occupancy **Omega_i = rho_g - r_i** "
-            f"(rho_g = {g.rho_g_m:g} m); directions with no such point are *free space*. Every "
-            f"{g.azimuth_stride}th azimuth column is kept, and points near a = +-pi are copied across the seam.\n\n"
+            f"(rho_g = {g.rho_g_m:g} m); directions with no such point are *free space*. "
+            f"{every(g.azimuth_stride, 'azimuth column').capitalize()} is kept, and points near a = +-pi are "
+            f"copied across the seam.\n\n"
             f"This frame: **n_g = {o.n_kept:,}** of {o.n_raw:,} points (+{o.n_seam} seam copies).")
 
 
 def _mean(r: FrameResult) -> str:
-    gp, k = r.g_gp, r.config.geometry.kernel
+    g = r.config.geometry
+    gp, k = r.g_gp, g.kernel
     return (f"The **G-SGP** (sparse variational GP, Titsias' bound) models Omega over (a, b) with the RQ kernel "
             f"k = s2 (1 + r2 / (2 alpha))^-alpha, l = ({k.lengthscale_azimuth_rad:g}, "
             f"{k.lengthscale_elevation_rad:g}) rad, s2 = {k.variance:g}, alpha = {k.alpha:g}. Its mean is the "
             f"predicted surface **S_mu_g**; the diamonds are the inducing points Z.\n\n"
-            f"This frame: **M = {gp.num_inducing}** inducing points for n = {gp.num_data:,}, ELBO {gp.elbo:.1f} nats.")
+            f"This frame: {inducing_count(gp, g.num_inducing, g.inducing)} for n = {gp.num_data:,}, "
+            f"ELBO {gp.elbo:.1f} nats.")
 
 
 def _variance(r: FrameResult) -> str:
@@ -85,7 +114,8 @@ def _n_sgp(r: FrameResult) -> str:
     vis = r.config.visual
     navigable = int((r.n_grid.mean > vis.nav_threshold).sum())
     return (f"The **N-SGP** regresses iota in {{0, 255}} over (a, b); a cell is navigable where its mean exceeds "
-            f"Omega_v_th = {vis.nav_threshold:g}.\n\nThis frame: M = {r.n_gp.num_inducing}, "
+            f"Omega_v_th = {vis.nav_threshold:g}.\n\nThis frame: "
+            f"{inducing_count(r.n_gp, vis.n_num_inducing, vis.n_inducing)}, "
             f"**{navigable}** of {r.n_grid.mean.size} grid cells navigable.")
 
 

@@ -305,6 +305,19 @@ def test_compare_view_tour_and_snapshot(page, served, browser, tmp_path):
     page.tab("Method")
 
 
+def test_download_button_starts_the_download_itself(page, tmp_path):
+    page.tab("Tools")
+    page.page.get_by_text("Presets and files", exact=True).click()
+    with page.page.expect_download(timeout=20_000) as started:     # no notification link to click
+        page.page.get_by_role("button", name="Download config").click()
+    download = started.value
+    assert download.suggested_filename == "vgnav_config.yaml"
+    download.save_as(tmp_path / download.suggested_filename)
+    assert yaml.safe_load((tmp_path / download.suggested_filename).read_text())["planner"]["k_nav"] == 0.5
+    page.page.get_by_text("Presets and files", exact=True).click()
+    page.tab("Method")
+
+
 def test_lidar_only_source_runs_g_nav_with_visual_layers_unavailable(page, sources):
     targets = [sources["lidar_only"]]
     if importlib.util.find_spec("core.io.files") is not None:

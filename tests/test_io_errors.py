@@ -4,10 +4,14 @@ exits 2 with one line on stderr and no traceback; a partly broken bag yields its
 from __future__ import annotations
 
 import dataclasses
+import errno
 import json
+import os
 import sqlite3
 import struct
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -15,26 +19,45 @@ from test_io_bags import H, K, Msgs, W, bag_path, tiny_frame, write_bag, write_f
 
 import app.cli
 from core.io import SourceError, open_source
-from core.io.pointcloud2 import encode_cloud
+from core.io.pointcloud2 import Field, encode_cloud
+
+
+def vgnav(capture: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, command: str,
+          *argv: str) -> tuple[int, str, str]:
+    """Run `vgnav COMMAND ...` through the real dispatcher (only this command registered)."""
+    monkeypatch.setattr(app.cli, "COMMANDS", (command,))
+    code = app.cli.main([command, *argv])
+    out, err = capture.readouterr()
+    return code, out, err
 
 
 def frames_cli(capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, *argv: str) -> tuple[int, str,
                                                                                                            str]:
-    """Run `vgnav frames ...` through the real dispatcher (only this command registered)."""
-    monkeypatch.setattr(app.cli, "COMMANDS", ("frames",))
-    code = app.cli.main(["frames", *argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+    """Run `vgnav frames ...` through the real dispatcher."""
+    return vgnav(capsys, monkeypatch, "frames", *argv)
 
 
-def assert_user_error(code: int, err: str, *needles: str) -> None:
+def assert_user_error(code: int, err: str, *needles: str, command: str = "frames") -> None:
     """Exit status 2, one error line (after any progress lines), the needles in it, no traceback."""
     assert code == 2
     assert "Traceback" not in err
     lines = [line for line in err.splitlines() if not line.startswith("indexing ")]
-    assert len(lines) == 1 and lines[0].startswith("vgnav frames: error: "), err
+    assert len(lines) == 1 and lines[0].startswith(f"vgnav {command}: error: "), err
     for needle in needles:
         assert needle in lines[0], (needle, lines[0])
+
+
+def refuse(monkeypatch: pytest.MonkeyPatch, method: str, refused: Callable[[Path], bool]) -> None:
+    """pathlib.Path.<method> raises PermissionError where `refused(path)`, as mode 000 does for a user that is not
+    root (chmod does not stop root, who may run these tests)."""
+    original = getattr(Path, method)
+
+    def guarded(self: Path, *args: Any, **kwargs: Any) -> Any:
+        if refused(self):
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, method, guarded)
 
 
 def big_frames(count: int) -> list:
@@ -282,7 +305,7 @@ def test_sidecar_with_a_wrong_field(tmp_path: Path, capsys, monkeypatch) -> None
     ("scan.bin", b"\x00" * 20, "not a multiple of 16"),
     ("scan.npy", None, "expected an N x 3"),
     ("scan.npz", b"PK not a zip", "cannot read as .npz"),
-    ("scan.pcd", b"garbage", "no points read"),
+    ("scan.pcd", b"garbage", "no 'DATA' line"),
 ])
 def test_bad_lidar_files(tmp_path: Path, name: str, content: bytes | None, needle: str) -> None:
     path = tmp_path / name
@@ -290,8 +313,8 @@ def test_bad_lidar_files(tmp_path: Path, name: str, content: bytes | None, needl
         np.save(path, np.zeros((4, 2)))
     else:
         path.write_bytes(content)
-    with open_source(path) as src, pytest.raises(SourceError, match=needle) as info:
-        src[0]
+    with pytest.raises(SourceError, match=needle) as info:
+        open_source(path)                  # a one-file source reads its frame when opened
     assert name in str(info.value)
 
 
@@ -311,9 +334,8 @@ def test_label_image_with_three_channels(tmp_path: Path) -> None:
 
     np.zeros((4, 4), "<f4").tofile(tmp_path / "a.bin")
     cv2.imwrite(str(tmp_path / "a_labels.png"), np.zeros((3, 5, 3), np.uint8))
-    with open_source(tmp_path / "a.bin") as src, pytest.raises(SourceError, match=r"a_labels\.png: label image must "
-                                                                                   r"be one channel"):
-        src[0]
+    with pytest.raises(SourceError, match=r"a_labels\.png: label image must be one channel"):
+        open_source(tmp_path / "a.bin")
 
 
 def test_paths_that_are_not_sources(tmp_path: Path, capsys, monkeypatch) -> None:
@@ -337,8 +359,8 @@ def test_npz_that_is_not_our_format(tmp_path: Path) -> None:
     np.savez(tmp_path / "other.npz", something=np.zeros(3))
     with pytest.raises(SourceError, match=r"other\.npz: not a vgnav-frame file.*arrays: something"):
         load_frame(tmp_path / "other.npz")
-    with open_source(tmp_path / "other.npz") as src, pytest.raises(SourceError, match=r"expected an N x 3"):
-        src[0]
+    with pytest.raises(SourceError, match=r"expected an N x 3"):
+        open_source(tmp_path / "other.npz")
     np.savez(tmp_path / "frame.npz", format=np.array("vgnav-frame"), version=np.array(1))
     with pytest.raises(SourceError, match=r"frame\.npz: missing array 'lidar_points'"):
         load_frame(tmp_path / "frame.npz")
@@ -379,3 +401,92 @@ def test_topics_with_other_names_load_after_naming_them(tmp_path: Path, capsys, 
                                                                      "camera_info": "named"}
     with open_source(path, lidar_topic="/b", camera_topic="/img2", progress=False) as src:
         np.testing.assert_array_equal(src[1].depth, np.full((H, W), 0.002, np.float32))
+
+
+# -- inputs a fuzzer found: each one line naming the file, exit 2, nothing printed by open3d ----------------------
+def _pcd(fields: str, points: int, data: str = "binary") -> bytes:
+    n = len(fields.split())
+    return (f"# .PCD v0.7\nVERSION 0.7\nFIELDS {fields}\nSIZE {' '.join(['4'] * n)}\nTYPE {' '.join(['F'] * n)}\n"
+            f"COUNT {' '.join(['1'] * n)}\nWIDTH {points}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {points}\n"
+            f"DATA {data}\n").encode()
+
+
+BAD_FILES = [  # (file name, content, what the one error line says)
+    ("huge.pcd", _pcd("x y z", 2_000_000_000) + bytes(12), "announces 2000000000 points"),
+    ("huge.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 2000000000\nproperty float x\n"
+                 b"property float y\nproperty float z\nend_header\n" + bytes(12), "announces 2000000000 points"),
+    ("short.pcd", _pcd("x y z", 10, "ascii") + b"1 2 3\n", "announces 10 points (ascii"),
+    ("junk.pcd", b"garbage\n", "no 'DATA' line"),
+    ("noxyz.pcd", _pcd("a b c", 1) + bytes(12), "no x, y, z fields (FIELDS: a b c)"),
+    ("junk.ply", b"ply\nformat ascii 1.0\nelement face 1\nproperty uchar n\nend_header\n3\n",
+     "no vertex element with x, y, z"),
+    ("odd.bin", bytes(17), "17 bytes is not a multiple of 16"),
+    ("random.bag", bytes([0xFF, 0xFE, 0x81, 0x00] * 64), "cannot open bag: corrupt, or not a ROS bag "
+                                                         "(UnicodeDecodeError"),
+]
+
+
+@pytest.mark.parametrize("command", ["frames", "run"])
+@pytest.mark.parametrize(("name", "content", "needle"), BAD_FILES, ids=[case[0] for case in BAD_FILES])
+def test_fuzzed_files_answer_one_line(tmp_path: Path, capfd, monkeypatch, command: str, name: str, content: bytes,
+                                      needle: str) -> None:
+    path = tmp_path / name
+    path.write_bytes(content)
+    code, out, err = vgnav(capfd, monkeypatch, command, str(path))       # capfd: open3d prints from C++
+    assert_user_error(code, err, f"file {path}: ", needle, command=command)
+    assert out == ""
+
+
+def test_broken_metadata_yaml_is_one_line(tmp_path: Path, capsys, monkeypatch) -> None:
+    path = write_frames([tiny_frame(0)], tmp_path / "b2", "sqlite3")
+    (path / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: [5\n  : : :\n")
+    code, _, err = frames_cli(capsys, monkeypatch, str(path))
+    assert_user_error(code, err, "b2: cannot open bag: metadata.yaml is not valid YAML: expected ',' or ']', but "
+                                 "got ':' (line 3, column 3)")
+
+
+def test_unreadable_files_and_folders(tmp_path: Path, capsys, monkeypatch) -> None:
+    """Files and folders the OS refuses (simulated by `refuse`, which root cannot bypass as it does chmod 000)."""
+    bag = write_frames([tiny_frame(0)], tmp_path / "one.bag", "ros1")
+    ros2 = write_frames([tiny_frame(0)], tmp_path / "two", "sqlite3")
+    scan = tmp_path / "scan.pcd"
+    scan.write_bytes(_pcd("x y z", 1) + bytes(12))
+    (tmp_path / "seq").mkdir()
+    (tmp_path / "seq" / "000001.pcd").write_bytes(scan.read_bytes())
+    refuse(monkeypatch, "open", lambda p: p.name in ("one.bag", "scan.pcd", "000001.pcd"))
+    refuse(monkeypatch, "read_text", lambda p: p == ros2 / "metadata.yaml")
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(bag))[::2],
+                      f"file {bag}: cannot open bag: cannot read one.bag (Permission denied)")
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(ros2))[::2],
+                      f"file {ros2}: cannot open bag: cannot read metadata.yaml (Permission denied)")
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(scan))[::2], f"file {scan}: cannot read: Permission denied")
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(tmp_path / "seq"))[::2],
+                      f"file {tmp_path / 'seq' / '000001.pcd'}, frame 0: cannot read: Permission denied")
+    refuse(monkeypatch, "stat", lambda p: p.parent == ros2)              # the folder itself is not searchable
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(ros2))[::2],
+                      f"file {ros2 / 'metadata.yaml'}: cannot read: Permission denied")
+
+
+def test_a_folder_where_a_file_is_expected(tmp_path: Path, capsys, monkeypatch) -> None:
+    path = write_frames([tiny_frame(0)], tmp_path / "b2", "sqlite3")
+    (path / "b2.db3").unlink()
+    (path / "b2.db3").mkdir()
+    assert_user_error(*frames_cli(capsys, monkeypatch, str(path))[::2], f"file {path}: cannot open bag: not a readable "
+                      "ROS 2 sqlite3 database")
+
+
+def test_pointcloud2_fields_with_count_above_one(tmp_path: Path, capsys, monkeypatch) -> None:
+    """A field we do not read may hold several values; x, y or z holding several is refused by name."""
+    m = Msgs("ros1")
+    points = np.arange(24, dtype=np.float32).reshape(8, 3)
+    wide = encode_cloud(points, point_step=28, big_endian=True)
+    wide = dataclasses.replace(wide, fields=(*wide.fields, Field("intensity", 12, 7, 4)))
+    packed = dataclasses.replace(wide, fields=(Field("x", 0, 7, 3), *wide.fields[1:]))
+    path = write_bag(tmp_path / "c.bag", "ros1", [("/points", "sensor_msgs/msg/PointCloud2", 10**9,
+                                                   m.cloud_from(10**9, wide)),
+                                                  ("/points", "sensor_msgs/msg/PointCloud2", 2 * 10**9,
+                                                   m.cloud_from(2 * 10**9, packed))])
+    with open_source(path, progress=False) as src:
+        np.testing.assert_array_equal(src[0].lidar_points, points)           # big-endian, byte-swapped
+    code, _, err = frames_cli(capsys, monkeypatch, str(path), "--frame", "1")
+    assert_user_error(code, err, f"file {path}, topic /points, frame 1: PointCloud2 field 'x' has count 3")

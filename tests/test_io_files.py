@@ -16,19 +16,22 @@ from core.io import NpzSequence, SourceError, load_frame, open_source, save_fram
 from core.transforms import make_transform, quaternion_matrix
 
 
-def write_o3d(path: Path, points: np.ndarray) -> None:
+def write_o3d(path: Path, points: np.ndarray, **options: bool) -> None:
     cloud = o3d.geometry.PointCloud()
     cloud.points = o3d.utility.Vector3dVector(points)
-    assert o3d.io.write_point_cloud(str(path), cloud)
+    cloud.colors = o3d.utility.Vector3dVector(np.full_like(points, 0.5))
+    assert o3d.io.write_point_cloud(str(path), cloud, **options)
 
 
 @pytest.mark.parametrize("ext", [".pcd", ".ply"])
-def test_open3d_clouds(tmp_path: Path, ext: str) -> None:
+@pytest.mark.parametrize("options", [{}, {"write_ascii": True}, {"compressed": True}], ids=["binary", "ascii",
+                                                                                           "compressed"])
+def test_open3d_clouds(tmp_path: Path, ext: str, options: dict[str, bool]) -> None:
     points = np.random.default_rng(0).normal(0, 4, (50, 3)).astype(np.float32).astype(np.float64)
-    write_o3d(tmp_path / f"scan{ext}", points)
+    write_o3d(tmp_path / f"scan{ext}", points, **options)
     with open_source(tmp_path / f"scan{ext}") as src:
         assert len(src) == 1
-        np.testing.assert_array_equal(src[0].lidar_points, points.astype(np.float32))
+        np.testing.assert_allclose(src[0].lidar_points, points, atol=1e-5)  # ascii: 6 decimals
 
 
 def test_kitti_bin_npy_and_npz_clouds(tmp_path: Path) -> None:

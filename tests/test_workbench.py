@@ -18,7 +18,7 @@ from app.panels import NOT_IN_LAYOUT, _matches
 from app.panels.params import label_for, slider_bounds
 from app.session import Session
 from app.snapshot import config_in, save_snapshot
-from app.tour import NEED_VISUAL, STEPS
+from app.tour import NEED_VISUAL, STEPS, every, ordinal
 from app.workbench import disable_share_url, start_workbench
 from core.config import Config, iter_params, load_config, with_changes
 from core.frame import Frame
@@ -47,6 +47,16 @@ def _user_change(handle, path: str, value) -> None:
     event = viser.GuiEvent(client=object(), client_id=1, target=control.handle)
     for callback in control.handle._impl.update_cb:
         asyncio.run(callback(event))
+
+
+def _click(handle_obj, value) -> None:
+    """What a browser click on a button (group) or a checkbox does: its value, then its callbacks with a client."""
+    handle_obj._impl.value = value
+    event = viser.GuiEvent(client=object(), client_id=1, target=handle_obj)
+    for callback in handle_obj._impl.update_cb:
+        outcome = callback(event)
+        if asyncio.iscoroutine(outcome):
+            asyncio.run(outcome)
 
 
 def _settle(handle, session) -> None:
@@ -107,6 +117,40 @@ def test_out_of_range_number_is_reported_and_reverted(bench):
     assert session.config == before
     assert "goal_x_m" in status._error_text and "1e+05" in status._error_text.replace("100000.0", "1e+05")
     assert handle.workbench.panels.params.controls["planner.goal_x_m"].handle.value == before.planner.goal_x_m
+
+
+def test_a_later_good_change_clears_the_not_applied_box(bench):
+    handle, session = bench
+    status = handle.workbench.panels.status
+    _user_change(handle, "planner.goal_x_m", 2e5)
+    _settle(handle, session)
+    assert status._error_text.startswith("Not applied") and status.error.visible
+    _user_change(handle, "planner.k_nav", 0.6)
+    _settle(handle, session)
+    assert session.config.planner.k_nav == 0.6
+    assert status._error_text == "" and not status.error.visible
+    session.reset()
+    _settle(handle, session)
+
+
+def test_undo_redo_reset_and_frame_steps_are_measured(bench):
+    handle, session = bench
+    panels = handle.workbench.panels
+    session.update({"planner.k_nav": 0.7})
+    _settle(handle, session)
+
+    def samples() -> int:
+        return sum(n for _, n in panels.latency.medians().values())
+
+    for group, choice in ((panels.history, "undo"), (panels.history, "redo"), (panels.history, "reset all"),
+                          (panels.frames.step_buttons, "next >>"), (panels.frames.step_buttons, "<< prev")):
+        before = samples()
+        _click(group, choice)
+        _settle(handle, session)
+        until(lambda before=before: samples() == before + 1)
+        assert f'data-count="{before + 1}"' in panels.status.latency_line.content, choice
+    assert session.frame_index == 0 and session.config == Config()
+    _settle(handle, session)
 
 
 def test_engine_failure_keeps_the_last_good_result(bench):
@@ -214,6 +258,20 @@ def test_tour_texts_carry_the_frames_numbers(frame):
     assert "k_nav" in texts[7] and "v = " in texts[8]
     lidar_only = Pipeline(Config()).run(make_frame(Scene(mud_ahead=False), camera=False))
     assert [step.text(lidar_only) for step in STEPS][5:8] == [NEED_VISUAL] * 3
+
+
+def test_tour_says_the_inducing_count_asked_and_used_in_plain_english(frame):
+    result = Pipeline(Config()).run(frame, with_changes(Config(), {"geometry.num_inducing": 100}))
+    used, n = result.g_gp.num_inducing, result.g_gp.num_data
+    assert used == len(range(0, n, n // 100)) != 100                      # the reference's stride rounds up
+    text = STEPS[2].text(result)
+    assert f"**M = {used}** inducing points (M = 100 asked" in text and f"every {ordinal(n // 100)} point" in text
+    exact = Pipeline(Config()).run(frame, with_changes(Config(), {"geometry.inducing": "kmeans"}))
+    assert "**M = 400** inducing points for n" in STEPS[2].text(exact)
+    assert "Every 3rd azimuth column is kept" in STEPS[1].text(result)
+    assert [ordinal(k) for k in (1, 2, 3, 4, 11, 12, 13, 21, 22, 23, 101, 111, 112)] == \
+        ["1st", "2nd", "3rd", "4th", "11th", "12th", "13th", "21st", "22nd", "23rd", "101st", "111th", "112th"]
+    assert every(1, "point") == "every point"
 
 
 def test_two_sessions_do_not_share_controls(frame, tmp_path):

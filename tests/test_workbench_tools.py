@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import yaml
+from test_workbench import _click
 from waiting import until
 
 from app.session import Session
@@ -119,6 +120,20 @@ def test_compare_panel_runs_three_modes(bench):
     assert set(compare.results) == {"G", "V", "VG"}
     assert "| VG |" in compare.table.content and "Modes compared on frame" in compare.table.content
     compare.toggle.value = False
+
+
+def test_unticking_compare_hides_its_table_with_the_view(bench):
+    handle = bench[0]
+    compare = handle.workbench.panels.compare
+    _click(compare.toggle, True)
+    assert compare.table.visible and compare.view.visible
+    assert compare.wait_idle(120) and "Modes compared on frame" in compare.table.content
+    _click(compare.toggle, False)
+    assert not compare.table.visible and not compare.view.visible
+    _click(compare.toggle, True)                       # ticked again: no table of an earlier run meanwhile
+    assert compare.table.visible and "Modes compared" not in compare.table.content
+    assert compare.wait_idle(120) and "Modes compared on frame" in compare.table.content
+    _click(compare.toggle, False)
 
 
 def test_serve_restores_the_autosaved_config_source_and_frame(tmp_path):

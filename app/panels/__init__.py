@@ -80,11 +80,11 @@ class Panels:
         gui = server.gui
         self.status = StatusPanel(gui)
         add_client_fixes(gui)          # arrow keys on sliders must not move the camera (see client.py)
-        self.history = add_history(gui, session)
-        self.tabs = gui.add_tab_group()
         self.latency = LatencyMeter(on_sample=lambda kind, ms: self.status.latency(self.latency))
+        self.history = add_history(gui, session, self._input_applied)
+        self.tabs = gui.add_tab_group()
         self.params = ParamControls(gui, session.update, lambda: session.config, self._param_error,
-                                    on_applied=self.latency.input)
+                                    on_applied=self._input_applied)
         self._folders: dict[tuple[str, ...], viser.GuiFolderHandle] = {}
         with self.tabs.add_tab("Method"):
             self._build_params(gui)
@@ -97,7 +97,7 @@ class Panels:
         with self.tabs.add_tab("Frames"):
             self.frames = FramesPanel(gui, session, on_error=self.show_error,
                                       upload_dir=None if state_dir is None else state_dir / "uploads",
-                                      open_source=open_source, on_selected=self.latency.input)
+                                      open_source=open_source, on_selected=self._input_applied)
             with gui.add_folder("Images", expand_by_default=True):
                 self.images = ImagesPanel(gui)
             with gui.add_folder("Stage timings", expand_by_default=True):
@@ -147,6 +147,12 @@ class Panels:
         return self._folders[titles]
 
     # ------------------------------------------------------------------ events
+    def _input_applied(self, generation: int, stamp: float) -> None:
+        """A user change (control, class box, frame step, undo / redo / reset) that arrived at `stamp`
+        (perf_counter s) was scheduled as `generation`: measure it, and drop an error box about an earlier input."""
+        self.latency.input(generation, stamp)
+        self.status.input_applied()
+
     def _param_error(self, message: str, paths: list[str]) -> None:
         self.show_error(f"Not applied: {message}")
 

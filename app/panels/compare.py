@@ -50,7 +50,7 @@ class ComparePanel:
         self.toggle = gui.add_checkbox("Compare G / V / VG side by side", False,
                                        hint="Run this frame under the three modes and show them next to each other "
                                             "(V-Nav left, G-Nav middle, VG-Nav right).")
-        self.table = gui.add_markdown("")
+        self.table = gui.add_markdown("", visible=False)     # shown with the comparison, like the view
         self._pipelines = {mode: Pipeline() for mode in MODES}
         self._wake = threading.Condition()
         self._dirty = self._busy = self._stop = False
@@ -61,9 +61,10 @@ class ComparePanel:
         @self.toggle.on_update
         def _(event: viser.GuiEvent) -> None:
             on = self.toggle.value
-            self.view.visible = on
+            self.view.visible = self.table.visible = on
             self.scene.set_main_visible(not on)
             if on:
+                self.table.content = "*Running the three modes...*"    # not a table of an earlier frame
                 self.scene.aim_clients(back_m=18.0, up_m=34.0)      # frame all three copies
                 self.refresh()
             else:

@@ -30,7 +30,7 @@ class FramesPanel:
         count = max(session.num_frames, 1)
         self.slider = gui.add_slider("Frame", 0, max(count - 1, 1), 1, session.frame_index,
                                      disabled=count < 2, hint="Frame of the source to run (0-based).")
-        buttons = gui.add_button_group("Step", ("<< prev", "play", "pause", "next >>"))
+        self.step_buttons = gui.add_button_group("Step", ("<< prev", "play", "pause", "next >>"))
         self.rate = gui.add_slider("Play rate (Hz)", 0.5, 20.0, 0.5, 2.0,
                                    hint="Frames per second while playing; a frame is shown only after its result.")
         self.info = gui.add_markdown("")
@@ -49,9 +49,9 @@ class FramesPanel:
 
         self.slider.on_update(moved)
 
-        @buttons.on_click
+        @self.step_buttons.on_click
         def _(event: viser.GuiEvent) -> None:
-            choice = buttons.value
+            choice = self.step_buttons.value
             if choice == "play":
                 self.play()
             elif choice == "pause":
@@ -59,7 +59,7 @@ class FramesPanel:
             else:
                 self.pause()
                 step = 1 if choice.startswith("next") else -1
-                self._select((session.frame_index + step) % max(session.num_frames, 1))
+                self._select((session.frame_index + step) % max(session.num_frames, 1), time.perf_counter())
 
         @self.open_button.on_click
         def _(event: viser.GuiEvent) -> None:

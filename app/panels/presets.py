@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import html
 import re
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -24,13 +25,19 @@ NO_PRESET = "(none saved)"
 DEFAULTS = flatten(Config().model_dump())
 
 
-def add_history(gui: viser.GuiApi, session: Session) -> viser.GuiButtonGroupHandle:
-    """The undo / redo / reset-all buttons."""
+def add_history(gui: viser.GuiApi, session: Session,
+                on_changed: Callable[[int, float], None]) -> viser.GuiButtonGroupHandle:
+    """The undo / redo / reset-all buttons; `on_changed(generation, stamp)` after a click that changed the config
+    (stamp: the click's arrival, perf_counter s)."""
     history = gui.add_button_group("Config", ("undo", "redo", "reset all"))
 
     @history.on_click
     def _(event: viser.GuiEvent) -> None:
-        {"undo": session.undo, "redo": session.redo, "reset all": session.reset}[history.value]()
+        stamp, choice = time.perf_counter(), history.value
+        if choice == "reset all":
+            on_changed(session.reset(), stamp)
+        elif {"undo": session.undo, "redo": session.redo}[choice]():
+            on_changed(session.generation, stamp)
 
     return history
 
@@ -76,7 +83,7 @@ class PresetsPanel:
         def _(event: viser.GuiEvent) -> None:
             if event.client is not None:
                 name, text = self.export(self.format.value)
-                event.client.send_file_download(name, text.encode())
+                event.client.send_file_download(name, text.encode(), save_immediately=True)
 
     def _guard(self, action: Callable[[], object]) -> bool:
         try:

@@ -67,6 +67,13 @@ class StatusPanel:
                 self.show_error("")
             self._render(generation)
 
+    def input_applied(self) -> None:
+        """A later user change went through: an error box about an earlier input is stale now (an engine error
+        stays until a result replaces it)."""
+        with self._lock:
+            if self._error_text and not self._error_text.startswith("Engine:"):
+                self.show_error("")
+
     def show_error(self, text: str) -> None:
         """Show (or with '' clear) the error box."""
         self._error_text = text

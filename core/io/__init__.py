@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import SourceError
 from .npz import NpzSequence, load_frame, save_frame, save_sequence
-from .source import FrameIndexError, Source
+from .source import FrameIndexError, Source, unreadable
 from .writer import DEFAULT_TOPICS, FRAME_IDS, BagWriter, write_ros1_bag, write_ros2_bag
 
 if TYPE_CHECKING:
@@ -124,14 +124,17 @@ def open_source(path: str | os.PathLike[str] | None = None, *, lidar_topic: str 
     topics = {"lidar_topic": lidar_topic, "camera_topic": camera_topic, "pose_topic": pose_topic,
               "color_topic": color_topic, "info_topic": info_topic, "label_topic": label_topic}
     named = {key: value for key, value in topics.items() if value}
-    for loader in LOADERS:
-        if loader.accepts(target):
-            if loader.takes_topics:
-                return loader.open(target, config=config, progress=progress, **topics)
-            if named:
-                raise SourceError(f"{', '.join(k.replace('_', '-') for k in named)} apply to bags only; this is a "
-                                  f"{loader.description}", path=str(path))
-            return loader.open(target, config=config)
+    try:
+        for loader in LOADERS:
+            if loader.accepts(target):
+                if loader.takes_topics:
+                    return loader.open(target, config=config, progress=progress, **topics)
+                if named:
+                    raise SourceError(f"{', '.join(k.replace('_', '-') for k in named)} apply to bags only; this is "
+                                      f"a {loader.description}", path=str(path))
+                return loader.open(target, config=config)
+    except OSError as exc:              # a folder or file the OS refuses (permissions, a folder for a file, ...)
+        raise unreadable(exc, str(path)) from None
     if target.suffix.lower() in (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".json"):
         raise SourceError("an image or sidecar alone is not a frame: open the LiDAR file beside it (files with the "
                           "same stem join it) or the folder of numbered frames", path=str(path))

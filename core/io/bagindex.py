@@ -17,12 +17,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Reader as Reader2
 from rosbags.rosbag2.reader import DirectoryReader
 from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import Stores, get_typestore
+from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
 from ..errors import FrameError, SourceError
 from .bagtopics import CLOUD, COMPRESSED, IMAGE, ODOMETRY, POINT_STAMPED, TF, Choice, choose_topics
@@ -75,6 +76,24 @@ def _storage_name(path: Path, is2: bool) -> str:
         return "ROS 1 bag"
     files = [path] if path.is_file() else list(path.iterdir())
     return "ROS 2 bag (mcap)" if any(f.suffix == ".mcap" for f in files) else "ROS 2 bag (sqlite3)"
+
+
+def _reason(exc: BaseException) -> str:
+    """Why rosbags could not open a bag, on one line: the OS's refusal, the YAML problem, or rosbags' message."""
+    if isinstance(exc, (PermissionError, IsADirectoryError, NotADirectoryError, FileNotFoundError)) and exc.strerror:
+        return f"cannot read {Path(exc.filename).name if exc.filename else 'it'} ({exc.strerror})"
+    cause: BaseException | None = exc
+    while cause is not None and not isinstance(cause, YAMLError):
+        cause = cause.__context__
+    if isinstance(cause, MarkedYAMLError) and cause.problem_mark is not None:
+        mark = cause.problem_mark
+        return f"metadata.yaml is not valid YAML: {cause.problem} (line {mark.line + 1}, column {mark.column + 1})"
+    if cause is not None:
+        return f"metadata.yaml is not valid YAML: {str(cause).splitlines()[0]}"
+    text = " ".join(str(exc).split())
+    if isinstance(exc, AnyReaderError):
+        return _explain(text)
+    return f"corrupt, or not a ROS bag ({type(exc).__name__}{': ' + text if text else ''})"
 
 
 def _explain(message: str) -> str:
@@ -139,11 +158,11 @@ class BagIndex:
             reader = AnyReader([path], default_typestore=store)
             reader.open()
         except Exception as exc:  # rosbags raises many types on damaged files; all are the user's input problem
-            message = str(exc.args[0]) if exc.args else type(exc).__name__
+            message = _reason(exc)
             mcap = _mcap_file(path)
             if mcap is not None and any(k in message for k in ("end magic", "MCAP footer", "summary offset")):
                 return self._recover_mcap(mcap, store, message)
-            raise SourceError(f"cannot open bag: {_explain(message)}", path=str(path)) from None
+            raise SourceError(f"cannot open bag: {message}", path=str(path)) from None
         if any(not storage.chunks for storage in mcap_storages(reader)) and reader.message_count:
             self.warnings.append("the MCAP file has no chunk index (no summary): every frame is read by scanning "
                                  "the file; `mcap recover` can rebuild the index")

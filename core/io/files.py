@@ -1,7 +1,8 @@
 """Plain files -> Frames: one LiDAR file with its images and sidecar, or a folder of numbered frames.
 
-LiDAR: `.pcd` / `.ply` (open3d, NaN points kept), KITTI `.bin` (float32 x, y, z, intensity), `.npy` (N x 3+, or
-H x W x 3 organized), `.npz` (our frame format, or an array named lidar_points / points / xyz, or a lone array).
+LiDAR: `.pcd` / `.ply` (open3d, once cloudheader.py checked the header; NaN points kept), KITTI `.bin` (float32
+x, y, z, intensity), `.npy` (N x 3+, or H x W x 3 organized), `.npz` (our frame format, or an array named
+lidar_points / points / xyz, or a lone array).
 Images (OpenCV): colour `.png` / `.jpg`; depth `.png` 16-bit (x `depth_scale_m`, default 1 mm) or `.npy` / `.tiff`
 float metres; labels single-channel `.png` of class ids. Sidecar: `.json` (sidecar.py).
 
@@ -27,6 +28,7 @@ from ..config import Config
 from ..errors import FrameError, SourceError
 from ..frame import Frame
 from . import npz
+from .cloudheader import check_pcd, check_ply
 from .sidecar import Sidecar, read_sidecar
 from .source import Source, stamp_summary
 
@@ -80,17 +82,19 @@ def read_lidar(path: Path) -> tuple[np.ndarray, tuple[int, int] | None]:
     if ext in (".pcd", ".ply"):
         import open3d as o3d
 
-        cloud = o3d.io.read_point_cloud(where, remove_nan_points=False, remove_infinite_points=False)
+        (check_pcd if ext == ".pcd" else check_ply)(path)
+        with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):   # no C++ warnings on stdout
+            cloud = o3d.io.read_point_cloud(where, remove_nan_points=False, remove_infinite_points=False)
         points = np.asarray(cloud.points, dtype=np.float32)
         if points.size == 0:
             raise SourceError("no points read (empty, corrupt, or not a point cloud file)", path=where)
         return points, None
     if ext == ".bin":
-        raw = np.fromfile(path, dtype="<f4")
-        if raw.size == 0 or raw.size % 4:
-            raise SourceError(f"KITTI .bin must hold float32 x, y, z, intensity quadruples; {raw.size * 4} bytes is "
-                              f"not a multiple of 16" if raw.size else "empty KITTI .bin file", path=where)
-        return raw.reshape(-1, 4)[:, :3].copy(), None
+        size = path.stat().st_size
+        if size == 0 or size % 16:
+            raise SourceError(f"KITTI .bin must hold float32 x, y, z, intensity quadruples; {size} bytes is not a "
+                              f"multiple of 16" if size else "empty KITTI .bin file", path=where)
+        return np.fromfile(path, dtype="<f4").reshape(-1, 4)[:, :3].copy(), None
     try:
         if ext == ".npy":
             array = np.load(path, allow_pickle=False)
@@ -276,7 +280,8 @@ class FolderSource(Source):
 
 
 class FileSource(Source):
-    """One LiDAR file (plus the images and sidecar beside it with the same stem) as a one-frame source."""
+    """One LiDAR file (plus the images and sidecar beside it with the same stem) as a one-frame source, read when
+    opened: a file that cannot make its frame is refused as a source."""
 
     kind = "file"
 
@@ -284,12 +289,13 @@ class FileSource(Source):
         super().__init__(str(path))
         self.config = Config() if config is None else config
         self.files = _companions(Path(path))
+        self.frame = load_frame_files(self.files, Sidecar(), self.config, index=0, source=self.path)
 
     def __len__(self) -> int:
         return 1
 
     def _load(self, index: int) -> Frame:
-        return load_frame_files(self.files, Sidecar(), self.config, index=index, source=self.path)
+        return self.frame
 
     @property
     def stamps(self) -> np.ndarray:

@@ -4,7 +4,8 @@ A cloud is `height x width` points; point (r, c) starts at byte `r * row_step + 
 Each `PointField` names a value at a byte offset inside the point, with a datatype (1..8: int8, uint8, int16,
 uint16, int32, uint32, float32, float64) and a count; `is_bigendian` gives the byte order. We decode through a
 strided numpy view of only the fields we need, so padding, a point_step larger than the fields, big-endian data
-and a row_step larger than `width * point_step` cost nothing extra. Colours use the PCL convention: a 32-bit word
+(byte-swapped as read), fields we do not read (of any count) and a row_step larger than `width * point_step` cost
+nothing extra; x, y and z must have count 1. Colours use the PCL convention: a 32-bit word
 0x00RRGGBB stored in a float32 field named `rgb` (RealSense, Gazebo) or a uint32 field `rgba`.
 """
 
@@ -122,6 +123,10 @@ def _structured_view(cloud: PointCloud2Like, names: tuple[str, ...]) -> np.ndarr
 def read_xyz(cloud: PointCloud2Like, *, organized: bool = False) -> np.ndarray:
     """x, y, z of every point as float32 m: (N, 3), or (height, width, 3) with `organized`."""
     view = _structured_view(cloud, ("x", "y", "z"))
+    for name in ("x", "y", "z"):
+        if view.dtype[name].shape:
+            raise FrameError(f"PointCloud2 field {name!r} has count {view.dtype[name].shape[0]}; x, y and z must "
+                             f"each hold one value (count 1)")
     out = np.empty((*view.shape, 3), dtype=np.float32)
     for axis, name in enumerate(("x", "y", "z")):
         out[..., axis] = view[name]

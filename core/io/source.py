@@ -55,6 +55,8 @@ class Source(ABC):
             return self._load(position)
         except FrameError as exc:
             raise SourceError(str(exc), path=self.path, frame=position) from None
+        except OSError as exc:
+            raise unreadable(exc, self.path, frame=position) from None
 
     def __iter__(self) -> Iterator[Frame]:
         """Every frame, in order (one in memory at a time)."""
@@ -70,6 +72,12 @@ class Source(ABC):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def unreadable(exc: OSError, path: str, *, frame: int | None = None) -> SourceError:
+    """The SourceError for an OS error met while reading `path` (names the file the OS refused, if it says)."""
+    why = exc.strerror or type(exc).__name__
+    return SourceError(f"cannot read: {why}", path=str(exc.filename or path), frame=frame)
 
 
 def stamp_summary(stamps: np.ndarray) -> dict[str, float | None]:
