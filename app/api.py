@@ -33,7 +33,7 @@ from .api_errors import ApiError, ErrorOut, FieldError, config_validation_error,
 from .api_guard import LOOPBACK_HOSTS, Guard
 from .api_upload import DEFAULT_UPLOAD_LIMIT
 from .results_json import ResultOut, result_to_dict
-from .session import Session
+from .session import AutosaveError, Session
 
 FRONTEND = Path(__file__).resolve().parents[1] / "frontend_static"
 MAX_JSON_BYTES = 1 << 20
@@ -218,6 +218,7 @@ def _config_routes(app: FastAPI, api: Api) -> None:
         return ConfigUpdate(generation=generation, config=session.config)
 
     @app.patch("/api/config", response_model=ConfigUpdate, openapi_extra=CONFIG_BODY,
+               responses={503: {"model": ErrorOut, "description": "the state dir cannot take the autosave"}},
                tags=["config"])
     async def patch_config(request: Request) -> ConfigUpdate:
         """Change some parameters: a partial object of the config's nested shape, e.g. {"planner": {"k_nav": 0.7}}."""
@@ -227,7 +228,10 @@ def _config_routes(app: FastAPI, api: Api) -> None:
                            [FieldError(field="body", message="expected an object")])
         current = session.config.model_dump()
         validate_config(_merge(current, patch))          # names every problem against the current config
-        generation = await run_in_threadpool(session.update, _leaves(patch, current))
+        try:
+            generation = await run_in_threadpool(session.update, _leaves(patch, current))
+        except AutosaveError as exc:                      # rolled back: memory and disk hold the old config
+            raise ApiError(503, str(exc), [FieldError(field="state_dir", message=str(exc))]) from None
         return ConfigUpdate(generation=generation, config=session.config)
 
     @app.post("/api/config/undo", response_model=UndoOut, tags=["config"])

@@ -69,17 +69,20 @@ class ServerHandle:
             self.scene.stop()
 
 
-def _bind(host: str, port: int, *, tries: int = 100) -> socket.socket:
-    """A socket bound to host:port, or to the next free port above it (port 0: any free port)."""
+def _bind(host: str, port: int, *, strict: bool = False, tries: int = 100) -> socket.socket:
+    """A socket bound to host:port, or (unless `strict`) to the next free port above it (port 0: any free port)."""
     family = socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
-    for candidate in [0] if port == 0 else range(port, min(port + tries, 65536)):
+    for candidate in [port] if port == 0 or strict else range(port, min(port + tries, 65536)):
         sock = socket.socket(family, socket.SOCK_STREAM)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             sock.bind((host.strip("[]"), candidate))
             sock.listen(2048)                      # listening now: a second server cannot bind it too
-        except OSError:
+        except OSError as exc:
             sock.close()
+            if strict:
+                raise VGNavError(f"port {port} on {host}: cannot listen ({exc.strerror or exc}); leave out "
+                                 "--strict-port to take the next free one") from None
             continue
         return sock
     raise VGNavError(f"no free port on {host} from {port} to {port + tries - 1}")
@@ -93,10 +96,10 @@ def _start_scene(session: Session, state_dir: str | Path | None, port: int) -> A
 
 def _prepare(session: Session, *, host: str, port: int, token: str | None, data_dir: str | Path,
              cors_origins: tuple[str, ...], upload_limit_bytes: int, scene: bool, state_dir: str | Path | None,
-             ) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
+             strict_port: bool = False) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
     if not is_loopback(host) and not token:
         token = secrets.token_urlsafe(24)
-    sock = _bind(host, port)                            # before viser starts: a busy range fails fast
+    sock = _bind(host, port, strict=strict_port)        # before viser starts: a busy range fails fast
     bound = sock.getsockname()[1]
     # viser on 127.0.0.1 next to the API's port (viser itself moves on when that one is busy)
     scene_handle = _start_scene(session, state_dir, 0 if port == 0 else bound + 1) if scene else None
@@ -115,15 +118,16 @@ def _prepare(session: Session, *, host: str, port: int, token: str | None, data_
 def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
                  data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
                  upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
-                 state_dir: str | Path | None = None) -> ServerHandle:
+                 state_dir: str | Path | None = None, strict_port: bool = False) -> ServerHandle:
     """Start the servers in a background thread; returns once they accept.
 
-    A busy `port` moves on to the next free one (handle.port says which); 0 picks any free port.
+    A busy `port` moves on to the next free one (handle.port says which), or with `strict_port` raises
+    VGNavError; 0 picks any free port.
 
     `scene=False` serves the API and dashboard without the viser scene; `state_dir` goes to the workbench."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
                                     cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene,
-                                    state_dir=state_dir)
+                                    state_dir=state_dir, strict_port=strict_port)
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="vgnav-http", daemon=True)
     handle._thread = thread
     thread.start()
@@ -139,11 +143,13 @@ def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080,
 def serve(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
           data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
           upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
-          state_dir: str | Path | None = None) -> None:
+          state_dir: str | Path | None = None, strict_port: bool = False) -> None:
     """Serve the workbench until interrupted, printing its URL (with the token when exposed)."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
                                     cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene,
-                                    state_dir=state_dir)
+                                    state_dir=state_dir, strict_port=strict_port)
+    if port not in (0, handle.port):
+        print(f"port {port} is busy: serving on {handle.port}", file=sys.stderr, flush=True)
     print(f"VG-Nav Workbench: {handle.url}", flush=True)
     print(f"  API docs {handle.url.split('?')[0]}docs   3D scene "
           f"{handle.url.split('?')[0]}scene/" if handle.scene_port else "  (no 3D scene)", flush=True)

@@ -2,7 +2,8 @@
 
 It owns the loaded source and frame index, the current Config with undo/redo, the staged pipeline with its
 cache, the last good result and the last error, and an autosave of config and state (atomic writes, so a
-kill -9 never loses a tuned parameter). Changes are cheap calls from any thread (viser runs callbacks in a
+kill -9 never loses a tuned parameter; a write that fails rolls the change back, so memory and disk agree; a
+lock gives a state dir one session). Changes are cheap calls from any thread (viser runs callbacks in a
 thread pool); the heavy work runs in one worker thread that always computes the newest request, coalescing
 queued changes and dropping results that a newer change has made stale (a generation counter).
 """
@@ -15,21 +16,27 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
-from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, load_config, with_changes
+from core.config import (
+    Config,
+    atomic_write_text,
+    config_from_dict,
+    config_to_yaml,
+    get_path,
+    with_changes,
+)
 from core.errors import ConfigError, VGNavError
 from core.frame import Frame
 from core.pipeline import FrameResult, Pipeline
 
 from .fitting import FitReport, fit_g_sgp
+from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
 
 log = logging.getLogger(__name__)
 
-STATE_FILE = "session.json"
-CONFIG_FILE = "config.yaml"
 MAX_UNDO = 200
 SAVE_YIELD_S = 0.1   # an autosave waits at most this long for the run of the change it saves
 
@@ -56,6 +63,21 @@ class Update:
 Listener = Callable[[Update], None]
 
 
+class AutosaveError(ConfigError):
+    """The state dir cannot take the autosave; the change that needed it was rolled back (names the folder)."""
+
+
+@dataclass(frozen=True)
+class _Saved:
+    """What the autosave holds on disk, with the in-memory state that goes with it (what a rollback restores)."""
+
+    config: Config
+    undo: tuple[Config, ...]
+    redo: tuple[Config, ...]
+    state: dict[str, Any]
+    source: Source
+
+
 class Session:
     """Loaded frames, the current config, the pipeline cache, undo/redo and autosave; thread-safe."""
 
@@ -78,13 +100,20 @@ class Session:
         self._generation = 0            # bumped by every change
         self._done_generation = 0       # the newest generation whose run finished (ok or error)
         self._published: tuple[Config, int] | None = None
-        self._saved: tuple[Config, dict[str, Any]] | None = None
+        self._saved: _Saved | None = None
+        self._rolled_back = 0           # changes up to this generation were undone by a failed autosave
+        self._save_failure = ""
         self.result: FrameResult | None = None
         self.error: str | None = None
         self.busy = False
         self._stop = False
         self._worker = threading.Thread(target=self._work, name="vgnav-session", daemon=True)
-        self.select_frame(frame_index)
+        self.state_lock = StateDirLock(self.state_dir) if self.state_dir is not None else None
+        try:
+            self.select_frame(frame_index)       # the first autosave: an unusable state dir fails here
+        except BaseException:
+            self._release_state_dir()
+            raise
         self._worker.start()
 
     # ------------------------------------------------------------------ state
@@ -143,14 +172,14 @@ class Session:
             raise ConfigError(f"expected a Config, got {type(config).__name__}")
         with self._lock:
             generation = self._set_config_locked(config, record)
-        self._save()
+        self._save(generation)
         return generation
 
     def update(self, changes: dict[str, Any]) -> int:
         """Apply dotted-path changes, e.g. {"planner.k_nav": 0.7}; all or nothing (ConfigError names the field)."""
         with self._lock:
             generation = self._set_config_locked(with_changes(self._config, changes), True)
-        self._save()
+        self._save(generation)
         return generation
 
     def _set_config_locked(self, config: Config, record: bool) -> int:
@@ -180,8 +209,8 @@ class Session:
                 return False
             self._redo.append(self._config)
             self._config = self._undo.pop()
-            self._bump()
-        self._save()
+            generation = self._bump()
+        self._save(generation)
         return True
 
     def redo(self) -> bool:
@@ -191,8 +220,8 @@ class Session:
                 return False
             self._undo.append(self._config)
             self._config = self._redo.pop()
-            self._bump()
-        self._save()
+            generation = self._bump()
+        self._save(generation)
         return True
 
     @property
@@ -209,7 +238,7 @@ class Session:
         """Make frame `index` current and schedule a recompute; IndexError names the valid range."""
         with self._lock:
             generation = self._select_frame_locked(index)
-        self._save()
+        self._save(generation)
         return generation
 
     def _select_frame_locked(self, index: int) -> int:
@@ -228,7 +257,7 @@ class Session:
             self._frames.clear()
             self._pipeline.clear()
             generation = self._select_frame_locked(frame_index)
-        self._save()
+        self._save(generation)
         return generation
 
     # ------------------------------------------------------------------ runs
@@ -263,11 +292,16 @@ class Session:
         return report
 
     def close(self) -> None:
-        """Stop the worker thread."""
+        """Stop the worker thread and let another session use the state dir."""
         with self._lock:
             self._stop = True
             self._wake.notify_all()
         self._worker.join(timeout=5)
+        self._release_state_dir()
+
+    def _release_state_dir(self) -> None:
+        if self.state_lock is not None:
+            self.state_lock.release()
 
     def _bump(self) -> int:
         self._generation += 1
@@ -313,44 +347,58 @@ class Session:
                     log.exception("session listener failed")
 
     # --------------------------------------------------------------- autosave
-    def _save(self) -> None:
-        # Called after a change, outside the session lock, so the worker starts computing at once; the write
-        # waits up to SAVE_YIELD_S for that run and is done before the changing call returns (kill -9 safe).
+    def _save(self, generation: int) -> None:
+        # Called after change `generation`, outside the session lock, so the worker starts computing at once; the
+        # write waits up to SAVE_YIELD_S for that run and is done before the changing call returns (kill -9 safe).
         # Writers queue on the save lock and each writes the state current when it gets there, so the last one
-        # to finish has written the newest state; a writer whose state is already on disk skips the write.
+        # to finish has written the newest state; a writer whose state is already on disk skips the write. A write
+        # that fails rolls memory back to what the disk holds, and every change it undid raises AutosaveError.
+        self._notify_change()
+        if self.state_dir is None:
+            return
+        with self._lock:   # let a quick result go first: the dump and fsync would slow it down (GIL, disk)
+            self._wake.wait_for(lambda: self._done_generation >= generation or self._stop, SAVE_YIELD_S)
+        with self._save_lock:
+            if self._rolled_back >= generation:
+                raise AutosaveError(self._save_failure)
+            with self._lock:
+                now = _Saved(self._config, tuple(self._undo), tuple(self._redo),
+                             {"source": self.source_name, "frame_index": self._frame_index}, self.source)
+            saved = self._saved
+            config_due = saved is None or now.config != saved.config
+            state_due = saved is None or now.state != saved.state
+            disk = saved or now
+            try:
+                if config_due:
+                    atomic_write_text(self.state_dir / CONFIG_FILE, config_to_yaml(now.config))
+                    disk = replace(disk, config=now.config, undo=now.undo, redo=now.redo)
+                if state_due:
+                    atomic_write_text(self.state_dir / STATE_FILE, json.dumps(now.state, indent=2))
+                    disk = replace(disk, state=now.state, source=now.source)
+            except OSError as exc:
+                message = (f"state dir {self.state_dir}: cannot save the session there "
+                           f"({exc.strerror or exc}); the change was not applied")
+                if saved is not None:            # None: the first save, in the constructor, which fails with it
+                    self._saved = disk
+                    self._roll_back(disk, message)
+                raise AutosaveError(message) from None
+            self._saved = disk
+
+    def _roll_back(self, disk: _Saved, message: str) -> None:
+        with self._lock:
+            self._config, self._undo, self._redo = disk.config, list(disk.undo), list(disk.redo)
+            if self.source is not disk.source:
+                self.source = disk.source
+                self._frames.clear()
+                self._pipeline.clear()
+            self.source_name, self._frame_index = disk.state["source"], disk.state["frame_index"]
+            self._rolled_back, self._save_failure = self._generation, message
+            self._bump()
+        self._notify_change()
+
+    def _notify_change(self) -> None:
         for listener in list(self._change_listeners):
             try:
                 listener(self._generation)
             except Exception:
                 log.exception("session change listener failed")
-        if self.state_dir is None:
-            return
-        with self._lock:   # let a quick result go first: the dump and fsync would slow it down (GIL, disk)
-            generation = self._generation
-            self._wake.wait_for(lambda: self._done_generation >= generation or self._stop, SAVE_YIELD_S)
-        with self._save_lock:
-            with self._lock:
-                config, state = self._config, {"source": self.source_name, "frame_index": self._frame_index}
-            if (config, state) == self._saved:
-                return
-            atomic_write_text(self.state_dir / CONFIG_FILE, config_to_yaml(config))
-            atomic_write_text(self.state_dir / STATE_FILE, json.dumps(state, indent=2))
-            self._saved = (config, state)
-
-
-def restore_state(state_dir: str | Path) -> tuple[Config | None, dict[str, Any]]:
-    """The autosaved config and state of a previous session in `state_dir` (None / {} when there is none)."""
-    state_dir = Path(state_dir)
-    config = None
-    if (state_dir / CONFIG_FILE).exists():
-        try:
-            config = load_config(state_dir / CONFIG_FILE)
-        except ConfigError as exc:
-            log.warning("ignoring the autosaved config: %s", exc)
-    state: dict[str, Any] = {}
-    if (state_dir / STATE_FILE).exists():
-        try:
-            state = json.loads((state_dir / STATE_FILE).read_text())
-        except (OSError, ValueError) as exc:
-            log.warning("ignoring the autosaved session state: %s", exc)
-    return config, state

@@ -2,7 +2,8 @@
 
 A child process serves the API with its session autosaving to a state folder; the test streams PATCHes and robot
 file imports at it and kills it with SIGKILL at a random moment. The config file must then load, and hold one of
-the configs the requests asked for (the previous one or the new one), never a torn mix.
+the configs the requests asked for (the previous one or the new one), never a torn mix. A state folder that
+stops taking writes leaves memory and disk agreeing, and the answer names it.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import httpx
 import pytest
+from api_support import client_for, sample_session
 
 from core.config import load_config
 
@@ -26,11 +28,12 @@ CHILD = """
 import sys, time, torch
 torch.set_num_threads(1)
 from app.server import start_server
-from app.session import Session, restore_state
+from app.session import Session
+from app.state_dir import restore_state
 from core.config import Config, with_changes
 from core.io import open_source
 state = sys.argv[1]
-config, _ = restore_state(state)
+config = restore_state(state).config
 session = Session(open_source("sample", progress=False), source_name="sample", state_dir=state,
                   config=with_changes(config or Config(), {"planner.mode": "G"}))
 handle = start_server(session, port=0, scene=False, data_dir=state + "/data")
@@ -99,3 +102,23 @@ def test_many_kills(tmp_path: Path) -> None:
     """The same with 15 kills (VGNAV_KILL_ROUNDS raises it)."""
     kills, mid_write = _kill_rounds(tmp_path, max(ROUNDS, 15))
     print(f"{kills} kills, {mid_write} of them mid-write (temp file left); every config file whole")
+
+
+def test_patch_into_an_unwritable_state_dir_answers_503_and_applies_nothing(tmp_path: Path) -> None:
+    state = tmp_path / "state"
+    session = sample_session(state)
+    try:
+        client = client_for(session, tmp_path / "data")
+        assert client.patch("/api/config", json={"planner": {"k_nav": 0.7}}).status_code == 200
+        os.rename(state, tmp_path / "away")               # unwritable even for root: a regular file takes its name
+        state.write_text("not a folder")
+        answer = client.patch("/api/config", json={"planner": {"k_nav": 0.8}})
+        assert answer.status_code == 503 and f"state dir {state}: cannot save" in answer.json()["detail"]
+        assert client.get("/api/config").json()["planner"]["k_nav"] == 0.7
+        assert load_config(tmp_path / "away" / "config.yaml").planner.k_nav == 0.7
+        state.unlink()
+        os.rename(tmp_path / "away", state)
+        assert client.patch("/api/config", json={"planner": {"k_nav": 0.8}}).status_code == 200
+        assert load_config(state / "config.yaml").planner.k_nav == 0.8
+    finally:
+        session.close()

@@ -12,6 +12,7 @@ from core.config import (
     get_path,
     iter_params,
     load_config,
+    salvage_config,
     save_config,
     section_hash,
     with_changes,
@@ -76,3 +77,22 @@ def test_load_errors_name_the_file(tmp_path):
         load_config(bad)
     with pytest.raises(ConfigError, match="cannot read"):
         load_config(tmp_path / "missing.yaml")
+
+
+def test_salvage_keeps_every_valid_value_and_names_each_bad_one(tmp_path):
+    path = tmp_path / "saved.yaml"
+    path.write_text("version: 9\nplanner: {k_nav: 0.77}\nmotion: 5\n"
+                    "sensors: {class_names: [grass, 3, null]}\n"
+                    "geometry: {var_km: 0.7, lnp_grid: {elevation_min_rad: 0.2, elevation_max_rad: -1.0}}\n")
+    config, problems = salvage_config(path)
+    assert config == with_changes(Config(), {"planner.k_nav": 0.77, "geometry.var_km": 0.7,
+                                             "geometry.lnp_grid.elevation_min_rad": 0.2})
+    assert len(problems) == 4 and all(p.startswith(f"{path}: ") for p in problems)   # one line per bad value
+    named = "\n".join(problems)
+    assert "version = 9" in named and "motion: " in named and "sensors.class_names = 3" in named
+    assert "using the default 0.3708 for geometry.lnp_grid.elevation_max_rad" in named     # the grid's own default
+    path.write_text("[1, 2]\n")
+    assert salvage_config(path) == (Config(), [f"{path}: expected a mapping of sections, got list; using the "
+                                               "reference defaults"])
+    with pytest.raises(ConfigError, match="cannot read"):
+        salvage_config(tmp_path / "missing.yaml")

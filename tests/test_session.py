@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import os
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
-from app.session import Session, restore_state
-from core.config import Config
-from core.errors import ConfigError
+from app.session import AutosaveError, Session
+from app.state_dir import CONFIG_FILE, restore_state
+from core.config import Config, config_to_yaml, load_config, with_changes
+from core.errors import ConfigError, VGNavError
 from core.frame import Frame
 
 
@@ -94,5 +98,104 @@ def test_engine_error_keeps_last_good_result(frame, tmp_path):
 def test_autosave_restores_config_and_frame(session, tmp_path):
     session.update({"planner.k_nav": 0.77})
     session.select_frame(1)
-    config, state = restore_state(tmp_path)
-    assert config.planner.k_nav == 0.77 and state == {"source": "test", "frame_index": 1}
+    restored = restore_state(tmp_path)
+    assert restored.config.planner.k_nav == 0.77 and restored.state == {"source": "test", "frame_index": 1}
+    assert restored.problems == [] and restored.kept is None
+
+
+def test_a_bad_saved_value_keeps_every_other_one_and_the_file(frame, tmp_path):
+    tuned = with_changes(Config(), {"planner.k_nav": 0.77, "geometry.var_km": 0.7, "geometry.b_min_s_rad": -0.3})
+    data = yaml.safe_load(config_to_yaml(tuned))
+    data["planner"]["k_dst"] = 50.0                      # out of range (hand-edited, or an older version)
+    data["geometry"]["b_max_s_rad"] = -0.5               # in range, but below b_min_s_rad
+    data["sensors"]["retired_option"] = True             # a key this version does not know
+    (tmp_path / CONFIG_FILE).write_text(original := yaml.safe_dump(data, sort_keys=False))
+    restored = restore_state(tmp_path)
+    expected = with_changes(tuned, {"geometry.b_max_s_rad": Config().geometry.b_max_s_rad})
+    assert restored.config == expected                   # every valid value kept, the bad ones at their defaults
+    named = "\n".join(restored.problems)
+    assert len(restored.problems) == 3 and "planner.k_dst = 50.0" in named and "allowed range [0.0, 10.0]" in named
+    assert "geometry.b_max_s_rad" in named and "sensors.retired_option: unknown parameter" in named
+    assert restored.kept.parent == tmp_path and restored.kept.read_text() == original
+    s = Session(Frames([frame]), config=restored.config, state_dir=tmp_path)
+    try:
+        s.update({"planner.k_dir": 0.2})
+    finally:
+        s.close()
+    assert load_config(tmp_path / CONFIG_FILE) == with_changes(expected, {"planner.k_dir": 0.2})
+    assert restored.kept.read_text() == original
+
+
+def test_an_unreadable_saved_config_is_kept_aside(tmp_path):
+    (tmp_path / CONFIG_FILE).write_text("planner: {k_nav: [0.7\n")
+    restored = restore_state(tmp_path)
+    assert restored.config == Config() and "not valid YAML" in restored.problems[0]
+    assert restored.kept.read_text() == "planner: {k_nav: [0.7\n"
+
+
+def _break(state: Path) -> Path:
+    """Make `state` unusable even for root: the folder moves away and a regular file takes its name."""
+    moved = state.with_name(state.name + ".away")
+    os.rename(state, moved)
+    state.write_text("not a folder")
+    return moved
+
+
+def _mend(state: Path, moved: Path) -> None:
+    state.unlink()
+    os.rename(moved, state)
+
+
+def test_a_failed_autosave_rolls_the_change_back(frame, frame_no_mud, tmp_path):
+    state = tmp_path / "state"
+    s = Session(Frames([frame, frame_no_mud]), state_dir=state)
+    try:
+        s.update({"planner.k_nav": 0.7})
+        moved = _break(state)
+        for change in (lambda: s.update({"planner.k_nav": 0.8}), lambda: s.select_frame(1), s.undo,
+                       lambda: s.set_config(Config())):
+            with pytest.raises(AutosaveError, match=f"state dir {state}: cannot save"):
+                change()
+            assert s.config.planner.k_nav == 0.7 and s.frame_index == 0          # memory agrees with the disk
+        assert load_config(moved / CONFIG_FILE) == s.config
+        errors = []
+
+        def change(value: float) -> None:
+            try:
+                s.update({"planner.k_dir": value})
+            except AutosaveError as exc:
+                errors.append(exc)
+        threads = [threading.Thread(target=change, args=(0.1 * i,)) for i in range(1, 9)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        assert len(errors) == 8 and s.config.planner.k_dir == 0.0           # none of them half-applied
+        _mend(state, moved)
+        assert s.undo() and s.config.planner.k_nav == 0.5 and load_config(state / CONFIG_FILE) == s.config
+        assert s.wait(timeout=60).error is None
+    finally:
+        s.close()
+
+
+def test_an_unusable_state_dir_fails_at_start_naming_it(frame, tmp_path):
+    (tmp_path / "file").write_text("")
+    with pytest.raises(VGNavError, match=f"state dir {tmp_path / 'file' / 'state'}: cannot use it"):
+        Session(Frames([frame]), state_dir=tmp_path / "file" / "state")
+
+
+def test_one_session_per_state_dir(frame, tmp_path):
+    first = Session(Frames([frame]), state_dir=tmp_path / "a")
+    try:
+        first.state_lock.record(url="http://127.0.0.1:8081/")
+        with pytest.raises(VGNavError, match=rf"{tmp_path / 'a'} is in use by another vgnav session "
+                                             rf"\(pid {os.getpid()}, http://127.0.0.1:8081/\)"):
+            Session(Frames([frame]), state_dir=tmp_path / "a")
+        others = [Session(Frames([frame]), state_dir=tmp_path / "b"), Session(Frames([frame])),
+                  Session(Frames([frame]))]
+        for other in others:
+            other.close()
+    finally:
+        first.close()
+    again = Session(Frames([frame]), state_dir=tmp_path / "a")             # closed: free again
+    again.close()

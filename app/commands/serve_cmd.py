@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import threading
 from pathlib import Path
 
+from app.state_dir import default_state_dir
 
-def default_state_dir() -> Path:
-    """Where the session autosaves its config and state unless --state-dir says otherwise."""
-    base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
-    return Path(base) / "vgnav" / "workbench"
+STATE_DIR_HELP = (f"the workbench's state directory: its autosaved config and frame, one server at a time "
+                  f"(default {default_state_dir()})")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,11 +25,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "the autosaved source, else the shipped sample)")
     parser.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; 0.0.0.0 = all)")
     parser.add_argument("--port", type=int, default=8080,
-                        help="port to try first (default 8080; the next free one is used and printed)")
+                        help="port to try first (default 8080; when busy, the next free one is used and said)")
+    parser.add_argument("--strict-port", action="store_true", help="fail when --port is busy instead of moving on")
     parser.add_argument("--config", metavar="FILE", help="config YAML to start from (instead of the autosaved one)")
     parser.add_argument("--sim", metavar="SCENARIO", help="drive the simulator live instead of a source "
                                                           "(e.g. paper_hsg)")
-    parser.add_argument("--state-dir", metavar="DIR", help=f"autosave directory (default {default_state_dir()})")
+    parser.add_argument("--state-dir", metavar="STATE_DIR", help=STATE_DIR_HELP)
     parser.add_argument("--token", help="token an exposed server requires (default: generated and printed when "
                                         "--host is not a loopback address)")
     parser.add_argument("--data-dir", metavar="DIR", help="folder uploads go to and sources may be opened from "
@@ -41,13 +40,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def build_session(args: argparse.Namespace):
     """The Session the command serves: config and frame from --config / the autosave, source from the args."""
-    from app.session import Session, restore_state
+    from app.session import Session
+    from app.state_dir import CONFIG_FILE, StateDirLock, restore_state
     from app.workbench import open_path
     from core.config import load_config
 
     state_dir = Path(args.state_dir) if args.state_dir else default_state_dir()
-    saved_config, state = restore_state(state_dir)
-    config = load_config(args.config) if args.config else saved_config
+    StateDirLock(state_dir).release()      # in use by another server: say so before reading or starting anything
+    restored = restore_state(state_dir)
+    for problem in restored.problems:
+        print(f"vgnav serve: warning: {problem}", file=sys.stderr)
+    if restored.kept is not None:
+        print(f"vgnav serve: kept the saved config as {restored.kept}; the next change rewrites "
+              f"{state_dir / CONFIG_FILE} with the values in use", file=sys.stderr)
+    config = load_config(args.config) if args.config else restored.config
+    state = restored.state
     if args.sim:
         from app.livesim import LiveSource
 
@@ -77,7 +84,12 @@ def run(args: argparse.Namespace) -> int:
     session, state_dir = build_session(args)
     data_dir = Path(args.data_dir) if args.data_dir else state_dir / "data"
     handle = start_server(session, host=args.host, port=args.port, token=args.token, data_dir=data_dir,
-                          state_dir=state_dir)
+                          state_dir=state_dir, strict_port=args.strict_port)
+    if args.port not in (0, handle.port):
+        print(f"vgnav serve: port {args.port} is busy: serving on {handle.port} (--strict-port fails instead)",
+              file=sys.stderr, flush=True)
+    if session.state_lock is not None:
+        session.state_lock.record(url=handle.url.split("?")[0])
     if args.sim:
         from app.livesim import attach_live_sim
 

@@ -41,7 +41,8 @@ __all__ = [
     "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
     "SensorParams",
     "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
-    "diff_from_defaults", "get_path", "iter_params", "load_config", "save_config", "section_hash",
+    "diff_from_defaults", "get_path", "iter_params", "load_config", "salvage_config", "save_config",
+    "section_hash",
     "with_changes",
 ]
 
@@ -214,16 +215,98 @@ def section_hash(config: Config, *paths: str) -> str:
 
 def load_config(path: str | os.PathLike[str]) -> Config:
     """Read our config YAML (a missing section takes its defaults); raise ConfigError naming the problem."""
+    return config_from_dict(_read_yaml(Path(path)), source=str(path))
+
+
+def salvage_config(path: str | os.PathLike[str]) -> tuple[Config, list[str]]:
+    """Read a saved config keeping every valid value; each invalid one takes its default and is named in the list.
+
+    For an autosave that one hand edit or an older version made invalid: nothing valid is thrown away. A file
+    that cannot be read at all raises ConfigError; one that is not a YAML mapping gives the reference defaults."""
     path = Path(path)
+    try:
+        data = _read_yaml(path)
+    except ConfigError as exc:
+        if not path.is_file():
+            raise
+        return Config(), [f"{exc}; using the reference defaults"]
+    if not isinstance(data, dict):
+        return Config(), [f"{path}: expected a mapping of sections, got {type(data).__name__}; using the reference "
+                          "defaults"]
+    specs, problems = _spec_index(), []
+    for _ in range(len(specs) + 1):                    # each round repairs at least one value
+        try:
+            return Config.model_validate(data), problems
+        except ValidationError as exc:
+            errors = exc.errors()
+        repaired: set[tuple[str, ...]] = set()
+        for err in errors:
+            loc = tuple(str(p) for p in err["loc"])
+            leaf = _leaf(loc, specs)
+            if (leaf or loc) not in repaired:           # a list with two bad items is one bad value
+                repaired.add(leaf or loc)
+                problems.append(f"{path}: {_repair(data, loc, leaf, err, specs)}")
+    return Config(), [*problems, f"{path}: still invalid after repairs; using the reference defaults"]
+
+
+def _read_yaml(path: Path) -> Any:
     try:
         text = path.read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text) or {}
+        return yaml.safe_load(text) or {}
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-    return config_from_dict(data, source=str(path))
+
+
+def _leaf(loc: tuple[str, ...], specs: dict[str, ParamSpec]) -> tuple[str, ...] | None:
+    return next((loc[:n] for n in range(len(loc), 0, -1) if ".".join(loc[:n]) in specs), None)
+
+
+def _repair(data: dict[str, Any], loc: tuple[str, ...], leaf: tuple[str, ...] | None, err: dict[str, Any],
+            specs: dict[str, ParamSpec]) -> str:
+    """Make the value `err` is about valid in `data` (in place): a leaf takes its default, an unknown key goes, a
+    section whose fields disagree gets the first of its own values reset that makes it valid; say what was done."""
+    parent = _node(data, (leaf or loc)[:-1])
+    if leaf is not None:
+        spec = specs[".".join(leaf)]
+        parent[leaf[-1]] = spec.default
+        return f"{_describe_error(dict(err, loc=leaf), specs)}; using the default {spec.default!r}"
+    name, why = ".".join(loc), str(err.get("msg", "invalid")).removeprefix("Value error, ")
+    if err.get("type") == "extra_forbidden":
+        del parent[loc[-1]]
+        return f"{name}: unknown parameter, ignored"
+    section = parent[loc[-1]]
+    if not isinstance(section, dict):
+        del parent[loc[-1]]
+        return f"{name}: {why}; using the section's defaults"
+    model = _section_type(loc)
+    own = [key for key in section if f"{name}.{key}" in specs and section[key] != specs[f"{name}.{key}"].default]
+    for key in own:
+        trial = dict(section, **{key: specs[f"{name}.{key}"].default})
+        try:
+            model.model_validate(trial)
+        except ValidationError:
+            continue
+        section[key] = trial[key]
+        return f"{name}: {why}; using the default {trial[key]!r} for {name}.{key}"
+    for key in own:
+        section[key] = specs[f"{name}.{key}"].default
+    return f"{name}: {why}; using the defaults for {', '.join(own) or 'the section'}"
+
+
+def _node(data: dict[str, Any], parts: tuple[str, ...]) -> dict[str, Any]:
+    for part in parts:
+        data = data[part]
+    return data
+
+
+def _section_type(parts: tuple[str, ...]) -> type[BaseModel]:
+    model: type[BaseModel] = Config
+    for part in parts:
+        model = model.model_fields[part].annotation   # type: ignore[assignment]
+    return model
 
 
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
