@@ -9,6 +9,12 @@ Measures, on one 16-beam frame (VLP-16 at 0.2 deg azimuth step, 320 x 240 RGB-D)
   cost_update        a cost-only update (k_nav changed): the planner stage alone
 plus the median of each stage of the cold VG-Nav frame, and the accuracy readout: with noise variance 0.01 and
 M = 400, the mean |predicted range - measured range| over the G-SGP's training points.
+
+Every report records the conditions it ran under (load average, usable cores, torch threads, OpenMP wait policy).
+`loaded=True` measures everything a second time with one busy process spinning beside the benchmark (a user's
+browser or simulator) and reports each loaded median and its ratio to the quiet one of the same run. `gpflow=PYTHON`
+times GPflow's SGPR (the reference engine) on the same scan, inducing points and prediction points, in that
+interpreter (benchmarks/gpflow_sgpr.py), and reports the speed-up and how far its predictions are from ours.
 """
 
 from __future__ import annotations
@@ -17,17 +23,28 @@ import argparse
 import json
 import platform
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
 from core.config import Config, with_changes
+from core.errors import VGNavError
 from core.frame import Frame
+from core.grids import grid_axes, grid_points
 from core.pipeline import Pipeline
 from core.sgp import SGPR
+from core.threads import conditions, resolve_threads
+
+MEASURES = ("g_sgp_fit_predict", "vg_frame", "g_frame", "cost_update")
+GPFLOW_SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "gpflow_sgpr.py"
 
 
 def _median_ms(samples: list[float]) -> float:
@@ -98,34 +115,110 @@ def default_frame() -> Frame:
     return make_frame()
 
 
-def run(*, repeats: int = 20, threads: int = 2, device: str = "cpu", dtype: str = "float32",
-        frame: Frame | None = None) -> dict[str, Any]:
-    """The whole benchmark as one dict: timings (ms medians), accuracy, and the machine it ran on."""
+@contextmanager
+def busy_neighbour() -> Iterator[subprocess.Popen]:
+    """One other process spinning on a core for the duration of the block (what a browser or a sim does)."""
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield proc
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def _g_scan(frame: Frame, config: Config) -> tuple[SGPR, dict[str, np.ndarray]]:
+    """Our fitted G-SGP of the frame and the scan it was fitted on, with its inducing and prediction points."""
+    geo, engine = config.geometry, config.engine
+    occ = Pipeline(config).run(frame).occupancy
+    gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing, device=engine.device,
+                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter).fit(occ.inputs, occ.occupancy)
+    xs = np.concatenate([grid_points(*grid_axes(g)) for g in (geo.surface_grid, geo.threshold_grid, geo.lnp_grid)])
+    k = geo.kernel
+    return gp, {"X": occ.inputs, "y": occ.occupancy, "Z": np.asarray(gp.inducing_points), "Xs": xs,
+                "lengthscales": np.array([k.lengthscale_azimuth_rad, k.lengthscale_elevation_rad]),
+                "variance": k.variance, "alpha": k.alpha, "white": k.white_variance, "noise": k.noise_variance}
+
+
+def gpflow_compare(python: str, frame: Frame, config: Config, *, repeats: int = 10) -> dict[str, Any]:
+    """GPflow SGPR build + predict_f (ms median) on our scan in `python`, and its largest differences from ours."""
+    gp, scan = _g_scan(frame, config)
+    mean, var = gp.predict(scan["Xs"])
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "scan.npz"
+        np.savez(path, **scan)
+        try:
+            out = subprocess.run([python, str(GPFLOW_SCRIPT), str(path), "--repeats", str(repeats),
+                                  "--dtype", config.engine.dtype], capture_output=True, text=True, timeout=1800)
+        except OSError as exc:
+            raise VGNavError(f"--gpflow {python}: cannot run it ({exc.strerror}); "
+                             f"bash scripts/install_gpflow.sh makes .venv-gpflow/bin/python") from None
+    if out.returncode != 0:
+        last = (out.stderr.strip().splitlines() or ["no output"])[-1]
+        raise VGNavError(f"--gpflow {python}: GPflow run failed: {last}")
+    got = json.loads(out.stdout)
+    return {"gpflow_sgpr_ms": got["gpflow_sgpr_ms"], "gpflow": got["gpflow"], "tensorflow": got["tensorflow"],
+            "n": got["n"], "m": got["m"], "s": got["s"],
+            "max_abs_mean_diff_m": float(np.max(np.abs(np.asarray(got["mean"]) - mean))),
+            "max_abs_var_diff": float(np.max(np.abs(np.asarray(got["var"]) - var)))}
+
+
+def run(*, repeats: int = 20, threads: int = 0, device: str = "cpu", dtype: str = "float32",
+        frame: Frame | None = None, loaded: bool = False, gpflow: str | None = None) -> dict[str, Any]:
+    """The whole benchmark as one dict: timings (ms medians), accuracy, conditions, and the machine it ran on.
+
+    threads 0: the cores this process may use. `loaded`: also every measure beside one busy process, with the
+    loaded / quiet ratios. `gpflow`: a Python with GPflow, to time the reference engine on the same scan."""
+    threads = resolve_threads(threads)
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
     frame = frame if frame is not None else default_frame()
     config = with_changes(Config(), {"engine.device": device, "engine.dtype": dtype, "engine.threads": threads})
+    quiet_conditions = conditions()
     timings = bench_frame(frame, config, repeats=repeats)
-    return {**timings, "accuracy": accuracy(frame, config),
-            "machine": {"cpu": platform.processor() or platform.machine(), "threads": threads, "device": device,
-                        "dtype": dtype, "torch": torch.__version__, "frame": frame.source or "synthetic"}}
+    report = {**timings, "accuracy": accuracy(frame, config), "conditions": quiet_conditions,
+              "machine": {"cpu": platform.processor() or platform.machine(), "threads": threads, "device": device,
+                          "dtype": dtype, "torch": torch.__version__, "frame": frame.source or "synthetic"}}
+    if loaded:
+        with busy_neighbour():
+            report["loaded_conditions"] = conditions()
+            busy = bench_frame(frame, config, repeats=repeats)
+        report["loaded"] = {k: busy[k] for k in MEASURES}
+        report["loaded_ratio"] = {k: busy[k] / timings[k] for k in MEASURES}
+    if gpflow:
+        report["gpflow"] = cmp = gpflow_compare(gpflow, frame, config, repeats=max(3, repeats // 2))
+        cmp["speedup"] = cmp["gpflow_sgpr_ms"] / timings["g_sgp_fit_predict"]
+    return report
 
 
 def format_report(report: dict[str, Any]) -> str:
     """Human-readable table of a run() report."""
+    cond = report["conditions"]
     lines = [f"engine benchmark ({report['machine']['device']}, {report['machine']['dtype']}, "
              f"{report['machine']['threads']} threads, torch {report['machine']['torch']}, "
              f"frame: {report['machine']['frame']}; n_G = {report['n_g']}, n_visual = {report['n_visual']})",
-             f"  {'measure':<24}{'median ms':>10}   target"]
-    targets = {"g_sgp_fit_predict": "<= 15", "vg_frame": "<= 40", "cost_update": "<= 2"}
-    for key in ("g_sgp_fit_predict", "vg_frame", "g_frame", "cost_update"):
-        lines.append(f"  {key:<24}{report[key]:>10.2f}   {targets.get(key, '')}")
+             f"  conditions: load average {cond['load_average']}, usable cores {cond['usable_cores']} of "
+             f"{cond['cpu_count']}, OpenMP wait policy {cond['omp_wait_policy']}",
+             f"  {'measure':<24}{'median ms':>10}" + (f"{'loaded ms':>11}{'ratio':>7}" if "loaded" in report else "")
+             + "   target"]
+    targets = {"g_sgp_fit_predict": "<= 10", "vg_frame": "<= 30", "cost_update": "<= 2"}
+    for key in MEASURES:
+        busy = f"{report['loaded'][key]:>11.2f}{report['loaded_ratio'][key]:>7.2f}" if "loaded" in report else ""
+        lines.append(f"  {key:<24}{report[key]:>10.2f}{busy}   {targets.get(key, '')}")
+    if "loaded" in report:
+        lines.append(f"  loaded: one busy process beside the benchmark (load average then "
+                     f"{report['loaded_conditions']['load_average']}); target: every ratio <= 2.5")
     lines.append("  stages of a cold VG-Nav frame (G and visual chains side by side):")
     for name, ms in report["stages"].items():
         lines.append(f"    {name:<22}{ms:>10.2f}")
     acc = report["accuracy"]
     lines.append(f"  accuracy (noise 0.01, M = {acc['num_inducing']}, n = {acc['n']}): mean |range error| = "
                  f"{acc['mean_abs_range_error_m']:.3f} m (paper: 0.12 m), p95 = {acc['p95_abs_range_error_m']:.3f} m")
+    if "gpflow" in report:
+        g = report["gpflow"]
+        lines.append(f"  GPflow {g['gpflow']} SGPR (TensorFlow {g['tensorflow']}) on the same scan (n = {g['n']}, "
+                     f"M = {g['m']}, {g['s']} predictions): {g['gpflow_sgpr_ms']:.1f} ms -> ours is "
+                     f"{g['speedup']:.1f}x faster (target >= 20); max |mean diff| {g['max_abs_mean_diff_m']:.2e} m, "
+                     f"max |var diff| {g['max_abs_var_diff']:.2e}")
     return "\n".join(lines)
 
 
@@ -140,11 +233,19 @@ def main(argv: list[str] | None = None) -> int:
 
 def execute(args: argparse.Namespace) -> int:
     """Run the benchmark from parsed arguments and print the report."""
-    report = run(repeats=args.repeats, threads=args.threads, device=args.device, dtype=args.dtype)
+    report = run(repeats=args.repeats, threads=args.threads, device=args.device, dtype=args.dtype,
+                 loaded=args.loaded, gpflow=args.gpflow)
     if args.json:
-        flat = {k: v for k, v in report.items() if isinstance(v, float)}
+        flat: dict[str, Any] = {k: v for k, v in report.items() if isinstance(v, float)}
         flat.update({f"stage.{k}": v for k, v in report["stages"].items()})
         flat["accuracy_mean_abs_range_error_m"] = report["accuracy"]["mean_abs_range_error_m"]
+        for part in ("loaded", "loaded_ratio"):
+            flat.update({f"{part}.{k}": v for k, v in report.get(part, {}).items()})
+        if "gpflow" in report:
+            flat.update({f"gpflow.{k}": v for k, v in report["gpflow"].items()})
+        flat["conditions"] = report["conditions"]
+        if "loaded_conditions" in report:
+            flat["loaded_conditions"] = report["loaded_conditions"]
         print(json.dumps(flat))
     else:
         print(format_report(report))

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+# isort: off
+import app  # noqa: F401  (before torch loads: OpenMP threads then wait passively, as in `vgnav`; core/threads.py)
 import pytest
 import torch
+# isort: on
 
 from core.synthetic import Scene, make_frame
 

@@ -18,10 +18,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The benchmark's options (shared by `vgnav bench` and benchmarks/bench_engine.py)."""
     parser.add_argument("--repeats", type=int, default=20, help="timed repetitions after 3 warm-up runs")
-    parser.add_argument("--threads", type=int, default=2, help="torch CPU threads (default 2)")
+    parser.add_argument("--threads", type=int, default=0,
+                        help="torch CPU threads (default 0: the cores this process may use)")
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda")
     parser.add_argument("--dtype", default="float32", choices=("float32", "float64"), help="float type")
-    parser.add_argument("--json", action="store_true", help="print one JSON object {measure: median_ms, ...}")
+    parser.add_argument("--loaded", action="store_true",
+                        help="measure again with one busy process beside the benchmark and print loaded / quiet "
+                             "ratios (a user's machine is never idle)")
+    parser.add_argument("--gpflow", metavar="PYTHON",
+                        help="a Python with GPflow (bash scripts/install_gpflow.sh: .venv-gpflow/bin/python): time "
+                             "GPflow's SGPR, the reference engine, on the same scan and report the speed-up")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object {measure: median_ms, ..., conditions: {...}}")
 
 
 def run(args: argparse.Namespace) -> int:
