@@ -19,6 +19,8 @@ import yaml
 
 import app.cli as cli
 from app.commands import export_cmd
+from app.session import Session
+from app.state_dir import CONFIG_FILE, default_state_dir
 from core.config import Config, load_config, save_config, with_changes
 from core.export import DEFAULT_NODE, FORMATS, export_config
 
@@ -26,9 +28,10 @@ Run = Callable[..., tuple[int, str, str]]
 
 
 @pytest.fixture
-def vgnav(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> Run:
-    """`vgnav ARGS...` through the real dispatcher -> (status, stdout, stderr)."""
+def vgnav(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> Run:
+    """`vgnav ARGS...` through the real dispatcher -> (status, stdout, stderr); the default state dir is empty."""
     monkeypatch.setattr(cli, "COMMANDS", ("export", "import"))
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "xdg-state"))
 
     def run(*argv: str) -> tuple[int, str, str]:
         status = cli.main([str(a) for a in argv])
@@ -43,7 +46,8 @@ def test_cli_choices_match_core_export() -> None:
 
 def test_export_to_stdout_and_file(vgnav: Run, tmp_path: Path) -> None:
     status, out, err = vgnav("export", "--format", "ros1")
-    assert (status, err) == (0, "") and out == export_config(Config(), "ros1").text
+    assert status == 0 and out == export_config(Config(), "ros1").text
+    assert err == f"vgnav export: exported the reference defaults (no saved config in {default_state_dir()})\n"
     config = with_changes(Config(), {"planner.k_nav": 0.8})
     save_config(config, tmp_path / "c.yaml")
     status, out, err = vgnav("export", "--config", tmp_path / "c.yaml", "--format", "ros2", "--node", "robot1",
@@ -72,6 +76,33 @@ def test_import_partial_file_onto_a_base(vgnav: Run, tmp_path: Path) -> None:
     assert "#   k_dst (planner.k_dst)" in header and "#   k_nav (planner.k_nav)" not in header
 
 
+def test_export_and_import_act_on_the_workbench_saved_config(vgnav: Run, tmp_path: Path, frame) -> None:
+    state = tmp_path / "state"
+    session = Session([frame], state_dir=state)
+    session.update({"planner.k_nav": 0.77})
+    session.close()                                               # the server stopped
+    status, out, err = vgnav("export", "--state-dir", state, "--format", "ros1")
+    assert status == 0 and yaml.safe_load(out)["k_nav"] == 0.77
+    assert err == f"vgnav export: exported the workbench's saved config {state / CONFIG_FILE}\n"
+    status, out, err = vgnav("export", "--state-dir", state, "--defaults", "--format", "ros1")
+    assert yaml.safe_load(out)["k_nav"] == 0.5 and "exported the reference defaults (--defaults)" in err
+    (tmp_path / "robot.yaml").write_text("KP: 0.3\n")
+    status, out, err = vgnav("import", tmp_path / "robot.yaml", "--state-dir", state, "-o", tmp_path / "ours.yaml")
+    assert status == 0 and f"kept from the workbench's saved config {state / CONFIG_FILE}" in err
+    assert load_config(tmp_path / "ours.yaml") == with_changes(Config(), {"planner.k_nav": 0.77, "motion.k_a": 0.3})
+    save_config(with_changes(Config(), {"planner.k_dst": 0.4}), default_state_dir() / CONFIG_FILE)
+    status, out, err = vgnav("export", "--format", "ros1")                   # no --state-dir: serve's default
+    assert yaml.safe_load(out)["k_dst"] == 0.4 and str(default_state_dir() / CONFIG_FILE) in err
+
+
+def test_export_names_a_bad_saved_value_and_keeps_the_rest(vgnav: Run, tmp_path: Path) -> None:
+    (tmp_path / CONFIG_FILE).write_text("planner: {k_nav: 0.77, k_dst: 50.0}\n")
+    status, out, err = vgnav("export", "--state-dir", tmp_path, "--format", "ros1")
+    assert status == 0 and yaml.safe_load(out)["k_nav"] == 0.77 and yaml.safe_load(out)["k_dst"] == 0.99
+    assert err.startswith(f"vgnav export: warning: {tmp_path / CONFIG_FILE}: planner.k_dst = 50.0: ")
+    assert (tmp_path / CONFIG_FILE).read_text() == "planner: {k_nav: 0.77, k_dst: 50.0}\n"   # export writes nothing
+
+
 def test_import_dump_to_stdout(vgnav: Run, tmp_path: Path) -> None:
     (tmp_path / "dump").write_text("!!python/object/new:dynamic_reconfigure.encoding.Config\n"
                                    "dictitems: {min_threshold_red: 10.0, threshold_red: 0.0}\nstate: []\n")
@@ -87,6 +118,8 @@ def test_import_dump_to_stdout(vgnav: Run, tmp_path: Path) -> None:
     ("export", "--config", "{tmp}/robot.yaml", "--format", "ros1", "-o", "{tmp}/ours.yaml"),
     ("export", "--format", "ros1", "-o", "{tmp}/ours.yaml/inside"),
     ("export", "--format", "ros2", "--node", "no spaces", "-o", "{tmp}/ours.yaml"),
+    ("export", "--state-dir", "{tmp}/mistyped", "--format", "ros1", "-o", "{tmp}/ours.yaml"),
+    ("import", "{tmp}/robot.yaml", "--state-dir", "{tmp}/mistyped", "-o", "{tmp}/ours.yaml"),
 ])
 def test_user_errors_exit_2_with_one_line_and_keep_the_old_file(vgnav: Run, tmp_path: Path,
                                                                   argv: tuple[str, ...]) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 # Kept literal so that `vgnav --help` imports no engine code; tests check them against core.export.
 FORMATS = ("ros1", "ros2", "reconfigure", "config")
@@ -17,14 +18,52 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `export` command."""
     parser = subparsers.add_parser(
         "export", help="write the config as a robot parameter file",
-        description="Write a config as a robot parameter file (stdout unless -o). Parameters the target has no "
-                    "key for are listed in the file's header comment.")
-    parser.add_argument("--config", metavar="CONFIG", help="our config YAML to export (default: reference defaults)")
+        description="Write a config as a robot parameter file (stdout unless -o): --config FILE, else the "
+                    "workbench's saved config in the state directory, else the reference defaults; stderr says "
+                    "which. Parameters the target has no key for are listed in the file's header comment.")
+    add_config_options(parser, "our config YAML to export")
     parser.add_argument("--format", required=True, choices=FORMATS, help=FORMAT_HELP)
     parser.add_argument("--node", default=DEFAULT_NODE, metavar="NAME",
                         help=f"ROS 2 node name for --format ros2 (default: {DEFAULT_NODE})")
     parser.add_argument("-o", "--output", metavar="FILE", help="write FILE atomically instead of stdout")
     parser.set_defaults(func=run)
+
+
+def add_config_options(parser: argparse.ArgumentParser, what: str) -> None:
+    """Add --config, --defaults and --state-dir: which config a command acts on (see `chosen_config`)."""
+    from app.commands.serve_cmd import STATE_DIR_HELP
+
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--config", metavar="CONFIG",
+                       help=f"{what} (default: the workbench's saved config in the state directory, when it has one)")
+    group.add_argument("--defaults", action="store_true", help="use the reference defaults, not the saved config")
+    parser.add_argument("--state-dir", metavar="STATE_DIR", help=STATE_DIR_HELP)
+
+
+def chosen_config(args: argparse.Namespace):
+    """(config, what it is) for --config / --defaults / the saved config in --state-dir / the reference defaults.
+
+    An invalid value in the saved config takes its default and is named on stderr, as `vgnav serve` does; an
+    explicit --state-dir without a saved config is an error, so that a mistyped folder never exports defaults."""
+    from app.state_dir import CONFIG_FILE, default_state_dir
+    from core.config import Config, load_config, salvage_config
+    from core.errors import ConfigError
+
+    if args.config:
+        return load_config(args.config), args.config
+    if args.defaults:
+        return Config(), "the reference defaults (--defaults)"
+    state_dir = Path(args.state_dir) if args.state_dir else default_state_dir()
+    saved = state_dir / CONFIG_FILE
+    if not saved.exists():
+        if args.state_dir:
+            raise ConfigError(f"{saved}: no saved config in this state directory (pass --defaults for the "
+                              "reference values)")
+        return Config(), f"the reference defaults (no saved config in {state_dir})"
+    config, problems = salvage_config(saved)
+    for problem in problems:
+        print(f"vgnav {args.command}: warning: {problem}", file=sys.stderr)
+    return config, f"the workbench's saved config {saved}"
 
 
 def write_output(path: str | None, text: str) -> None:
@@ -44,14 +83,14 @@ def write_output(path: str | None, text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Export; notes on lossy conversions and the summary go to stderr."""
-    from core.config import Config, load_config
     from core.export import export_config
 
-    config = load_config(args.config) if args.config else Config()
+    config, name = chosen_config(args)
     exported = export_config(config, args.format, node=args.node)
     for note in exported.notes:
         print(f"vgnav export: warning: {note}", file=sys.stderr)
     write_output(args.output, exported.text)
+    print(f"vgnav export: exported {name}", file=sys.stderr)
     if args.output:
         print(f"vgnav export: wrote {args.output} ({args.format}: {len(exported.keys)} parameters; "
               f"{len(exported.not_carried)} without a key, listed in its header)", file=sys.stderr)

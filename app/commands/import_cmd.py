@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.commands.export_cmd import FORMATS, write_output
+from app.commands.export_cmd import FORMATS, add_config_options, chosen_config, write_output
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -13,13 +13,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "import", help="turn a robot parameter file into our config YAML",
         description="Read a robot parameter file onto a base config and write our config YAML (stdout unless -o). "
-                    "The whole file is validated first: unknown keys, wrong types and out-of-range values are "
-                    "errors and nothing is applied.")
+                    "The base, for what the file does not set: --config CONFIG, else the workbench's saved config in "
+                    "the state directory, else the reference defaults; stderr says which. The whole file is "
+                    "validated first: unknown keys, wrong types and out-of-range values are errors and nothing is "
+                    "applied.")
     parser.add_argument("file", metavar="FILE", help="vg_nav.yaml-style file, ROS 2 parameters file, "
                                                      "dynparam dump, or our config YAML")
     parser.add_argument("--format", choices=FORMATS, default=None, help="the file's format (default: detected)")
-    parser.add_argument("--config", metavar="BASE",
-                        help="base config for the parameters the file does not set (default: reference defaults)")
+    add_config_options(parser, "base config for the parameters the file does not set")
     parser.add_argument("--node", metavar="NAME", default=None,
                         help="ROS 2 file: the node whose ros__parameters to read (default: its only node)")
     parser.add_argument("-o", "--output", metavar="CONFIG", help="write CONFIG atomically instead of stdout")
@@ -28,11 +29,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Import; a summary of what the file set and did not set goes to stderr."""
-    from core.config import Config, load_config
     from core.export import export_config, import_file
 
-    base = load_config(args.config) if args.config else Config()
-    base_name = args.config or "the reference defaults"
+    base, base_name = chosen_config(args)
     imported = import_file(args.file, fmt=args.format, base=base, node=args.node)
     robot = imported.format != "config"
     missing = [f"{key} ({path})" for key, path in imported.missing.items()] if robot else []
