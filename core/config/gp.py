@@ -8,25 +8,30 @@ from ._fields import Section, param
 
 
 class KernelParams(Section):
-    """Rational-quadratic kernel k = s2 (1 + r2 / (2 alpha))^-alpha plus a white term, Gaussian noise."""
+    """Rational-quadratic kernel k = s2 (1 + r2 / (2 alpha))^-alpha plus a white term, Gaussian noise.
+
+    The ranges are closed and the engine is tested at each bound (tests/test_sgp_bounds.py). The floors replace
+    open bounds at 0, which admitted values no float type can run (a lengthscale of 1e-300 rad); 1e-6 is
+    GPflow's lower bound on a Gaussian likelihood's variance.
+    """
 
     lengthscale_azimuth_rad: float = param(
-        0.09, gt=0.0, le=3.0, step=0.005, unit="rad",
+        0.09, ge=1e-3, le=3.0, step=0.005, unit="rad",
         help="RQ kernel lengthscale along azimuth a: how far (rad) one point's value spreads sideways.")
     lengthscale_elevation_rad: float = param(
-        0.11, gt=0.0, le=3.0, step=0.005, unit="rad",
+        0.11, ge=1e-3, le=3.0, step=0.005, unit="rad",
         help="RQ kernel lengthscale along elevation b: how far (rad) one point's value spreads up and down.")
     variance: float = param(
-        0.7, gt=0.0, le=1e5, step=0.05, unit="",
+        0.7, ge=1e-6, le=1e5, step=0.05, unit="",
         help="RQ kernel signal variance s2 (prior variance of the latent surface, in squared output units).")
     alpha: float = param(
-        10.0, gt=0.0, le=1e3, step=0.5, unit="",
+        10.0, ge=1e-6, le=1e3, step=0.5, unit="",
         help="RQ kernel relative weighting alpha: small mixes many lengthscales, large tends to the RBF kernel.")
     white_variance: float = param(
         0.005, ge=0.0, le=1e3, step=0.001, unit="",
         help="White-noise kernel term added to the RQ kernel (the reference's 0.005); it is part of f's variance.")
     noise_variance: float = param(
-        1.0, gt=0.0, le=1e5, step=0.05, unit="",
+        1.0, ge=1e-6, le=1e5, step=0.05, unit="",
         help="Gaussian likelihood variance sigma_n^2 (GPflow's SGPR default 1.0, which the reference keeps).")
 
 

@@ -7,8 +7,14 @@ Inputs are scaled by 1 / (l sqrt(2 alpha)), so that 1 + r2 / (2 alpha) = 1 + |u 
 
 where:
     u, v    scaled inputs minus the block's centre (centring keeps the expansion's rounding small)
-    s2      folded into t as s2^(-1/alpha) on the v side, so K = t'^-alpha needs no extra pass
+    s2      folded into t as s2^(-1/alpha) on the v side, so K = t'^-alpha needs no extra pass; where that
+            factor leaves float range (|log s2| / alpha > FOLD_LOG_MAX: small alpha, s2 far from 1) the
+            block is multiplied by s2 after the power instead
     alpha   integer alpha (the reference's 10) uses square-and-multiply, otherwise pow
+
+Rounding: the expansion loses about eps (1 + |u|^2 + |v|^2) of t, which can exceed 1 where the scaled inputs
+are large (small alpha or lengthscales: no truncation, one centre for all); t >= 1 is then restored by a floor,
+so K stays in (0, s2] and its relative error stays near alpha eps |u|^2 = eps |x / l|^2 / 2, whatever alpha.
 
 Locality: rows and inducing points are sorted along one input dimension (the one spanning most lengthscales,
 azimuth for a scan). A block's window holds the inducing points within `reach` of the block along that
@@ -31,6 +37,9 @@ from .kernel import RQKernel
 TINY_FLOAT32 = 1e-18
 """float32 kernel values below this are flushed to 0: their products would be subnormal, which slows GEMMs on
 threads where torch.set_flush_denormal did not reach (BLAS worker threads)."""
+
+FOLD_LOG_MAX = 16.0
+"""Largest |log s2| / alpha folded into t (a factor up to e^16 ~ 1e7, safe in float32 with t up to ~1e30)."""
 
 BLOCK_ELEMENTS = 1 << 18
 """Largest kernel block (elements): 1 MiB in float32, so a block and its scratch stay in L2."""
@@ -59,7 +68,9 @@ class CrossCovariance:
         self.v = v[self.order].contiguous()  # [M, D], sorted along `axis`
         self.keys = self.v[:, self.axis].contiguous()  # [M]
         self.reach = kernel.cutoff(tol) / math.sqrt(2.0 * kernel.alpha)  # scaled units
-        self.fold = kernel.variance ** (-1.0 / kernel.alpha)  # s2^(-1/alpha)
+        folds = abs(math.log(kernel.variance)) / kernel.alpha <= FOLD_LOG_MAX
+        self.fold = kernel.variance ** (-1.0 / kernel.alpha) if folds else 1.0  # s2^(-1/alpha), or 1
+        self.post = 1.0 if folds else kernel.variance  # s2 applied after the power where not folded
         self.power = int(kernel.alpha) if kernel.alpha == int(kernel.alpha) and kernel.alpha <= 64 else None
         self.tiny = TINY_FLOAT32 if z.dtype == torch.float32 else 0.0
         self.max_rows = max(64, block_elements // max(1, len(v)))
@@ -76,6 +87,8 @@ class CrossCovariance:
         v = self.v.to(self.acc_dtype)
         v = v - (v.max(0).values + v.min(0).values) / 2  # centred
         t = torch.mm(_augment_left(v), (_augment_right(v) * self.fold).T)  # [M, M]
+        if _needs_floor(v.abs().max(0).values, t.dtype):
+            t.clamp_min_(self.fold)
         return self._power(t, torch.empty_like(t))
 
     def stats(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
@@ -163,7 +176,8 @@ class CrossCovariance:
         left = _augment_left(u - centre[block_of_row])  # [N, D + 2]
         right = _augment_right(self.v[None, :, :] - centre[:, None, :]) * self.fold  # [B, M, D + 2]
         rows = torch.stack([starts, ends, lo, hi, flush.to(starts.dtype)], 1).tolist()
-        return _Plan([(slice(a, e), slice(i, j), bool(f)) for a, e, i, j, f in rows], left, right)
+        return _Plan([(slice(a, e), slice(i, j), bool(f)) for a, e, i, j, f in rows], left, right,
+                     _needs_floor(extent, u.dtype))
 
     def _blocks(self, u: Tensor, dtype: torch.dtype | None = None) -> Iterator[Block]:
         """Yield (rows, window, kernel values [c, m_w] as `dtype`) per block; the tensor is reused by the next."""
@@ -177,6 +191,8 @@ class CrossCovariance:
             shape = (rows.stop - rows.start, cols.stop - cols.start)
             t, scratch = (buffer[: shape[0] * shape[1]].view(shape) for buffer in buffers)
             torch.mm(plan.left[rows], plan.right[b, cols].T, out=t)  # t' = t s2^(-1/alpha)
+            if plan.floor:
+                t.clamp_min_(self.fold)
             kb = self._power(t, scratch)
             if flush:
                 torch.threshold_(kb, self.tiny, 0.0)
@@ -184,9 +200,8 @@ class CrossCovariance:
 
     def _power(self, t: Tensor, scratch: Tensor) -> Tensor:
         """t'^-alpha (= s2 t^-alpha) in t or in scratch; returns the one holding it."""
-        if self.power is None:
-            return t.pow_(-self.kernel.alpha)
-        return _integer_power(t, self.power, scratch).reciprocal_()
+        k = t.pow_(-self.kernel.alpha) if self.power is None else _integer_power(t, self.power, scratch).reciprocal_()
+        return k if self.post == 1.0 else k.mul_(self.post)
 
 
 @dataclass(frozen=True)
@@ -194,6 +209,12 @@ class _Plan:
     blocks: list[tuple[slice, slice, bool]]  # (rows, inducing window, flush tiny values) per block
     left: Tensor    # [N, D + 2]     [u, 1, 1 + |u|^2], u centred on its block's centre
     right: Tensor   # [B, M, D + 2]  s2^(-1/alpha) [-2 v, |v|^2, 1], v centred on each block's centre
+    floor: bool     # rounding may take t below 1: clamp it
+
+
+def _needs_floor(extent: Tensor, dtype: torch.dtype) -> bool:
+    """Whether the expansion's rounding, eps (1 + 4 |extent|^2), can reach 1/4 of t (>= 1) for centred inputs."""
+    return float(torch.finfo(dtype).eps * (1.0 + 4.0 * (extent * extent).sum())) > 0.25
 
 
 def _augment_left(u: Tensor) -> Tensor:
