@@ -6,8 +6,12 @@ import argparse
 import sys
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from app.state_dir import default_state_dir
+
+if TYPE_CHECKING:
+    from app.session import Session
 
 STATE_DIR_HELP = (f"the workbench's state directory: its autosaved config and frame, one server at a time "
                   f"(default {default_state_dir()})")
@@ -78,35 +82,41 @@ def run(args: argparse.Namespace) -> int:
     """Serve until interrupted; prints the URL with the port really bound."""
     import torch
 
-    from app.server import start_server
-
     torch.set_flush_denormal(True)
     session, state_dir = build_session(args)
+    try:
+        _serve(args, session, state_dir)
+    finally:
+        session.close()            # also when the server cannot start: the state dir is free again at once
+    return 0
+
+
+def _serve(args: argparse.Namespace, session: Session, state_dir: Path) -> None:
+    from app.server import start_server
+
     data_dir = Path(args.data_dir) if args.data_dir else state_dir / "data"
     handle = start_server(session, host=args.host, port=args.port, token=args.token, data_dir=data_dir,
                           state_dir=state_dir, strict_port=args.strict_port)
-    if args.port not in (0, handle.port):
-        print(f"vgnav serve: port {args.port} is busy: serving on {handle.port} (--strict-port fails instead)",
-              file=sys.stderr, flush=True)
-    if session.state_lock is not None:
-        session.state_lock.record(url=handle.url.split("?")[0])
-    if args.sim:
-        from app.livesim import attach_live_sim
-
-        attach_live_sim(handle.scene.workbench, args.sim)
-    base = handle.url.split("?")[0]
-    # On loopback the browser talks to viser directly (lowest latency); exposed, only through the token proxy.
-    scene_url = f"http://127.0.0.1:{handle.scene_port}" if handle.token is None else \
-        f"{base}scene/?token={handle.token}"
-    print(f"VG-Nav Workbench: {scene_url}  (source: {session.source_name}; state: {state_dir})", flush=True)
-    print(f"  dashboard and REST API: {handle.url}  (API docs: {base}docs)", flush=True)
-    if handle.token:
-        print(f"  exposed on {args.host}: every request needs the token (open a URL above once, or send "
-              f"'Authorization: Bearer {handle.token}')", file=sys.stderr, flush=True)
     try:
+        if args.port not in (0, handle.port):
+            print(f"vgnav serve: port {args.port} is busy: serving on {handle.port} (--strict-port fails instead)",
+                  file=sys.stderr, flush=True)
+        if session.state_lock is not None:
+            session.state_lock.record(url=handle.url.split("?")[0])
+        if args.sim:
+            from app.livesim import attach_live_sim
+
+            attach_live_sim(handle.scene.workbench, args.sim)
+        base = handle.url.split("?")[0]
+        # On loopback the browser talks to viser directly (lowest latency); exposed, only through the token proxy.
+        scene_url = f"http://127.0.0.1:{handle.scene_port}" if handle.token is None else \
+            f"{base}scene/?token={handle.token}"
+        print(f"VG-Nav Workbench: {scene_url}  (source: {session.source_name}; state: {state_dir})", flush=True)
+        print(f"  dashboard and REST API: {handle.url}  (API docs: {base}docs)", flush=True)
+        if handle.token:
+            print(f"  exposed on {args.host}: every request needs the token (open a URL above once, or send "
+                  f"'Authorization: Bearer {handle.token}')", file=sys.stderr, flush=True)
         threading.Event().wait()
     finally:
         handle.stop()
-        session.close()
         print("vgnav serve: stopped", file=sys.stderr)
-    return 0
