@@ -6,7 +6,8 @@ absolute paths and symlinks leading out are refused (app/api_upload.py checks th
 
 from __future__ import annotations
 
-import shutil
+import os
+import stat
 from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -72,6 +73,7 @@ class DataEntry(BaseModel):
     name: str
     folder: bool
     bytes: int
+    openable: bool = Field(True, description="false for a symlink that leads out of the data folder or nowhere")
 
 
 def _frames(api: Api) -> FramesOut:
@@ -83,22 +85,55 @@ def _frames(api: Api) -> FramesOut:
                      frames=[FrameOut(index=i, stamp=None if s is None else float(s)) for i, s in enumerate(stamps)])
 
 
-def _open(api: Api, path: Path, name: str, frame_index: int = 0, *, field: str = "path") -> SourceOut:
+def _check(api: Api, path: Path, name: str, *, field: str = "path", folder: Path | None = None) -> Source:
+    """`path` opened and its first frame decoded; 422 naming `name` when it is no source with frames. Messages
+    show `folder` (default: the data folder) as "data"."""
+    source: Source | None = None
     try:
         source = open_source(path, config=api.session.config, progress=False)
-        if len(source):
-            source[0]                  # decodes the first frame: an unreadable file is refused here
+        if not len(source):
+            raise SourceError("no frames (nothing the workbench can run)", path=str(path))
+        source[0]                      # decodes the first frame: an unreadable file is refused here
     except SourceError as exc:
-        why = str(exc).replace(str(api.data_dir.resolve()), "data").replace(str(api.data_dir), "data")
+        if source is not None:
+            source.close()
+        why = str(exc)
+        for shown in (folder, api.data_dir.resolve(), api.data_dir):
+            why = why.replace(str(shown), "data") if shown is not None else why
         raise ApiError(422, f"{field} {name!r}: {why}", [FieldError(field=field, message=why)]) from None
-    generation = api.session.set_source(source, name=name, frame_index=min(frame_index, max(len(source) - 1, 0)))
+    return source
+
+
+def _open(api: Api, path: Path, name: str, frame_index: int = 0, *, field: str = "path") -> SourceOut:
+    source = _check(api, path, name, field=field)
+    generation = api.session.set_source(source, name=name, frame_index=min(frame_index, len(source) - 1))
     return SourceOut(path=name, frames=len(source), generation=generation)
 
 
 def _size(path: Path) -> int:
-    if path.is_file():
+    """Bytes of the regular files at or under `path`, following no link (what cannot be read counts 0)."""
+    if not path.is_dir():
         return path.stat().st_size
-    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+    total = 0
+    for folder, _, names in os.walk(path):            # does not descend into linked folders
+        for name in names:
+            try:
+                info = os.lstat(os.path.join(folder, name))
+            except OSError:
+                continue
+            total += info.st_size if stat.S_ISREG(info.st_mode) else 0
+    return total
+
+
+def _entry(root: Path, path: Path) -> DataEntry:
+    """One entry of the data folder; a link leading out of it, or nowhere, is listed as not openable."""
+    try:
+        target = path.resolve()
+        if target.is_relative_to(root) and target.exists():
+            return DataEntry(name=path.name, folder=target.is_dir(), bytes=_size(target))
+    except (OSError, RuntimeError):                   # a link loop, an entry the OS refuses
+        pass
+    return DataEntry(name=path.name, folder=False, bytes=0, openable=False)
 
 
 def add_routes(app: FastAPI, api: Api) -> None:
@@ -122,9 +157,8 @@ def add_routes(app: FastAPI, api: Api) -> None:
     @app.get("/api/data", response_model=list[DataEntry], tags=["frames"])
     def data() -> list[DataEntry]:
         """What the data folder holds (sources to open with POST /api/source)."""
-        root = api.data_dir
-        return [DataEntry(name=p.name, folder=p.is_dir(), bytes=_size(p)) for p in sorted(root.iterdir())
-                if not p.name.startswith(".")]
+        root = api.data_dir.resolve()
+        return [_entry(root, p) for p in sorted(root.iterdir()) if not p.name.startswith(".")]
 
     @app.post("/api/source", response_model=SourceOut, tags=["frames"])
     def open_path(body: SourceOpen) -> SourceOut:
@@ -154,6 +188,7 @@ def add_routes(app: FastAPI, api: Api) -> None:
         if not multipart and name is None:
             raise ApiError(400, "name: a raw upload needs ?name=FILE (or send multipart/form-data)")
         relpath: PurePosixPath | None = None if multipart else safe_relpath(name or "", field="name")
+        field = "name" if relpath else "file"
         staging = Staging(api.data_dir, api.upload_limit)
         try:
             declared = request.headers.get("content-length")
@@ -164,25 +199,19 @@ def add_routes(app: FastAPI, api: Api) -> None:
             else:
                 assert relpath is not None
                 await receive_raw(request.stream(), staging, relpath)
-            top = staging.commit()
+            top = staging.top
+            staging.check_free()
+            if open:                   # a file the workbench cannot read never reaches the data folder
+                checked = await run_in_threadpool(_check, api, staging.dir / top, str(top), field=field,
+                                                  folder=staging.dir)
+                checked.close()
+            staging.commit()
         finally:
             staging.discard()
-        final = api.data_dir / top
         result = SourceOut(path=str(top), frames=0, generation=api.session.generation, bytes=staging.total,
                            files=len(staging.files))
         if not open:
             return result
-        try:
-            opened = await run_in_threadpool(lambda: _open(api, final, str(top), field="name" if relpath else "file"))
-        except Exception:
-            await run_in_threadpool(_remove, final)       # a file the workbench cannot read is not kept
-            raise
+        opened = await run_in_threadpool(lambda: _open(api, api.data_dir / top, str(top), field=field))
         return opened.model_copy(update={"bytes": staging.total, "files": len(staging.files)})
-
-
-def _remove(path: Path) -> None:
-    if path.is_dir():
-        shutil.rmtree(path, ignore_errors=True)
-    else:
-        path.unlink(missing_ok=True)
 

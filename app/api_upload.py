@@ -4,8 +4,9 @@ A bag or file comes as a raw body (`?name=run.bag`) or as multipart file parts; 
 folder comes as multipart parts whose filenames carry the relative path (`seq/frame_000000.npz`, as a browser's
 folder picker sends them). Every name is checked before a byte is written: no absolute paths, no `..`, no
 backslashes, no hidden or control-character components. Bytes go to a private folder inside the data folder and
-are moved into place only when the whole upload arrived within the limit; a refused upload leaves nothing behind
-and never holds more than one chunk in memory.
+are moved into place only when the whole upload arrived within the limit (and, when it is to be opened, opened
+there first), under a name claimed atomically so that nothing existing is replaced; a refused upload leaves
+nothing behind and never holds more than one chunk in memory.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from python_multipart.multipart import MultipartParser, parse_options_header
 from .api_errors import ApiError, FieldError
 
 DEFAULT_UPLOAD_LIMIT = 2 << 30          # 2 GiB: a bag of a few minutes
-INCOMING = ".incoming"                  # private staging folder inside the data folder
+INCOMING = ".incoming-"                 # prefix of an upload's private staging folder inside the data folder
 _PART = re.compile(r"[\w\-+=@,()\[\] .]+")
 _MAX_DEPTH, _MAX_NAME = 16, 255
 _DISK_MARGIN = 64 << 20                 # keep this much free on the data folder's disk
@@ -68,7 +69,7 @@ class Staging:
 
     def __init__(self, data_dir: Path, limit: int) -> None:
         self.data_dir, self.limit = data_dir.resolve(), limit
-        self.dir = self.data_dir / INCOMING / secrets.token_hex(8)
+        self.dir = self.data_dir / (INCOMING + secrets.token_hex(8))
         self.dir.mkdir(parents=True)
         self.total = 0
         self.files: list[PurePosixPath] = []
@@ -103,20 +104,33 @@ class Staging:
         self.tops.add(relpath.parts[0])
         return target.open("xb")
 
-    def commit(self) -> PurePosixPath:
-        """Move the uploaded file or folder into the data folder; 409 when that name exists already."""
+    @property
+    def top(self) -> PurePosixPath:
+        """The uploaded file or folder, relative to the staging folder; 400 when the upload held no file part."""
         if not self.files:
             raise ApiError(400, "file: the upload holds no file part",
                            [FieldError(field="file", message="no file part")])
-        top = PurePosixPath(next(iter(self.tops)))
-        final = self.data_dir / top
-        if final.exists():
-            raise ApiError(409, f"{top} exists in the data folder already: upload under another name")
-        (self.dir / top).rename(final)
+        return PurePosixPath(next(iter(self.tops)))
+
+    def check_free(self) -> None:
+        """409 when the data folder holds the upload's name already (a file, a folder or a link, even dangling)."""
+        final = self.data_dir / self.top
+        if final.is_symlink() or final.exists():
+            raise ApiError(409, f"{self.top} exists in the data folder already: upload under another name")
+
+    def commit(self) -> PurePosixPath:
+        """Move the uploaded file or folder into the data folder, never over an existing entry (409)."""
+        top = self.top
+        staged, final = self.dir / top, self.data_dir / top
+        try:                                 # claim the name atomically (a dangling link counts as taken) ...
+            final.mkdir() if staged.is_dir() else final.touch(exist_ok=False)
+        except FileExistsError:
+            raise ApiError(409, f"{top} exists in the data folder already: upload under another name") from None
+        staged.replace(final)                # ... then move the upload over the placeholder just made
         return top
 
     def discard(self) -> None:
-        """Remove whatever the staging folder holds."""
+        """Remove the staging folder and whatever it still holds."""
         shutil.rmtree(self.dir, ignore_errors=True)
 
 

@@ -47,13 +47,13 @@ def assert_user_error(code: int, err: str, *needles: str, command: str = "frames
         assert needle in lines[0], (needle, lines[0])
 
 
-def refuse(monkeypatch: pytest.MonkeyPatch, method: str, refused: Callable[[Path], bool]) -> None:
-    """pathlib.Path.<method> raises PermissionError where `refused(path)`, as mode 000 does for a user that is not
-    root (chmod does not stop root, who may run these tests)."""
+def refuse(monkeypatch: pytest.MonkeyPatch, method: str, refused: Callable[..., bool]) -> None:
+    """pathlib.Path.<method> raises PermissionError where `refused(path, *args)`, as mode 000 does for a user that
+    is not root (chmod does not stop root, who may run these tests)."""
     original = getattr(Path, method)
 
     def guarded(self: Path, *args: Any, **kwargs: Any) -> Any:
-        if refused(self):
+        if refused(self, *args):
             raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(self))
         return original(self, *args, **kwargs)
 
@@ -453,8 +453,8 @@ def test_unreadable_files_and_folders(tmp_path: Path, capsys, monkeypatch) -> No
     scan.write_bytes(_pcd("x y z", 1) + bytes(12))
     (tmp_path / "seq").mkdir()
     (tmp_path / "seq" / "000001.pcd").write_bytes(scan.read_bytes())
-    refuse(monkeypatch, "open", lambda p: p.name in ("one.bag", "scan.pcd", "000001.pcd"))
-    refuse(monkeypatch, "read_text", lambda p: p == ros2 / "metadata.yaml")
+    refuse(monkeypatch, "open", lambda p, *_: p.name in ("one.bag", "scan.pcd", "000001.pcd"))
+    refuse(monkeypatch, "read_text", lambda p, *_: p == ros2 / "metadata.yaml")
     assert_user_error(*frames_cli(capsys, monkeypatch, str(bag))[::2],
                       f"file {bag}: cannot open bag: cannot read one.bag (Permission denied)")
     assert_user_error(*frames_cli(capsys, monkeypatch, str(ros2))[::2],
@@ -462,7 +462,7 @@ def test_unreadable_files_and_folders(tmp_path: Path, capsys, monkeypatch) -> No
     assert_user_error(*frames_cli(capsys, monkeypatch, str(scan))[::2], f"file {scan}: cannot read: Permission denied")
     assert_user_error(*frames_cli(capsys, monkeypatch, str(tmp_path / "seq"))[::2],
                       f"file {tmp_path / 'seq' / '000001.pcd'}, frame 0: cannot read: Permission denied")
-    refuse(monkeypatch, "stat", lambda p: p.parent == ros2)              # the folder itself is not searchable
+    refuse(monkeypatch, "stat", lambda p, *_: p.parent == ros2)              # the folder itself is not searchable
     assert_user_error(*frames_cli(capsys, monkeypatch, str(ros2))[::2],
                       f"file {ros2 / 'metadata.yaml'}: cannot read: Permission denied")
 
