@@ -55,6 +55,9 @@ def test_serve_says_a_busy_port_keeps_a_bad_saved_config_and_holds_its_state_dir
         with httpx.Client(base_url=url, timeout=30) as client:
             assert client.get("/api/config").json()["planner"]["k_nav"] == 0.77
             assert client.patch("/api/config", json={"planner": {"k_dir": 0.2}}).status_code == 200
+            assert client.post("/api/upload", params={"name": "notes.bin", "open": "false"},
+                               content=b"x").status_code == 200
+        assert (state / "data" / "notes.bin").read_bytes() == b"x"             # where --data-dir's help says
         on_disk = yaml.safe_load((state / CONFIG_FILE).read_text())
         assert (on_disk["planner"]["k_nav"], on_disk["planner"]["k_dst"], on_disk["planner"]["k_dir"],
                 on_disk["geometry"]["var_km"]) == (0.77, 0.99, 0.2, 0.7)   # the user's values, the bad one mended
@@ -79,3 +82,11 @@ def test_serve_says_a_busy_port_keeps_a_bad_saved_config_and_holds_its_state_dir
     assert f"vgnav serve: port {port} is busy: serving on {bound} (--strict-port fails instead)\n" in startup
     assert f"vgnav serve: warning: {state / CONFIG_FILE}: planner.k_dst = 50.0: " in startup
     assert "vgnav serve: kept the saved config as " in startup
+
+
+def test_data_dir_help_names_the_folder_uploads_go_to() -> None:
+    serve = cli.build_parser()._subparsers._group_actions[0].choices["serve"]
+    options = {action.dest: action for action in serve._actions}
+    assert options["state_dir"].metavar == "STATE_DIR" and options["data_dir"].metavar == "DATA_DIR"
+    assert "upload into (DATA_DIR/NAME)" in options["data_dir"].help
+    assert "(default STATE_DIR/data)" in options["data_dir"].help

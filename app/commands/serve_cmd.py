@@ -37,8 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--state-dir", metavar="STATE_DIR", help=STATE_DIR_HELP)
     parser.add_argument("--token", help="token an exposed server requires (default: generated and printed when "
                                         "--host is not a loopback address)")
-    parser.add_argument("--data-dir", metavar="DIR", help="folder uploads go to and sources may be opened from "
-                                                          "over the API (default: STATE_DIR/data)")
+    parser.add_argument("--data-dir", metavar="DATA_DIR",
+                        help="folder the dashboard and the REST API upload into (DATA_DIR/NAME) and open sources "
+                             "from (default STATE_DIR/data)")
     parser.set_defaults(func=run)
 
 
