@@ -121,9 +121,14 @@ def restore_state(state_dir: str | Path) -> Restored:
 
 
 def _keep_aside(path: Path) -> Path:
-    """Copy `path` to `<stem>.invalid-<time><suffix>` beside it, before an autosave replaces it."""
+    """Copy `path` to `<stem>.invalid-<time><suffix>` beside it, before an autosave replaces it (once: a restart
+    on the same file finds its copy)."""
     from core.config import atomic_write_text
 
+    text = path.read_text()
+    for kept in sorted(path.parent.glob(f"{path.stem}.invalid-*{path.suffix}")):
+        if kept.read_text() == text:
+            return kept
     copy = path.with_name(f"{path.stem}.invalid-{time.strftime('%Y%m%dT%H%M%S')}{path.suffix}")
-    atomic_write_text(copy, path.read_text())
+    atomic_write_text(copy, text)
     return copy

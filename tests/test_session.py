@@ -117,6 +117,7 @@ def test_a_bad_saved_value_keeps_every_other_one_and_the_file(frame, tmp_path):
     assert len(restored.problems) == 3 and "planner.k_dst = 50.0" in named and "allowed range [0.0, 10.0]" in named
     assert "geometry.b_max_s_rad" in named and "sensors.retired_option: unknown parameter" in named
     assert restored.kept.parent == tmp_path and restored.kept.read_text() == original
+    assert restore_state(tmp_path).kept == restored.kept                  # a restart keeps no second copy
     s = Session(Frames([frame]), config=restored.config, state_dir=tmp_path)
     try:
         s.update({"planner.k_dir": 0.2})
