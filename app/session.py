@@ -20,14 +20,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
-from core.config import (
-    Config,
-    atomic_write_text,
-    config_from_dict,
-    config_to_yaml,
-    get_path,
-    with_changes,
-)
+from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, with_changes
 from core.errors import ConfigError, VGNavError
 from core.frame import Frame
 from core.pipeline import FrameResult, Pipeline
