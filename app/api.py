@@ -345,7 +345,7 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
     if viser_port is not None:
         from .proxy import add_scene_proxy
 
-        add_scene_proxy(app, viser_port)
+        add_scene_proxy(app, viser_port, token=token)
 
     @app.get("/", include_in_schema=False)
     def index() -> FileResponse:

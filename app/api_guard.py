@@ -1,29 +1,58 @@
-"""The API's front door: token check, Host check and cross-site refusal, for HTTP and websocket alike.
+"""The workbench's front door: token check, Host check and cross-site refusal, for HTTP and websocket alike.
+
+One rule (`AccessRule`) decides for both servers: the FastAPI app (`Guard`, ASGI middleware) and the viser scene's
+own port (app/viser_shim.py runs it on every request and websocket handshake there).
 
 - With a token (exposed server), every request must carry it: `Authorization: Bearer TOKEN`, the `vgnav_token`
   cookie, or `?token=TOKEN`. A page opened with `?token=` gets the cookie (HttpOnly, SameSite=Strict) and is
   redirected to the same URL without it, so the dashboard, its iframe and the scene's websocket carry it. Missing
   or wrong: 401 (a websocket upgrade is refused with 401 before it is accepted).
 - Without a token (loopback server), the Host header must name a loopback address: a web page that rebinds its
-  DNS name to 127.0.0.1 cannot reach the API.
+  DNS name to 127.0.0.1 cannot reach the server.
 - State-changing requests and websocket upgrades whose Origin is another site are refused (403) unless the
-  origin is one the CORS configuration allows: a page on another site cannot drive the workbench.
+  origin is one the CORS configuration allows: a page on another site cannot drive the workbench. "Another site"
+  is any origin but the server's own: the API compares the Origin with the Host header; the viser port, whose
+  origins are known, compares it with that list (`own_origins`).
 """
 
 from __future__ import annotations
 
 import hmac
 from collections.abc import Iterable
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Protocol
 from urllib.parse import parse_qsl, urlencode, urlsplit
 
 from starlette.datastructures import Headers
-from starlette.responses import JSONResponse, RedirectResponse, Response
+from starlette.responses import JSONResponse, Response
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 COOKIE = "vgnav_token"
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
 _SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
+TOKEN_MISSING = "missing or wrong token: open the URL printed by `vgnav serve` or send 'Authorization: Bearer TOKEN'"
+
+
+class HeaderLookup(Protocol):
+    """Case-insensitive header access (starlette's and websockets' Headers both have it)."""
+
+    def get(self, key: str, default: Any = None) -> Any: ...
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """A request refused: the HTTP status and a one-line reason."""
+
+    status: int
+    message: str
+
+
+@dataclass(frozen=True)
+class CookieRedirect:
+    """The token came in a page's query: set the cookie (the Set-Cookie value) and redirect to `location`."""
+
+    location: str
+    set_cookie: str
 
 
 def _hostname(host_header: str) -> str:
@@ -33,20 +62,58 @@ def _hostname(host_header: str) -> str:
     return host_header.rsplit(":", 1)[0] if host_header.count(":") == 1 else host_header
 
 
-class Guard:
-    """ASGI middleware enforcing the token, the Host check and the same-origin rule (see the module doc)."""
+def loopback_origins(*ports: int) -> tuple[str, ...]:
+    """The http://127.0.0.1:PORT and http://localhost:PORT origins of each port."""
+    return tuple(f"http://{host}:{port}" for port in ports for host in ("127.0.0.1", "localhost"))
 
-    def __init__(self, app: ASGIApp, *, token: str | None, allowed_hosts: Iterable[str] = LOOPBACK_HOSTS,
-                 trusted_origins: Iterable[str] = ()) -> None:
-        self.app = app
+
+class AccessRule:
+    """Who may use one server: the token (exposed), the Host names (loopback), the origins allowed to drive it."""
+
+    def __init__(self, *, token: str | None, allowed_hosts: Iterable[str] = LOOPBACK_HOSTS,
+                 trusted_origins: Iterable[str] = (), own_origins: Iterable[str] | None = None) -> None:
         self.token = token
         self.allowed_hosts = {h.lower() for h in allowed_hosts}
         self.trusted_origins = {o.rstrip("/").lower() for o in trusted_origins}
+        self.own_origins = None if own_origins is None else {o.rstrip("/").lower() for o in own_origins}
 
-    def _token_ok(self, candidate: str | None) -> bool:
-        return candidate is not None and hmac.compare_digest(candidate.encode(), self.token.encode())
+    def decide(self, *, websocket: bool, method: str, path: str, query: str,
+               headers: HeaderLookup) -> Refusal | CookieRedirect | None:
+        """None to let the request through, else the refusal or the cookie redirect to answer it with."""
+        refusal = self._refusal(websocket, method, headers)
+        if refusal is not None or self.token is None:
+            return refusal
+        candidate, from_query = self._presented(query, headers)
+        if candidate is None or not hmac.compare_digest(candidate.encode(), self.token.encode()):
+            return Refusal(401, TOKEN_MISSING)
+        if from_query and not websocket and method == "GET" and not path.startswith("/api/") and \
+                "text/html" in headers.get("accept", ""):
+            kept = [(k, v) for k, v in parse_qsl(query) if k != "token"]
+            return CookieRedirect(path + (f"?{urlencode(kept)}" if kept else ""),
+                                  f"{COOKIE}={self.token}; HttpOnly; Path=/; SameSite=strict")
+        return None
 
-    def _presented(self, scope: Scope, headers: Headers) -> tuple[str | None, bool]:
+    def _own(self, origin: str, host_header: str) -> bool:
+        if self.own_origins is None:
+            return urlsplit(origin).netloc.lower() == host_header.lower()
+        return origin.rstrip("/").lower() in self.own_origins
+
+    def _refusal(self, websocket: bool, method: str, headers: HeaderLookup) -> Refusal | None:
+        host_header = headers.get("host", "")
+        host = _hostname(host_header).lower()
+        if self.token is None and host not in self.allowed_hosts:
+            return Refusal(403, f"host {host!r} is not served here (loopback only; expose with --host and a token)")
+        origin = headers.get("origin")
+        if not origin or not (websocket or method not in _SAFE_METHODS):
+            return None
+        if origin == "null":
+            return Refusal(403, "request from an opaque origin refused")
+        if not self._own(origin, host_header) and origin.rstrip("/").lower() not in self.trusted_origins:
+            return Refusal(403, f"cross-site request from {origin} refused")
+        return None
+
+    @staticmethod
+    def _presented(query: str, headers: HeaderLookup) -> tuple[str | None, bool]:
         """The token the request carries, and whether it came in the query string."""
         auth = headers.get("authorization", "")
         if auth.lower().startswith("bearer "):
@@ -55,59 +122,37 @@ class Guard:
             name, _, value = part.strip().partition("=")
             if name == COOKIE:
                 return value, False
-        query = dict(parse_qsl(scope.get("query_string", b"").decode("latin-1")))
-        return query.get("token"), "token" in query
+        found = dict(parse_qsl(query))
+        return found.get("token"), "token" in found
 
-    def _refusal(self, scope: Scope, headers: Headers) -> tuple[int, str] | None:
-        host = _hostname(headers.get("host", "")).lower()
-        if self.token is None and host not in self.allowed_hosts:
-            return 403, f"host {host!r} is not served here (loopback only; expose with --host and a token)"
-        origin = headers.get("origin")
-        unsafe = scope["type"] == "websocket" or scope.get("method", "GET") not in _SAFE_METHODS
-        if unsafe and origin and origin != "null":
-            parts = urlsplit(origin)
-            same = parts.netloc.lower() == headers.get("host", "").lower()
-            if not same and origin.rstrip("/").lower() not in self.trusted_origins:
-                return 403, f"cross-site request from {origin} refused"
-        if unsafe and origin == "null":
-            return 403, "request from an opaque origin refused"
-        return None
+
+class Guard:
+    """ASGI middleware enforcing the API's AccessRule (see the module doc)."""
+
+    def __init__(self, app: ASGIApp, *, token: str | None, allowed_hosts: Iterable[str] = LOOPBACK_HOSTS,
+                 trusted_origins: Iterable[str] = ()) -> None:
+        self.app = app
+        self.rule = AccessRule(token=token, allowed_hosts=allowed_hosts, trusted_origins=trusted_origins)
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
-        headers = Headers(scope=scope)
-        refusal = self._refusal(scope, headers)
-        if refusal is None and self.token is not None:
-            candidate, from_query = self._presented(scope, headers)
-            if not self._token_ok(candidate):
-                refusal = (401, "missing or wrong token: open the URL printed by `vgnav serve` or send "
-                                "'Authorization: Bearer TOKEN'")
-            elif from_query and scope["type"] == "http" and self._wants_page(scope, headers):
-                await self._set_cookie_redirect(scope, receive, send)
-                return
-        if refusal is None:
+        verdict = self.rule.decide(websocket=scope["type"] == "websocket", method=scope.get("method", "GET"),
+                                   path=scope["path"], query=scope.get("query_string", b"").decode("latin-1"),
+                                   headers=Headers(scope=scope))
+        if verdict is None:
             await self.app(scope, receive, send)
             return
-        status, message = refusal
-        response = JSONResponse({"detail": message, "errors": []}, status_code=status,
-                                headers={"WWW-Authenticate": "Bearer"} if status == 401 else None)
+        if isinstance(verdict, CookieRedirect):
+            await Response(status_code=303, headers={"location": verdict.location,
+                                                     "set-cookie": verdict.set_cookie})(scope, receive, send)
+            return
+        response = JSONResponse({"detail": verdict.message, "errors": []}, status_code=verdict.status,
+                                headers={"WWW-Authenticate": "Bearer"} if verdict.status == 401 else None)
         if scope["type"] == "websocket":
             await self._refuse_websocket(scope, receive, send, response)
             return
-        await response(scope, receive, send)
-
-    @staticmethod
-    def _wants_page(scope: Scope, headers: Headers) -> bool:
-        return scope.get("method") == "GET" and not scope["path"].startswith("/api/") and \
-            "text/html" in headers.get("accept", "")
-
-    async def _set_cookie_redirect(self, scope: Scope, receive: Receive, send: Send) -> None:
-        query = [(k, v) for k, v in parse_qsl(scope.get("query_string", b"").decode("latin-1")) if k != "token"]
-        target = scope["path"] + (f"?{urlencode(query)}" if query else "")
-        response: Response = RedirectResponse(target, status_code=303)
-        response.set_cookie(COOKIE, self.token or "", httponly=True, samesite="strict", path="/")
         await response(scope, receive, send)
 
     @staticmethod

@@ -1,7 +1,7 @@
 """API routes for data: the frames of the loaded source, selecting one, opening a source, uploading one.
 
-Sources come from the data folder only (or "sample", the shipped sequence): paths are relative to it, and `..`,
-absolute paths and symlinks leading out are refused (app/api_upload.py checks the names).
+Sources come from the data folder only (or "sample", the shipped sequence), by the rule the scene's Open path
+follows too (app/source_paths.py); app/api_upload.py checks the names of uploads.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from core.errors import ConfigError, SourceError
 from core.io import Source, open_source
 
 from .api_errors import ApiError, FieldError
-from .api_upload import Staging, inside, receive_multipart, receive_raw, safe_relpath
+from .api_upload import Staging, receive_multipart, receive_raw, safe_relpath
+from .source_paths import SourcePathRefused, confine_source
 
 if TYPE_CHECKING:
     from .api import Api
@@ -165,11 +166,14 @@ def add_routes(app: FastAPI, api: Api) -> None:
         """Open a source from the data folder (or 'sample') and make it the session's source."""
         if body.path == "sample":
             return _open(api, Path("sample"), "sample", body.frame_index)
-        relpath = safe_relpath(body.path, field="path")
-        target = inside(api.data_dir, relpath)
+        try:
+            target = confine_source(body.path, api.data_dir)
+        except SourcePathRefused as exc:
+            raise ApiError(400, str(exc), [FieldError(field="path", message=str(exc))]) from None
+        relpath = str(target.relative_to(api.data_dir.resolve()))
         if not target.exists():
-            raise ApiError(404, f"path {str(relpath)!r}: not in the data folder")
-        return _open(api, target, str(relpath), body.frame_index)
+            raise ApiError(404, f"path {relpath!r}: not in the data folder")
+        return _open(api, target, relpath, body.frame_index)
 
     @app.post("/api/upload", response_model=SourceOut, tags=["frames"],
               openapi_extra={"requestBody": {"required": True, "content": {

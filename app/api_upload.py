@@ -54,16 +54,6 @@ def safe_relpath(name: str, *, field: str = "name") -> PurePosixPath:
     return PurePosixPath(*parts)
 
 
-def inside(root: Path, relpath: PurePosixPath) -> Path:
-    """`root / relpath`, resolved, refusing anything (a symlink) that lands outside `root`."""
-    root = root.resolve()
-    target = (root / relpath).resolve()
-    if not target.is_relative_to(root):
-        raise ApiError(400, f"path {str(relpath)!r}: resolves outside the data folder",
-                       [FieldError(field="path", message="outside the data folder")])
-    return target
-
-
 class Staging:
     """A private folder for one upload; `commit()` moves its top-level entry into the data folder."""
 

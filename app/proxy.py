@@ -1,8 +1,9 @@
 """The viser scene through the FastAPI server: its page under /scene/ and its websocket at /scene, one origin.
 
-viser has no authentication and stays on 127.0.0.1; an exposed workbench reaches it only through these routes,
-behind the same token check as the API (app/api_guard.py wraps them). The viser client opens its websocket at
-the page's URL without the query and trailing slash, so the page lives at /scene/ and the socket at /scene.
+viser stays on 127.0.0.1; an exposed workbench reaches it only through these routes, behind the same token check
+as the API (app/api_guard.py wraps them). viser's port checks the token too, so the proxy presents it there
+(as a bearer header; it sends no Origin: the browser's was checked here). The viser client opens its websocket
+at the page's URL without the query and trailing slash, so the page lives at /scene/ and the socket at /scene.
 """
 
 from __future__ import annotations
@@ -22,10 +23,12 @@ _PASS_HEADERS = ("content-type", "cache-control", "last-modified", "etag")
 MAX_MESSAGE = 64 << 20      # viser sends scene messages up to 50 MB
 
 
-def add_scene_proxy(app: FastAPI, viser_port: int, *, host: str = "127.0.0.1") -> None:
-    """Forward GET /scene/... to viser's HTTP server and the /scene websocket to viser's, both ways."""
+def add_scene_proxy(app: FastAPI, viser_port: int, *, token: str | None, host: str = "127.0.0.1") -> None:
+    """Forward GET /scene/... to viser's HTTP server and the /scene websocket to viser's, both ways, with
+    `token` (the one viser's port requires, or None)."""
     http_base = f"http://{host}:{viser_port}"
     ws_url = f"ws://{host}:{viser_port}/"
+    bearer = {} if token is None else {"Authorization": f"Bearer {token}"}
 
     @app.get(PREFIX, include_in_schema=False)
     def scene_root() -> RedirectResponse:
@@ -38,7 +41,7 @@ def add_scene_proxy(app: FastAPI, viser_port: int, *, host: str = "127.0.0.1") -
         async with httpx.AsyncClient(timeout=30.0) as client:
             try:
                 upstream = await client.get(url, params=httpx.QueryParams(query) if query else None,
-                                            headers={"accept-encoding": "identity"})
+                                            headers={"accept-encoding": "identity", **bearer})
             except httpx.HTTPError as exc:
                 return Response(f"the 3D scene is not reachable: {exc}", status_code=502, media_type="text/plain")
         headers = {k: v for k, v in upstream.headers.items() if k.lower() in _PASS_HEADERS}
@@ -48,7 +51,7 @@ def add_scene_proxy(app: FastAPI, viser_port: int, *, host: str = "127.0.0.1") -
         offered = list(websocket.scope.get("subprotocols", []))
         try:
             upstream = await websockets.connect(ws_url, subprotocols=offered or None, max_size=MAX_MESSAGE,
-                                                compression=None, open_timeout=10)
+                                                compression=None, open_timeout=10, additional_headers=bearer)
         except (OSError, websockets.InvalidHandshake, TimeoutError):
             await websocket.close(code=1011, reason="the 3D scene is not reachable")
             return

@@ -6,7 +6,8 @@
 
 Safe by default: both servers bind 127.0.0.1. A host that is not a loopback address requires a token (generated
 when not given), checked on every API call and on the scene's page and websocket; viser itself is never
-exposed, the browser reaches it through the FastAPI server's /scene/ routes.
+exposed, the browser reaches it through the FastAPI server's /scene/ routes. viser's own port checks the same
+token and refuses foreign origins too (a local web page or user can reach 127.0.0.1).
 """
 
 from __future__ import annotations
@@ -88,10 +89,14 @@ def _bind(host: str, port: int, *, strict: bool = False, tries: int = 100) -> so
     raise VGNavError(f"no free port on {host} from {port} to {port + tries - 1}")
 
 
-def _start_scene(session: Session, state_dir: str | Path | None, port: int) -> Any:
+def _start_scene(session: Session, state_dir: str | Path | None, port: int, *, api_port: int, token: str | None,
+                 data_dir: str | Path, cors_origins: tuple[str, ...]) -> Any:
+    """The viser workbench on 127.0.0.1:port, open to the same token, data folder and origins as the API."""
+    from .api_guard import loopback_origins
     from .workbench import start_workbench
 
-    return start_workbench(session, host="127.0.0.1", port=port, state_dir=state_dir)
+    return start_workbench(session, host="127.0.0.1", port=port, state_dir=state_dir, data_dir=data_dir,
+                           token=token, trusted_origins=loopback_origins(api_port) + tuple(cors_origins))
 
 
 def _prepare(session: Session, *, host: str, port: int, token: str | None, data_dir: str | Path,
@@ -102,7 +107,8 @@ def _prepare(session: Session, *, host: str, port: int, token: str | None, data_
     sock = _bind(host, port, strict=strict_port)        # before viser starts: a busy range fails fast
     bound = sock.getsockname()[1]
     # viser on 127.0.0.1 next to the API's port (viser itself moves on when that one is busy)
-    scene_handle = _start_scene(session, state_dir, 0 if port == 0 else bound + 1) if scene else None
+    scene_handle = _start_scene(session, state_dir, 0 if port == 0 else bound + 1, api_port=bound, token=token,
+                                data_dir=data_dir, cors_origins=cors_origins) if scene else None
     app = create_app(session, token=token, data_dir=data_dir, cors_origins=cors_origins,
                      upload_limit_bytes=upload_limit_bytes,
                      viser_port=None if scene_handle is None else int(scene_handle.port))

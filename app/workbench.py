@@ -1,8 +1,14 @@
 """The live workbench: one viser server showing one Session, its scene and its panels.
 
-    handle = start_workbench(session, host="127.0.0.1", port=8080)
+    handle = start_workbench(session, host="127.0.0.1", port=8080, data_dir="data")
     print(handle.url)            # the port viser really got (it moves on silently when one is busy)
     handle.stop()
+
+Who may connect: every request and websocket on viser's port passes the workbench's access rule
+(app/api_guard.py, hooked in by app/viser_shim.py) before viser sees it: an Origin other than the scene's own
+(http://127.0.0.1:PORT, http://localhost:PORT) or `trusted_origins` is refused, and with a `token` (an exposed
+server) so is a request without it. Open path opens sources from the data folder only (app/source_paths.py,
+the REST API's rule); uploads land in its `uploads/` folder.
 
 Every finished run of the session is drawn in two atomic groups of messages from the session's worker thread:
 the layers that changed with the status and legends, then the rest of the panels (timings, images, presets),
@@ -20,13 +26,15 @@ from pathlib import Path
 from typing import Any
 
 import viser
-from viser import _messages
 
 from core.errors import VGNavError
 
+from .api_guard import AccessRule, loopback_origins
 from .panels import Panels
 from .scene import WorkbenchScene
 from .session import Session, Update
+from .source_paths import confine_source
+from .viser_shim import guard_requests, replace_message_handler
 
 log = logging.getLogger(__name__)
 
@@ -35,11 +43,6 @@ TITLE = "VG-Nav Workbench"
 
 def disable_share_url(server: viser.ViserServer) -> None:
     """Make viser's share-URL (public tunnel) unreachable: hide the button, answer requests with a notice."""
-    ws = server._websock_server
-    for message_cls in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
-        if message_cls in ws._incoming_handlers:
-            ws.unregister_handler(message_cls)
-
     def refuse(client_id: int, message: Any) -> None:
         log.warning("client %s asked for a share URL: refused (the workbench never opens public tunnels)",
                     client_id)
@@ -48,7 +51,8 @@ def disable_share_url(server: viser.ViserServer) -> None:
             client.add_notification("Sharing is disabled", "The workbench does not open public share links; "
                                     "save an HTML snapshot instead (Tools).", auto_close_seconds=6.0)
 
-    ws.register_handler(_messages.ShareUrlRequest, refuse)
+    replace_message_handler(server, "ShareUrlDisconnect", None)
+    replace_message_handler(server, "ShareUrlRequest", refuse)
 
     def no_tunnel(*args: Any, **kwargs: Any) -> None:
         log.warning("request_share_url() called: refused")
@@ -77,6 +81,7 @@ class Workbench:
     session: Session
     server: viser.ViserServer
     state_dir: Path | None = None
+    data_dir: Path | None = None            # where Open path may open sources from (None: only 'sample')
     scene: WorkbenchScene = field(init=False)
     panels: Panels = field(init=False)
     draws: int = 0                          # results drawn (for tests)
@@ -93,7 +98,8 @@ class Workbench:
         self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.scene = WorkbenchScene(self.server, on_goal_moved=self._goal_moved, on_pick=self._picked)
         self.panels = Panels(self.server, self.session, self.scene, state_dir=self.state_dir,
-                             open_source=lambda path: open_path(path, self.session.config))
+                             upload_dir=None if self.data_dir is None else self.data_dir / "uploads",
+                             open_source=self._open_source)
         self._unsubscribe = [self.session.subscribe(self._on_update),
                              self.session.subscribe_changes(self.panels.pending)]
         if self.session.result is not None:
@@ -114,6 +120,10 @@ class Workbench:
                 self.draws += 1
             except Exception:
                 log.exception("drawing result %s failed", update.generation)
+
+    def _open_source(self, path: str) -> tuple[Any, str]:
+        """Open path: 'sample' or a source in the data folder (the REST API's rule), as (source, name)."""
+        return open_path(path if path == "sample" else str(confine_source(path, self.data_dir)), self.session.config)
 
     def _goal_moved(self, x: float, y: float) -> None:
         try:
@@ -167,10 +177,17 @@ class WorkbenchHandle:
 
 
 def start_workbench(session: Session, *, host: str = "127.0.0.1", port: int = 8080,
-                    state_dir: str | Path | None = None) -> WorkbenchHandle:
-    """Serve `session` in a browser at http://host:port (127.0.0.1 unless told otherwise)."""
+                    state_dir: str | Path | None = None, data_dir: str | Path | None = None,
+                    token: str | None = None, trusted_origins: tuple[str, ...] = ()) -> WorkbenchHandle:
+    """Serve `session` in a browser at http://host:port (127.0.0.1 unless told otherwise).
+
+    Sources open from `data_dir` (default STATE_DIR/data; none without a state directory: only 'sample');
+    `token` and `trusted_origins` (besides the scene's own) decide who may connect (see the module doc)."""
     server = viser.ViserServer(host=host, port=port, label=TITLE, verbose=False)
+    guard_requests(server, AccessRule(token=token, trusted_origins=trusted_origins,
+                                      own_origins=loopback_origins(server.get_port())))
     disable_share_url(server)
     directory = Path(state_dir) if state_dir is not None else session.state_dir
-    workbench = Workbench(session, server, state_dir=directory)
+    data = Path(data_dir) if data_dir is not None else None if directory is None else directory / "data"
+    workbench = Workbench(session, server, state_dir=directory, data_dir=data)
     return WorkbenchHandle(workbench, host)

@@ -45,7 +45,8 @@ def browser():
 @pytest.fixture(scope="module")
 def served(sources, tmp_path_factory):
     state = tmp_path_factory.mktemp("state")
-    server = bh.Serve([str(sources["sequence"]), "--port", "0", "--state-dir", str(state)]).start()
+    server = bh.Serve([str(sources["sequence"]), "--port", "0", "--state-dir", str(state),
+                       "--data-dir", str(sources["sequence"].parent)]).start()   # Open path opens from there
     yield server, state
     server.stop()
 

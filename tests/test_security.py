@@ -1,19 +1,25 @@
-"""Safe by default, against real servers: token on every call and on the scene's websocket, no share tunnel,
-no path traversal, loopback-only binding, Host and cross-site checks."""
+"""Safe by default, against real servers: token on every call and on the scene's websocket (the proxy's and
+viser's own port), no share tunnel, no path traversal (REST and the scene's Open path), loopback-only binding,
+Host and cross-site checks."""
 
 from __future__ import annotations
 
 import asyncio
+import html
 import os
+import re
+import shutil
 import socket
 from pathlib import Path
 
+import browser_harness as bh
 import httpx
 import msgspec
 import pytest
 import viser
 import websockets
 from api_support import local_addresses, reset, running, sample_session
+from waiting import until
 
 TOKEN = "test-token-0123456789"
 
@@ -44,11 +50,11 @@ def _routes(handle) -> list[tuple[str, str]]:
 
 
 async def _scene_messages(url: str, headers: dict[str, str], send: bytes | None = None, until: bytes = b"",
-                          seconds: float = 8.0) -> list[bytes]:
+                          seconds: float = 8.0, origin: str | None = None, **connect) -> list[bytes]:
     """Connect to the scene websocket, optionally send one message, collect what arrives (until `until`)."""
     received: list[bytes] = []
-    async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"],
-                                  additional_headers=headers, max_size=None) as ws:
+    async with websockets.connect(url, subprotocols=[f"viser-v{viser.__version__}"], origin=origin,
+                                  additional_headers=headers, max_size=None, **connect) as ws:
         if send is not None:
             await ws.send(send)
         loop = asyncio.get_running_loop()
@@ -62,6 +68,15 @@ async def _scene_messages(url: str, headers: dict[str, str], send: bytes | None 
             if until and until in received[-1]:
                 break
     return received
+
+
+def _refused(url: str, headers: dict[str, str] | None = None, origin: str | None = None, **connect) -> int:
+    """The HTTP status that refused the websocket handshake (AssertionError when it was accepted)."""
+    try:
+        asyncio.run(_scene_messages(url, headers or {}, origin=origin, seconds=0.5, **connect))
+    except websockets.InvalidStatus as refused:
+        return refused.response.status_code
+    raise AssertionError(f"the websocket to {url} was accepted (origin {origin}, headers {headers})")
 
 
 def test_every_route_refuses_a_request_without_the_token(exposed) -> None:
@@ -96,6 +111,112 @@ def test_scene_websocket_upgrade_needs_the_token(exposed) -> None:
         assert refused.value.response.status_code in (401, 403)
     received = asyncio.run(_scene_messages(url, {"Cookie": f"vgnav_token={TOKEN}"}, seconds=3))
     assert received                                   # the scene's state came through the proxy
+
+
+@pytest.fixture(scope="module")
+def loopback(session, tmp_path_factory: pytest.TempPathFactory):
+    """A loopback server (no token) with the viser scene, its data folder holding one frame file."""
+    data = tmp_path_factory.mktemp("scene-data")
+    shutil.copy(Path(__file__).resolve().parents[1] / "samples" / "sequence" / "frame_000000.npz", data / "one.npz")
+    with running(session, scene=True, data_dir=data) as handle:
+        yield handle, data
+
+
+def test_viser_port_refuses_a_foreign_origin_and_accepts_its_own(loopback) -> None:
+    handle, _ = loopback
+    url = f"ws://127.0.0.1:{handle.scene_port}/"
+    for foreign in ("http://attacker.example", f"http://attacker.example:{handle.scene_port}", "null",
+                    f"http://127.0.0.1:{handle.scene_port + 7}", f"https://127.0.0.1:{handle.scene_port}"):
+        assert _refused(url, origin=foreign) == 403, foreign
+    for own in (f"http://127.0.0.1:{handle.scene_port}", f"http://localhost:{handle.scene_port}",
+                f"http://127.0.0.1:{handle.port}", f"http://localhost:{handle.port}"):   # the scene's, the dashboard's
+        assert asyncio.run(_scene_messages(url, {}, origin=own, seconds=2)), own    # viser sent the scene
+    rebound = f"attacker.example:{handle.scene_port}"                       # DNS rebinding onto 127.0.0.1
+    assert _refused(f"ws://{rebound}/", origin=f"http://{rebound}", host="127.0.0.1", port=handle.scene_port) == 403
+    assert _refused(url, {"Origin": own}, origin=own) == 400                     # two Origin headers
+    page = httpx.get(f"http://127.0.0.1:{handle.scene_port}/")
+    assert page.status_code == 200 and "<html" in page.text.lower()              # viser's own page still loads
+    assert httpx.get(f"http://127.0.0.1:{handle.scene_port}/",
+                     headers={"Host": f"attacker.example:{handle.scene_port}"}).status_code == 403
+
+
+def test_exposed_viser_port_needs_the_token_as_the_api_takes_it(exposed) -> None:
+    port = exposed.scene_port
+    url, own = f"ws://127.0.0.1:{port}/", f"http://127.0.0.1:{port}"
+    for headers in ({}, {"Cookie": "vgnav_token=wrong"}, {"Authorization": "Bearer nope"}):
+        assert _refused(url, headers, origin=own) == 401, headers
+    assert _refused(url + "?token=wrong", origin=own) == 401
+    assert _refused(url, {"Cookie": f"vgnav_token={TOKEN}"}, origin="http://attacker.example") == 403
+    for where, headers in ((url, {"Cookie": f"vgnav_token={TOKEN}"}), (url, {"Authorization": f"Bearer {TOKEN}"}),
+                           (url + f"?token={TOKEN}", {})):
+        assert asyncio.run(_scene_messages(where, headers, origin=own, seconds=2)), (where, headers)
+    assert httpx.get(f"http://127.0.0.1:{port}/").status_code == 401                 # the page too
+    opened = httpx.get(f"http://127.0.0.1:{port}/?token={TOKEN}", headers={"accept": "text/html"})
+    assert opened.status_code == 303 and opened.headers["location"] == "/"
+    assert f"vgnav_token={TOKEN}" in opened.headers["set-cookie"] and "HttpOnly" in opened.headers["set-cookie"]
+    assert httpx.get(f"http://127.0.0.1:{port}/", headers={"Cookie": f"vgnav_token={TOKEN}"}).status_code == 200
+
+
+async def _open_through_the_scene(handle, paths: list[str], *, refused: bool = True) -> list[str]:
+    """As a browser on the scene's own origin does over viser's websocket: type each path into Open path and
+    click Open source; the text of the error box each refusal shows (`refused=False`: wait until each opened)."""
+    frames, session = handle.scene.workbench.panels.frames, handle.scene.workbench.session
+    found: dict[str, str] = {}
+    shown: list[str] = []
+    async with websockets.connect(f"ws://127.0.0.1:{handle.scene_port}/", subprotocols=[f"viser-v{viser.__version__}"],
+                                  origin=f"http://127.0.0.1:{handle.scene_port}", max_size=None) as ws:
+        async def messages() -> list[dict]:
+            return bh.decode_frame(await asyncio.wait_for(ws.recv(), 30))
+
+        await ws.send(msgspec.msgpack.encode({"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
+                                              "position": (0.0, 0.0, 5.0), "fov": 1.0, "near": 0.01, "far": 100.0,
+                                              "image_height": 600, "image_width": 800, "look_at": (0.0, 0.0, 0.0),
+                                              "up_direction": (0.0, 0.0, 1.0)}))    # viser's "client is here"
+        while len(found) < 2:
+            for m in await messages():
+                label = (m.get("props") or {}).get("label")
+                if label in ("Open path", "Open source"):
+                    found[label] = m["uuid"]
+        await asyncio.to_thread(until, lambda: handle.scene.server.get_clients(), 30)
+        for path in paths:
+            await ws.send(msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": found["Open path"],
+                                                  "updates": {"value": path}}))
+            await asyncio.to_thread(until, lambda typed=path: frames.path.value == typed, 30)
+            await ws.send(msgspec.msgpack.encode({"type": "GuiUpdateMessage", "uuid": found["Open source"],
+                                                  "updates": {"value": True}}))
+            if not refused:
+                await asyncio.to_thread(until, lambda typed=path: session.source_name == str(Path(typed).resolve()),
+                                        60)
+                continue
+            text = ""
+            while repr(path[:80]) not in text:
+                for m in await messages():
+                    for value in (m.get("updates") or {}).values():       # the error box's markdown
+                        if isinstance(value, str) and 'data-testid="error"' in value:
+                            text = html.unescape(re.sub(r"<[^>]+>", "", value))
+            shown.append(text)
+    return shown
+
+
+def test_the_scene_opens_sources_only_from_the_data_folder(loopback, session, tmp_path: Path) -> None:
+    handle, data = loopback
+    secret = tmp_path / "secret.npz"
+    shutil.copy(data / "one.npz", secret)                                   # a readable source, outside
+    outside = [str(secret), str(tmp_path / "missing.npz"), "/etc/shadow", "/etc/no-such-file",
+               "../" + secret.name, f"{data}/../{tmp_path.name}/{secret.name}"]
+    shown = asyncio.run(_open_through_the_scene(handle, outside))
+    assert session.source_name == "sample"
+    neutral = {text.replace(repr(path[:80]), "PATH") for text, path in zip(shown, outside[:4], strict=False)}
+    assert neutral == {"path PATH: not inside the data folder (give a path in it, or 'sample')"}, shown
+    assert all("'..' is not allowed" in text for text in shown[4:]), shown
+    for path in outside[:4]:                                                 # the REST API answers the same
+        response = httpx.post(_base(handle) + "/api/source", json={"path": path})
+        assert response.status_code == 400 and response.json()["detail"].replace(repr(path), "PATH") in neutral
+    inside = str(data / "one.npz")                                          # absolute inside: both accept it
+    asyncio.run(_open_through_the_scene(handle, [inside], refused=False))
+    response = httpx.post(_base(handle) + "/api/source", json={"path": inside})
+    assert response.status_code == 200 and response.json()["path"] == "one.npz" and session.source_name == "one.npz"
+    reset(session)
 
 
 def test_a_clients_share_url_request_opens_nothing(exposed, monkeypatch: pytest.MonkeyPatch,

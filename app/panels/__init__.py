@@ -75,7 +75,7 @@ class Panels:
     """All GUI panels of the workbench over one session and scene."""
 
     def __init__(self, server: viser.ViserServer, session: Session, scene: WorkbenchScene, *,
-                 state_dir: Path | None, open_source) -> None:
+                 state_dir: Path | None, upload_dir: Path | None, open_source) -> None:
         self.server, self.session, self.scene = server, session, scene
         gui = server.gui
         self.status = StatusPanel(gui)
@@ -96,7 +96,7 @@ class Panels:
             self.layers = LayersPanel(gui, scene)
         with self.tabs.add_tab("Frames"):
             self.frames = FramesPanel(gui, session, on_error=self.show_error,
-                                      upload_dir=None if state_dir is None else state_dir / "uploads",
+                                      upload_dir=upload_dir,
                                       open_source=open_source, on_selected=self._input_applied)
             with gui.add_folder("Images", expand_by_default=True):
                 self.images = ImagesPanel(gui)

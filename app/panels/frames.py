@@ -120,7 +120,7 @@ class FramesPanel:
 
     def _uploaded(self, name: str, content: bytes) -> None:
         if self.upload_dir is None:
-            self._on_error("uploads need a state directory (vgnav serve --state-dir)")
+            self._on_error("uploads need a data folder (vgnav serve --data-dir or --state-dir)")
             return
         safe = re.sub(r"[^A-Za-z0-9._-]", "_", Path(name).name) or "upload"
         target = self.upload_dir / safe

@@ -1,0 +1,101 @@
+"""The few viser internals the workbench relies on, in one place, for the viser version they were read from.
+
+viser has no hook for checking who connects, nor for replacing its share-URL handlers; both reach past its
+public API, so this module refuses to load with another viser version (read the new version's
+`viser/infra/_infra.py` and `viser/_viser.py`, adjust, then change VISER_VERSION).
+
+- `guard_requests(server, rule)`: every HTTP request and websocket handshake on viser's port goes through the
+  workbench's AccessRule (app/api_guard.py) before viser sees it. viser builds its websockets server inside its
+  loop thread and keeps it in a local variable of that thread's `start_server` coroutine; the hook replaces
+  that `websockets.asyncio.server.Server`'s `process_request` (read on every handshake), keeping viser's own
+  (its static client files) behind the check.
+- `replace_message_handler(server, message, handler)`: drop viser's handlers of a client message type.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+from collections.abc import Callable
+from typing import Any
+
+import viser
+from viser import _messages
+from websockets.asyncio.server import Server, ServerConnection
+from websockets.datastructures import MultipleValuesError
+from websockets.http11 import Request, Response
+
+from .api_guard import AccessRule, CookieRedirect
+
+VISER_VERSION = "1.1.1"
+if viser.__version__ != VISER_VERSION:
+    raise ImportError(f"app/viser_shim.py was written for viser {VISER_VERSION}, installed is {viser.__version__}: "
+                      f"install viser=={VISER_VERSION} or port the shim to the new version")
+
+
+def _websockets_server(server: viser.ViserServer) -> Server:
+    """The websockets Server viser's loop thread serves with (a local of viser's `start_server` coroutine)."""
+    infra = server._websock_server
+    loop = infra._background_event_loop
+
+    async def find() -> Server | None:
+        for task in asyncio.all_tasks():
+            frame = getattr(task.get_coro(), "cr_frame", None)
+            found = None if frame is None else frame.f_locals.get("serve_future")
+            if isinstance(found, Server):
+                return found
+        return None
+
+    if loop is None:
+        raise RuntimeError("the viser server is not running")
+    found = asyncio.run_coroutine_threadsafe(find(), loop).result(timeout=10)
+    if found is None or not hasattr(found, "process_request"):
+        raise RuntimeError(f"viser {viser.__version__}'s websockets server was not found (app/viser_shim.py)")
+    return found
+
+
+def _answer(connection: ServerConnection, rule: AccessRule, request: Request) -> Response | None:
+    path, _, query = request.path.partition("?")
+    try:
+        verdict = rule.decide(websocket=request.headers.get("upgrade", "").lower() == "websocket", method="GET",
+                              path=path, query=query, headers=request.headers)
+    except MultipleValuesError as exc:
+        return connection.respond(400, f"header {exc} sent more than once\n")
+    if verdict is None:
+        return None
+    if isinstance(verdict, CookieRedirect):
+        response = connection.respond(303, "")
+        response.headers["Location"] = verdict.location
+        response.headers["Set-Cookie"] = verdict.set_cookie
+        return response
+    response = connection.respond(verdict.status, verdict.message + "\n")
+    if verdict.status == 401:
+        response.headers["WWW-Authenticate"] = "Bearer"
+    return response
+
+
+def guard_requests(server: viser.ViserServer, rule: AccessRule) -> None:
+    """Check every request and websocket handshake on viser's port with `rule`; drop clients connected before."""
+    websockets_server = _websockets_server(server)
+    viser_pages = websockets_server.process_request
+
+    async def process_request(connection: ServerConnection, request: Request) -> Response | None:
+        refused = _answer(connection, rule, request)
+        if refused is not None or viser_pages is None:
+            return refused
+        response = viser_pages(connection, request)
+        return await response if inspect.isawaitable(response) else response
+
+    websockets_server.process_request = process_request
+    server._websock_server.disconnect_all_clients()     # any that came in before the check was in place
+
+
+def replace_message_handler(server: viser.ViserServer, message: str, handler: Callable[[int, Any], None] | None,
+                            ) -> None:
+    """Replace viser's handlers of the client message type named `message` by `handler` (None: no handler)."""
+    infra = server._websock_server
+    message_cls = getattr(_messages, message)
+    if message_cls in infra._incoming_handlers:
+        infra.unregister_handler(message_cls)
+    if handler is not None:
+        infra.register_handler(message_cls, handler)
