@@ -338,7 +338,9 @@ def test_upload_over_the_limit_fills_neither_memory_nor_disk(session, tmp_path: 
         with socket.create_connection(("127.0.0.1", handle.port), timeout=10) as raw:   # 10 GiB announced
             raw.sendall(f"POST /api/upload?name=big.bag HTTP/1.1\r\nHost: 127.0.0.1:{handle.port}\r\n"
                         f"Content-Length: {10 << 30}\r\n\r\n".encode() + b"\0" * 1000)
-            answer = raw.recv(4096)
+            answer = b""
+            while b"over the limit" not in answer and (chunk := raw.recv(4096)):   # headers and body may come apart
+                answer += chunk
         assert answer.startswith(b"HTTP/1.1 413") and b"over the limit" in answer    # refused unread
         before = _rss_bytes()
         try:
