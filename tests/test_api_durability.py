@@ -113,7 +113,8 @@ def test_patch_into_an_unwritable_state_dir_answers_503_and_applies_nothing(tmp_
         os.rename(state, tmp_path / "away")               # unwritable even for root: a regular file takes its name
         state.write_text("not a folder")
         answer = client.patch("/api/config", json={"planner": {"k_nav": 0.8}})
-        assert answer.status_code == 503 and f"state dir {state}: cannot save" in answer.json()["detail"]
+        assert answer.status_code == 503
+        assert f"state dir {state}: cannot save the session there (Not a directory)" in answer.json()["detail"]
         assert client.get("/api/config").json()["planner"]["k_nav"] == 0.7
         assert load_config(tmp_path / "away" / "config.yaml").planner.k_nav == 0.7
         state.unlink()

@@ -7,6 +7,7 @@ reads and writes YAML with `load_config` / `save_config`, and the robot exports 
 from __future__ import annotations
 
 import contextlib
+import errno
 import hashlib
 import json
 import os
@@ -312,7 +313,10 @@ def _section_type(parts: tuple[str, ...]) -> type[BaseModel]:
 def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
     """Write a file so that a crash leaves either the old or the new content, never a torn one."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:                                  # a file where the folder should be
+        raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(path.parent)) from None
     for stale in path.parent.glob(f".{path.name}.*.tmp"):   # left by a writer killed mid-write
         with contextlib.suppress(OSError):
             if time.time() - stale.stat().st_mtime > 60:
