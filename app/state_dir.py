@@ -74,6 +74,21 @@ class StateDirLock:
             self._fd = None
 
 
+def served_by(state_dir: str | Path) -> str | None:
+    """' (pid N, URL)' of the session that holds `state_dir` ('' when it did not say), or None when none does."""
+    try:
+        fd = os.open(Path(state_dir) / LOCK_FILE, os.O_RDONLY | os.O_CLOEXEC)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)      # free: nobody serves it (released at once below)
+    except BlockingIOError:
+        return _holder(fd)
+    finally:
+        os.close(fd)
+    return None
+
+
 def _holder(fd: int) -> str:
     try:
         info = json.loads(os.pread(fd, 4096, 0) or b"{}")

@@ -95,6 +95,21 @@ def test_export_and_import_act_on_the_workbench_saved_config(vgnav: Run, tmp_pat
     assert yaml.safe_load(out)["k_dst"] == 0.4 and str(default_state_dir() / CONFIG_FILE) in err
 
 
+def test_import_into_a_running_server_autosave_is_refused(vgnav: Run, tmp_path: Path, frame) -> None:
+    state = tmp_path / "state"
+    (tmp_path / "robot.yaml").write_text("k_nav: 0.6\n")
+    session = Session([frame], state_dir=state)
+    try:
+        before = (state / CONFIG_FILE).read_text()
+        status, _, err = vgnav("import", tmp_path / "robot.yaml", "-o", state / CONFIG_FILE)
+        assert status == 2 and err.count("\n") == 1 and f"running vgnav server (pid {os.getpid()})" in err
+        assert (state / CONFIG_FILE).read_text() == before
+    finally:
+        session.close()
+    status = vgnav("import", tmp_path / "robot.yaml", "-o", state / CONFIG_FILE)[0]   # stopped: the next
+    assert status == 0 and load_config(state / CONFIG_FILE).planner.k_nav == 0.6            # serve starts on it
+
+
 def test_export_names_a_bad_saved_value_and_keeps_the_rest(vgnav: Run, tmp_path: Path) -> None:
     (tmp_path / CONFIG_FILE).write_text("planner: {k_nav: 0.77, k_dst: 50.0}\n")
     status, out, err = vgnav("export", "--state-dir", tmp_path, "--format", "ros1")

@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from core.config import Config
 
 # Kept literal so that `vgnav --help` imports no engine code; tests check them against core.export.
 FORMATS = ("ros1", "ros2", "reconfigure", "config")
@@ -40,7 +44,7 @@ def add_config_options(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--state-dir", metavar="STATE_DIR", help=STATE_DIR_HELP)
 
 
-def chosen_config(args: argparse.Namespace):
+def chosen_config(args: argparse.Namespace) -> tuple[Config, str]:
     """(config, what it is) for --config / --defaults / the saved config in --state-dir / the reference defaults.
 
     An invalid value in the saved config takes its default and is named on stderr, as `vgnav serve` does; an

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from app.commands.export_cmd import FORMATS, add_config_options, chosen_config, write_output
 
@@ -40,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
     if robot:
         comment += [f"Not set by the file, kept from the base: {kept}, and {len(missing)} of its keys:",
                     *(f"  {name}" for name in missing)]
+    _refuse_a_served_autosave(args.output)
     write_output(args.output, export_config(imported.config, "config", comment=comment).text)
     print(f"vgnav import: {args.file} ({imported.format}): set {len(imported.set_paths)} parameters; "
           f"{len(imported.unset_paths)} kept from {base_name}", file=sys.stderr)
@@ -48,3 +50,16 @@ def run(args: argparse.Namespace) -> int:
     if imported.ignored_keys:
         print(f"vgnav import: known but unused by the workbench: {', '.join(imported.ignored_keys)}", file=sys.stderr)
     return 0
+
+
+def _refuse_a_served_autosave(output: str | None) -> None:
+    """A running server rewrites its autosaved config on its next change: writing the import there would be lost."""
+    from app.state_dir import CONFIG_FILE, served_by
+    from core.errors import VGNavError
+
+    if output is None or Path(output).name != CONFIG_FILE:
+        return
+    holder = served_by(Path(output).parent)
+    if holder is not None:
+        raise VGNavError(f"{output}: the autosaved config of a running vgnav server{holder}, which its next change "
+                         "overwrites: stop it first, or send the file to its POST /api/import")
