@@ -136,14 +136,16 @@ def restore_state(state_dir: str | Path) -> Restored:
 
 
 def _keep_aside(path: Path) -> Path:
-    """Copy `path` to `<stem>.invalid-<time><suffix>` beside it, before an autosave replaces it (once: a restart
-    on the same file finds its copy)."""
+    """Keep `path` as `<stem>.invalid-<time><suffix>` beside it (a hard link: no read needed, the autosave's
+    rename leaves it the old content), before an autosave replaces it; a restart on the same file finds it."""
     from core.config import atomic_write_text
 
-    text = path.read_text()
     for kept in sorted(path.parent.glob(f"{path.stem}.invalid-*{path.suffix}")):
-        if kept.read_text() == text:
+        if kept.samefile(path):
             return kept
     copy = path.with_name(f"{path.stem}.invalid-{time.strftime('%Y%m%dT%H%M%S')}{path.suffix}")
-    atomic_write_text(copy, text)
+    try:
+        os.link(path, copy)
+    except OSError:                               # a file system without hard links, or a copy of that second
+        atomic_write_text(copy, path.read_text())
     return copy

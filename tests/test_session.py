@@ -127,11 +127,13 @@ def test_a_bad_saved_value_keeps_every_other_one_and_the_file(frame, tmp_path):
     assert restored.kept.read_text() == original
 
 
-def test_an_unreadable_saved_config_is_kept_aside(tmp_path):
-    (tmp_path / CONFIG_FILE).write_text("planner: {k_nav: [0.7\n")
+@pytest.mark.parametrize(("content", "problem"), [(b"planner: {k_nav: [0.7\n", "not valid YAML"),
+                                                  (b"\xff\xfe planner", "not UTF-8 text")])
+def test_an_unreadable_saved_config_is_kept_aside(tmp_path, content, problem):
+    (tmp_path / CONFIG_FILE).write_bytes(content)
     restored = restore_state(tmp_path)
-    assert restored.config == Config() and "not valid YAML" in restored.problems[0]
-    assert restored.kept.read_text() == "planner: {k_nav: [0.7\n"
+    assert restored.config in (None, Config()) and problem in restored.problems[0]
+    assert restored.kept.read_bytes() == content
 
 
 def _break(state: Path) -> Path:

@@ -216,7 +216,8 @@ def section_hash(config: Config, *paths: str) -> str:
 
 def load_config(path: str | os.PathLike[str]) -> Config:
     """Read our config YAML (a missing section takes its defaults); raise ConfigError naming the problem."""
-    return config_from_dict(_read_yaml(Path(path)), source=str(path))
+    path = Path(path)
+    return config_from_dict(_parse_yaml(path, _read_text(path)), source=str(path))
 
 
 def salvage_config(path: str | os.PathLike[str]) -> tuple[Config, list[str]]:
@@ -225,11 +226,10 @@ def salvage_config(path: str | os.PathLike[str]) -> tuple[Config, list[str]]:
     For an autosave that one hand edit or an older version made invalid: nothing valid is thrown away. A file
     that cannot be read at all raises ConfigError; one that is not a YAML mapping gives the reference defaults."""
     path = Path(path)
+    text = _read_text(path)
     try:
-        data = _read_yaml(path)
+        data = _parse_yaml(path, text)
     except ConfigError as exc:
-        if not path.is_file():
-            raise
         return Config(), [f"{exc}; using the reference defaults"]
     if not isinstance(data, dict):
         return Config(), [f"{path}: expected a mapping of sections, got {type(data).__name__}; using the reference "
@@ -250,11 +250,16 @@ def salvage_config(path: str | os.PathLike[str]) -> tuple[Config, list[str]]:
     return Config(), [*problems, f"{path}: still invalid after repairs; using the reference defaults"]
 
 
-def _read_yaml(path: Path) -> Any:
+def _read_text(path: Path) -> str:
     try:
-        text = path.read_text()
+        return path.read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a config (not UTF-8 text)") from None
+
+
+def _parse_yaml(path: Path, text: str) -> Any:
     try:
         return yaml.safe_load(text) or {}
     except yaml.YAMLError as exc:
