@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import httpx
 import pytest
 import yaml
+from api_support import running, sample_session
 from waiting import until
 
 import app.cli as cli
@@ -84,9 +85,16 @@ def test_serve_says_a_busy_port_keeps_a_bad_saved_config_and_holds_its_state_dir
     assert "vgnav serve: kept the saved config as " in startup
 
 
-def test_data_dir_help_names_the_folder_uploads_go_to() -> None:
+def test_data_dir_help_names_the_folders_uploads_go_to(tmp_path: Path) -> None:
     serve = cli.build_parser()._subparsers._group_actions[0].choices["serve"]
     options = {action.dest: action for action in serve._actions}
     assert options["state_dir"].metavar == "STATE_DIR" and options["data_dir"].metavar == "DATA_DIR"
-    assert "upload into (DATA_DIR/NAME)" in options["data_dir"].help
+    assert "from the dashboard and the REST API: DATA_DIR/NAME" in options["data_dir"].help   # as the serve test
+    assert "from the 3D scene: DATA_DIR/uploads/NAME" in options["data_dir"].help            # finds them
     assert "(default STATE_DIR/data)" in options["data_dir"].help
+    session = sample_session()
+    try:
+        with running(session, scene=True, data_dir=tmp_path / "data") as handle:
+            assert handle.scene.workbench.panels.frames.upload_dir == (tmp_path / "data").resolve() / "uploads"
+    finally:
+        session.close()

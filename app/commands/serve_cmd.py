@@ -38,8 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--token", help="token an exposed server requires (default: generated and printed when "
                                         "--host is not a loopback address)")
     parser.add_argument("--data-dir", metavar="DATA_DIR",
-                        help="folder the dashboard and the REST API upload into (DATA_DIR/NAME) and open sources "
-                             "from (default STATE_DIR/data)")
+                        help="folder uploads go to (from the dashboard and the REST API: DATA_DIR/NAME; from the 3D "
+                             "scene: DATA_DIR/uploads/NAME) and the browser opens sources from (default "
+                             "STATE_DIR/data)")
     parser.set_defaults(func=run)
 
 
