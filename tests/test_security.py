@@ -339,8 +339,8 @@ def test_upload_over_the_limit_fills_neither_memory_nor_disk(session, tmp_path: 
             raw.sendall(f"POST /api/upload?name=big.bag HTTP/1.1\r\nHost: 127.0.0.1:{handle.port}\r\n"
                         f"Content-Length: {10 << 30}\r\n\r\n".encode() + b"\0" * 1000)
             answer = b""
-            while b"over the limit" not in answer and (chunk := raw.recv(4096)):   # headers and body may come apart
-                answer += chunk
+            while b"over the limit" not in answer and (part := raw.recv(4096)):     # headers and body may come apart
+                answer += part
         assert answer.startswith(b"HTTP/1.1 413") and b"over the limit" in answer    # refused unread
         before = _rss_bytes()
         try:
