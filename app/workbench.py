@@ -189,5 +189,5 @@ def start_workbench(session: Session, *, host: str = "127.0.0.1", port: int = 80
     disable_share_url(server)
     directory = Path(state_dir) if state_dir is not None else session.state_dir
     data = Path(data_dir) if data_dir is not None else None if directory is None else directory / "data"
-    workbench = Workbench(session, server, state_dir=directory, data_dir=data)
+    workbench = Workbench(session, server, state_dir=directory, data_dir=None if data is None else data.resolve())
     return WorkbenchHandle(workbench, host)

@@ -219,6 +219,27 @@ def test_the_scene_opens_sources_only_from_the_data_folder(loopback, session, tm
     reset(session)
 
 
+def test_scene_uploads_land_in_the_data_folder_and_replace_nothing(session, tmp_path: Path,
+                                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    uploads = tmp_path / "data" / "uploads"
+    uploads.mkdir(parents=True)
+    (uploads / "kept.npz").write_bytes(b"precious")
+    (uploads / "gone.npz").symlink_to(tmp_path / "outside.npz")                      # dangling
+    frame = (Path(__file__).resolve().parents[1] / "samples" / "sequence" / "frame_000000.npz").read_bytes()
+    with running(session, scene=True, data_dir="data") as handle:                   # relative, as serve's default
+        frames = handle.scene.workbench.panels.frames
+        for name in ("kept.npz", "gone.npz", "bad.npz", ".."):
+            frames._uploaded(name, b"not a zip archive" if name == "bad.npz" else frame)
+        assert session.source_name == "sample"
+        frames._uploaded("new.npz", frame)
+        assert session.source_name == str(uploads / "new.npz")
+    assert (uploads / "kept.npz").read_bytes() == b"precious" and not (tmp_path / "outside.npz").exists()
+    assert sorted(p.name for p in uploads.iterdir()) == ["gone.npz", "kept.npz", "new.npz"]
+    assert (uploads / "new.npz").read_bytes() == frame
+    reset(session)
+
+
 def test_a_clients_share_url_request_opens_nothing(exposed, monkeypatch: pytest.MonkeyPatch,
                                                    caplog: pytest.LogCaptureFixture) -> None:
     import viser._viser as viser_module

@@ -108,25 +108,32 @@ class FramesPanel:
                 return
 
     # --------------------------------------------------------------- sources
-    def open(self, path: str) -> None:
-        """Open `path` as the session's source; an unreadable one leaves the current source and shows why."""
+    def open(self, path: str) -> bool:
+        """Open `path` as the session's source (True); an unreadable one leaves the current source and shows why."""
         try:
             source, name = self._open(path)
             self.session.set_source(source, name=name)
         except VGNavError as exc:
             self._on_error(str(exc))
-            return
+            return False
         self._on_error("")
+        return True
 
     def _uploaded(self, name: str, content: bytes) -> None:
         if self.upload_dir is None:
             self._on_error("uploads need a data folder (vgnav serve --data-dir or --state-dir)")
             return
-        safe = re.sub(r"[^A-Za-z0-9._-]", "_", Path(name).name) or "upload"
+        safe = re.sub(r"[^A-Za-z0-9._-]", "_", Path(name).name).lstrip(".") or "upload"
         target = self.upload_dir / safe
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_bytes(content)
-        self.open(str(target))
+        try:
+            with target.open("xb") as handle:       # never over an existing entry (a dangling link included)
+                handle.write(content)
+        except FileExistsError:
+            self._on_error(f"{safe} exists in the data folder's uploads already: upload it under another name")
+            return
+        if not self.open(str(target)):
+            target.unlink()                         # a file the workbench cannot read is not kept
 
     # ------------------------------------------------------------------ sync
     def show(self, index: int, count: int, description: str) -> None:
