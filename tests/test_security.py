@@ -240,6 +240,18 @@ def test_scene_uploads_land_in_the_data_folder_and_replace_nothing(session, tmp_
     reset(session)
 
 
+def test_the_viser_shim_refuses_another_viser_version(monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib
+
+    import app.viser_shim as shim
+
+    monkeypatch.setattr(viser, "__version__", "1.2.0")
+    with pytest.raises(ImportError, match=r"written for viser 1\.1\.1, installed is 1\.2\.0"):
+        importlib.reload(shim)
+    monkeypatch.undo()
+    importlib.reload(shim)
+
+
 def test_a_clients_share_url_request_opens_nothing(exposed, monkeypatch: pytest.MonkeyPatch,
                                                    caplog: pytest.LogCaptureFixture) -> None:
     import viser._viser as viser_module
