@@ -332,6 +332,10 @@ def median_table(runs: dict[str, dict[str, list]]) -> str:
         lines.append(f"{'  server (own clock), engine':34s}{statistics.median(samples['server']):11.1f}"
                      f"{statistics.median(samples['engine']):11.1f}   n = {len(samples['received'])}; WebGL "
                      f"frames drawn before the result arrived: {sum(samples['frames'])} in all")
+        lines.append(f"{'  received -> painted: a frame':34s}{statistics.median(samples['frame in progress']):11.1f}"
+                     f"{statistics.median(samples['own frame']):11.1f}   (median ms: waiting for the WebGL frame in "
+                     f"progress, {sum(w > 0 for w in samples['frame in progress'])} of {len(samples['received'])}; the "
+                     f"frame that shows the result)")
     return "\n".join(lines)
 
 

@@ -197,4 +197,12 @@ def timeline(logs: dict[str, list], wire: Wire, start: int, server: dict[str, fl
              "applied": wire.applied[hit] if hit < len(wire.applied) else float("nan"),
              "shown": shown, "painted": min(done) if done else float("nan")}
     busy = sum(drew for start, _, drew in logs["frames"] if t0 <= start <= steps["received"])
-    return {**{name: steps[name] - t0 for name in STEPS}, "frames": busy}
+    # "painted" - "received" is a WebGL frame already being drawn when the result arrived (a heartbeat or the
+    # settle frames of an earlier change: viser's client renders on demand, but keeps rendering for 250 ms after
+    # each scene update and once a second when idle), then the frame that applies the result and draws it
+    drawing = [end for start, end, drew in logs["frames"] if drew and end is not None
+               and start <= steps["received"] < end]
+    own = [start for start, end, drew in logs["frames"] if end is not None and start <= steps["shown"] <= end]
+    return {**{name: steps[name] - t0 for name in STEPS}, "frames": busy,
+            "frame in progress": max(drawing) - steps["received"] if drawing else 0.0,
+            "own frame": steps["painted"] - max(own) if own else float("nan")}
