@@ -25,7 +25,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from core.sgp import SGPR, RQKernel, bound
+from core.sgp import SGPR, RQKernel
 
 RHO_G = 8.0
 SENSOR_HEIGHT = 0.322
@@ -96,13 +96,10 @@ def parts(gp: SGPR, x: torch.Tensor, y: torch.Tensor, xs: torch.Tensor, repeats:
     fit_blocks = [(rows, cols, kb.clone()) for rows, cols, kb in cross._blocks(u, torch.float64)]
     predict_blocks = [(rows, cols, kb.clone()) for rows, cols, kb in cross._blocks(us, torch.float64)]
 
-    def factorise() -> None:
-        f = bound.factorize(gp._with_white(cross.kuu()), gp._stats, factors.noise)
-        bound.variance_matrix(f)
-
     out = {"kernel blocks Kuf (fit)": median_ms(lambda: list(cross._blocks(u, torch.float64)), repeats),
            "Kuf Kfu, Kuf y products": median_ms(lambda: cross.products(fit_blocks, y_sorted), repeats),
-           "Kuu, Cholesky x2, Kuu^-1, P": median_ms(factorise, repeats),
+           f"Kuu, factors, P ({gp.factorization})": median_ms(
+               lambda: gp._factorize(cross, gp._stats, factors.noise), repeats),
            "kernel blocks Ksu (predict)": median_ms(lambda: list(cross._blocks(us, torch.float64)), repeats),
            "predict mean sums": median_ms(
                lambda: cross.predictive_sums(predict_blocks, len(xs), factors.w, None), repeats),

@@ -8,8 +8,9 @@
     gp.inducing_points; gp.elbo(); gp.optimize(iterations=50)
 
 Modules: `kernel` (RQ kernel), `inducing` (stride / k-means / grid), `bound` (the collapsed bound and the
-posterior from M x M statistics), `blocks` (the N-sized kernel work, blockwise), `model` (SGPR), `optimize`
-(ELBO maximisation).
+posterior from M x M statistics), `banded` (the same factors on the band, where it is narrow), `blocks` (the
+N-sized kernel work, blockwise), `host` (numpy / scipy BLAS on one thread), `model` (SGPR), `optimize` (ELBO
+maximisation).
 """
 
 from .inducing import INDUCING_METHODS, InducingMethod, select_inducing

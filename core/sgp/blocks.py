@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from .host import one_blas_thread
 from .kernel import RQKernel
 
 TINY_FLOAT32 = 1e-18
@@ -81,6 +82,13 @@ class CrossCovariance:
         """M."""
         return len(self.v)
 
+    def index_band(self, distance: float) -> int:
+        """The most sorted positions between two inducing points at most `distance` apart along the sort axis."""
+        if math.isinf(distance) or self.num_inducing < 2:
+            return self.num_inducing - 1
+        last = torch.searchsorted(self.keys, self.keys + distance, right=True) - 1  # [M]
+        return int((last - torch.arange(self.num_inducing, device=last.device)).max())
+
     # ------------------------------------------------------------------ fit
     def kuu(self) -> Tensor:
         """k(Z, Z) [M, M] between all inducing points (sorted order, no white term), in `acc_dtype`."""
@@ -101,15 +109,10 @@ class CrossCovariance:
         m = self.num_inducing
         kuf_kfu = torch.zeros(m, m, dtype=y.dtype, device=y.device)  # [M, M]
         kuf_y = torch.zeros(m, dtype=y.dtype, device=y.device)  # [M]
-        for rows, cols, kb in blocks:  # kb: [c, m_w] Kfu rows of the block
-            # lower triangle of kb^T kb only (as a SYRK would): [A B]^T [A B] needs A^T A, B^T A, B^T B
-            half = (cols.stop - cols.start) // 2
-            mid = cols.start + half
-            a, b = kb[:, :half], kb[:, half:]
-            kuf_kfu[cols.start:mid, cols.start:mid].addmm_(a.T, a)
-            kuf_kfu[mid:cols.stop, cols.start:mid].addmm_(b.T, a)
-            kuf_kfu[mid:cols.stop, mid:cols.stop].addmm_(b.T, b)
-            kuf_y[cols].addmv_(kb.T, y[rows])
+        with one_blas_thread():
+            for rows, cols, kb in blocks:  # kb: [c, m_w] Kfu rows of the block
+                _add_gram(kuf_kfu[cols, cols], kb)
+                kuf_y[cols].addmv_(kb.T, y[rows])
         lower = kuf_kfu.tril_()
         return lower + lower.tril(-1).T, kuf_y
 
@@ -210,6 +213,21 @@ class _Plan:
     left: Tensor    # [N, D + 2]     [u, 1, 1 + |u|^2], u centred on its block's centre
     right: Tensor   # [B, M, D + 2]  s2^(-1/alpha) [-2 v, |v|^2, 1], v centred on each block's centre
     floor: bool     # rounding may take t below 1: clamp it
+
+
+def _add_gram(out: Tensor, kb: Tensor) -> None:
+    """out [m, m] += kb^T kb for kb [c, m]; on the CPU through numpy's BLAS (a SYRK), whose float64 kernels ran
+    twice as fast as torch's MKL on the 2-core AMD machine measured (issue 13); elsewhere only the lower
+    triangle's three quarters, [A B]^T [A B] needing A^T A, B^T A and B^T B."""
+    if kb.device.type == "cpu":
+        host = kb.numpy()
+        out.numpy().__iadd__(host.T @ host)
+        return
+    half = kb.shape[1] // 2
+    a, b = kb[:, :half], kb[:, half:]
+    out[:half, :half].addmm_(a.T, a)
+    out[half:, :half].addmm_(b.T, a)
+    out[half:, half:].addmm_(b.T, b)
 
 
 def _needs_floor(extent: Tensor, dtype: torch.dtype) -> bool:

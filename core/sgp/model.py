@@ -6,7 +6,10 @@ Model (GPflow: SGPR(data, RationalQuadratic(lengthscales, variance, alpha) + Whi
 
 with inducing values u = f(Z). As in GPflow, the white term sits on Kuu's diagonal and in k(x, x), never in
 Kuf or k(Z, s); predicted variances of f include it. Work per fit is O(N M^2) (blockwise, `blocks.py`), the
-posterior factors (w, P) are cached at fit and each predict is O(S M^2) with no factorisation.
+posterior factors (w, P) are cached at fit and each predict is O(S M^2) with no factorisation. With the inducing
+points sorted along the scan's azimuth, Kuu and Kuu + Kuf Kfu / noise are banded: on the CPU the factors come
+from banded Cholesky where the measured band is narrow (`banded.py`), else from the dense reference (`bound.py`);
+`factorization` says which.
 
 Precision: inputs and kernel blocks are in the model's dtype; the sums over the data (Kuf Kfu, Kuf y), the M x M
 algebra and the predictive sums run in float64. Float32 sums are not enough: Kuu + Kuf Kfu / noise must resolve
@@ -24,7 +27,7 @@ import torch
 from torch import Tensor
 
 from ..errors import EngineError
-from . import bound
+from . import banded, bound
 from .blocks import CrossCovariance
 from .inducing import INDUCING_METHODS, select_inducing
 from .kernel import RQKernel
@@ -91,6 +94,7 @@ class SGPR:
         self._stats: bound.DataStats | None = None
         self._factors: bound.Factors | None = None
         self._p: Tensor | None = None   # [M, M] P = Kuu^-1 - Sigma, sorted inducing order
+        self._banded = False            # whether the factors came from the banded path (`banded.py`)
 
     @classmethod
     def from_params(cls, kernel: KernelParams, *, num_inducing: int, inducing: str = "stride",
@@ -130,9 +134,21 @@ class SGPR:
                                    dtype=SUM_DTYPE, device=self.device),
             kuf_y=kuf_y, kuf_kfu=kuf_kfu)
         noise = torch.tensor(self.noise_variance, dtype=SUM_DTYPE, device=self.device)
-        factors = bound.factorize(self._with_white(cross.kuu()), stats, noise)
+        factors, self._p, self._banded = self._factorize(cross, stats, noise)
         self._cross, self._stats, self._factors = cross, stats, factors
-        self._p = bound.variance_matrix(factors)
+
+    def _factorize(self, cross: CrossCovariance, stats: bound.DataStats,
+                   noise: Tensor) -> tuple[bound.Factors, Tensor, bool]:
+        """The bound's factors, P [M, M] and whether they are banded: on the band where it is narrow (CPU only,
+        `banded.py`), else dense (`bound.py`, the reference)."""
+        kuu = self._with_white(cross.kuu())  # [M, M]
+        floor = self.white_variance + self.jitter * self.kernel.variance  # Kuu's diagonal term
+        if self.device.type == "cpu" and floor > 0:
+            on_band = banded.factorize(kuu, stats, noise, band=cross.index_band(2.0 * cross.reach), floor=floor)
+            if on_band is not None:
+                return *on_band, True
+        factors = bound.factorize(kuu, stats, noise)
+        return factors, bound.variance_matrix(factors), False
 
     def _with_white(self, kzz: Tensor) -> Tensor:
         """Kuu [M, M] = k(Z, Z) + (white + jitter s2) I, in place on k(Z, Z) [M, M]."""
@@ -179,6 +195,11 @@ class SGPR:
         if self._z is None:
             raise EngineError("SGPR: fit() has not been called")
         return self._z.cpu().numpy()
+
+    @property
+    def factorization(self) -> str:
+        """How the last fit factorised Kuu and Sigma^-1: "banded" (`banded.py`) or "dense" (`bound.py`)."""
+        return "banded" if self._banded else "dense"
 
     @property
     def num_inducing_used(self) -> int:
