@@ -34,8 +34,9 @@ class FramesPanel:
         self.rate = gui.add_slider("Play rate (Hz)", 0.5, 20.0, 0.5, 2.0,
                                    hint="Frames per second while playing; a frame is shown only after its result.")
         self.info = gui.add_markdown("")
-        self.path = gui.add_text("Open path", "", hint="A bag (.bag, ROS 2 folder, .mcap), a frame folder, one file "
-                                                        "(.npz .bin .pcd .ply .npy), or 'sample'.")
+        self.path = gui.add_text("Open path", "", hint="A bag (.bag, ROS 2 folder, .mcap), a frame folder or one file "
+                                                        "(.npz .bin .pcd .ply .npy) in the data folder (relative to "
+                                                        "it, or absolute), or 'sample'.")
         self.open_button = gui.add_button("Open source", icon=viser.Icon.FOLDER_OPEN)
         self.upload = gui.add_upload_button("Upload a frame or bag", icon=viser.Icon.UPLOAD,
                                             hint=f"Types read: {UPLOAD_TYPES}.")
