@@ -99,3 +99,17 @@ def test_host_blas_runs_on_one_thread_and_is_restored():
     x, y, _ = _scan()
     SGPR(REFERENCE, white_variance=0.005, num_inducing=400).fit(x, y)
     assert [info["num_threads"] for info in openblas.info()] == before
+
+
+def test_half_bandwidth_bounds_what_it_drops():
+    """Entries beyond the band returned sum to at most the budget in every row; a wide band reads as M - 1."""
+    m = 200
+    offset = np.subtract.outer(np.arange(m), np.arange(m))
+    matrix = (1.0 + offset**2 / 4.0) ** -3.0  # [M, M] decays with |i - j|
+    for budget in (1e-2, 1e-4, 1e-6):
+        b = banded.half_bandwidth(matrix, budget)
+        assert 0 < b < banded.BAND_FRACTION * m
+        assert np.where(np.abs(offset) > b, matrix, 0.0).sum(1).max() <= budget
+        assert np.where(np.abs(offset) > b - 4, matrix, 0.0).sum(1).max() > budget  # and not much wider
+    assert banded.half_bandwidth(np.where(np.abs(offset) <= 7, matrix, 0.0), 0.0) == 7
+    assert banded.half_bandwidth(matrix, 1e-12) == m - 1  # wider than BAND_FRACTION M

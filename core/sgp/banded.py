@@ -48,10 +48,15 @@ BLOCK = 48
 
 def half_bandwidth(matrix: np.ndarray, budget: float) -> int:
     """The least b such that the entries of a symmetric matrix [M, M] beyond b of the diagonal sum to at most
-    `budget` in every row (a bound: twice the tail sum of each diagonal's largest |a_{j+k, j}|)."""
+    `budget` in every row (bounded by twice the tail sum of each diagonal's largest |a_{j+k, j}|); M - 1 where
+    that b exceeds BAND_FRACTION M (only the diagonals up to there are read one by one)."""
     m = len(matrix)
-    largest = np.abs(_diagonals(_padded(matrix), m)).max(axis=1)  # [M] per diagonal k
-    tail = 2.0 * np.cumsum(largest[::-1])[::-1]  # [M] tail[k]: bound on a row's sum over diagonals >= k
+    count = min(m, int(BAND_FRACTION * m) + 2)
+    largest = np.abs(_lower_band(matrix, count)).max(axis=1)  # [count] per diagonal k
+    far = (m - count) * _far_max(matrix, count)  # bound on a row's sum beyond diagonal `count`
+    if far > budget:
+        return m - 1
+    tail = 2.0 * np.cumsum(largest[::-1])[::-1] + far  # [count] tail[k]: bound on a row's sum beyond k - 1
     within = np.flatnonzero(tail > budget)
     return int(within[-1]) if len(within) else 0
 
@@ -74,7 +79,8 @@ def factorize(kuu: Tensor, stats: DataStats, noise: Tensor, *, band: int,
 def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int,
                floor: float) -> tuple[Factors, Tensor] | None:
     m = len(a_uu)
-    a_ss = a_uu + stats.kuf_kfu.numpy() / float(noise)  # [M, M] Sigma^-1
+    a_ss = stats.kuf_kfu.numpy() / float(noise)  # [M, M] Sigma^-1 ...
+    a_ss += a_uu  # ... = Kuu + C / s_n
     b_uu, b_ss = half_bandwidth(a_uu, BAND_TOL * floor), half_bandwidth(a_ss, BAND_TOL * floor)
     band = max(band, b_uu, b_ss)
     if band > BAND_FRACTION * m:
@@ -83,40 +89,64 @@ def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int,
     w = scipy.linalg.cho_solve_banded((l_ss, True), stats.kuf_y.numpy(), check_finite=False) / float(noise)  # [M]
     dense_uu, dense_ss = _dense_lower(l_uu), _dense_lower(l_ss)  # [M, M]
     kuu_inv = _selected_inverse(dense_uu, b_uu, band)  # [M, M] on the band
-    p = kuu_inv - _selected_inverse(dense_ss, b_ss, band)  # [M, M] on the band
+    p = _selected_inverse(dense_ss, b_ss, band)  # [M, M] Sigma on the band ...
+    np.subtract(kuu_inv, p, out=p)  # ... P = Kuu^-1 - Sigma
     as_tensor = torch.from_numpy
     factors = Factors(L=as_tensor(dense_uu), L_sigma=as_tensor(dense_ss), kuu_inv=as_tensor(kuu_inv),
                       w=as_tensor(w), noise=noise)
     return factors, as_tensor(p)
 
 
-def _padded(matrix: np.ndarray) -> np.ndarray:
-    """matrix [M, C] below M zero rows: [2M, C], so that every diagonal view stays inside."""
-    return np.concatenate([matrix, np.zeros_like(matrix)])
+def _lower_band(matrix: np.ndarray, count: int) -> np.ndarray:
+    """The first `count` lower diagonals of matrix [M, M] (C-contiguous) as LAPACK's band storage [count, M]:
+    [k, j] = a_{j+k, j}, zero below the matrix; read through strided views, without a padded copy."""
+    m = len(matrix)
+    band = np.zeros((count, m))
+    head = m - count + 1  # the columns whose `count` diagonals all lie inside the matrix
+    band[:, :head] = _skewed(matrix, count, head)
+    if count > 1:
+        corner = np.zeros((2 * (count - 1), count - 1))  # the last columns' triangle, padded below
+        corner[: count - 1] = matrix[head:, head:]
+        band[:, head:] = _skewed(corner, count, count - 1)
+    return band
 
 
-def _diagonals(padded: np.ndarray, count: int) -> np.ndarray:
-    """View [count, M] of the lower diagonals of padded [2M, M]: [k, j] = a_{j+k, j} (zero below the matrix)."""
-    rows, cols = padded.strides
-    return as_strided(padded, shape=(count, padded.shape[1]), strides=(rows, rows + cols))
+def _dense_lower(factor: np.ndarray) -> np.ndarray:
+    """The lower triangular [M, M] of a banded factor [b + 1, M] (the inverse of `_lower_band`)."""
+    count, m = factor.shape
+    dense = np.zeros((m, m))
+    head = m - count + 1
+    _skewed(dense, count, head)[...] = factor[:, :head]
+    if count > 1:
+        corner = np.zeros((2 * (count - 1), count - 1))
+        _skewed(corner, count, count - 1)[...] = factor[:, head:]
+        dense[head:, head:] = corner[: count - 1]
+    return dense
+
+
+def _skewed(matrix: np.ndarray, count: int, columns: int) -> np.ndarray:
+    """View [count, columns] of matrix [R, C]: [k, j] = a_{j+k, j} (the caller keeps j + k < R)."""
+    rows, cols = matrix.strides
+    return as_strided(matrix, shape=(count, columns), strides=(rows, rows + cols))
+
+
+def _far_max(matrix: np.ndarray, count: int) -> float:
+    """max |a_ij| over i - j >= count (the far lower triangle; 0 if empty), in row blocks of 64."""
+    m, largest = len(matrix), 0.0
+    for r0 in range(count, m, 64):
+        r1 = min(m, r0 + 64)
+        block = np.tril(matrix[r0:r1, : r1 - count], r0 - count)  # j <= i - count
+        largest = max(largest, float(np.abs(block).max()))
+    return largest
 
 
 def _cholesky(matrix: np.ndarray, b: int, what: str) -> np.ndarray:
     """Lower banded Cholesky factor [b + 1, M] (LAPACK storage) of the band b of matrix [M, M]."""
-    lower = _diagonals(_padded(matrix), b + 1)  # [b + 1, M]
     try:
-        return scipy.linalg.cholesky_banded(lower, lower=True, check_finite=False)
+        return scipy.linalg.cholesky_banded(_lower_band(matrix, b + 1), lower=True, check_finite=False)
     except np.linalg.LinAlgError as exc:
         raise EngineError(f"{what} is not positive definite ({exc}): raise white_variance or jitter, use float64, "
                           "or use fewer / more distinct inducing points") from None
-
-
-def _dense_lower(factor: np.ndarray) -> np.ndarray:
-    """The lower triangular [M, M] of a banded factor [b + 1, M]."""
-    b1, m = factor.shape
-    padded = np.zeros((2 * m, m))
-    _diagonals(padded, b1)[...] = factor
-    return padded[:m]
 
 
 def _selected_inverse(lower: np.ndarray, b: int, band: int) -> np.ndarray:
