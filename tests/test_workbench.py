@@ -85,6 +85,16 @@ def test_every_parameter_has_one_control_with_the_model_range(bench):
     assert label_for(next(s for s in iter_params() if s.path == "geometry.rho_g_m")) == "rho_g (m)"
 
 
+def test_slider_bounds_stay_inside_the_model_range():
+    import dataclasses
+
+    spec = next(s for s in iter_params() if s.path == "geometry.fit.learning_rate")
+    floor = dataclasses.replace(spec, ge=1e-6, le=10.0, step=0.01, lower_open=False, upper_open=False)
+    assert slider_bounds(floor) == (0.01, 10.0, 0.01)                 # not 0.0, which the model refuses
+    odd = dataclasses.replace(floor, ge=0.3, le=0.999)
+    assert slider_bounds(odd) == (0.3, 0.99, 0.01)                    # 0.3 * 100 is 30.000000000000004
+
+
 def test_changes_apply_in_order_and_the_last_wins(bench):
     handle, session = bench
     values = [round(0.5 + 0.01 * i, 2) for i in range(40)]

@@ -73,7 +73,15 @@ def slider_bounds(spec: ParamSpec) -> tuple[float, float, float] | None:
     high = spec.le - step if spec.upper_open else spec.le
     if spec.annotation is int:
         return int(math.ceil(low)), int(math.floor(high)), max(1, int(round(step)))
-    return round(low, _decimals(step)), round(high, _decimals(step)), step
+    return _round_inward(low, _decimals(step), up=True), _round_inward(high, _decimals(step), up=False), step
+
+
+def _round_inward(value: float, decimals: int, *, up: bool) -> float:
+    """`value` rounded to `decimals` towards the inside of the range (a bound of 1e-6 with a step of 0.01 gives a
+    slider minimum of 0.01, not 0.0, which the model would refuse)."""
+    scale = 10.0 ** decimals
+    scaled = value * scale
+    return round((math.ceil(scaled - 1e-6) if up else math.floor(scaled + 1e-6)) / scale, decimals)
 
 
 class Control:
