@@ -159,8 +159,9 @@ def _selected_inverse(lower: np.ndarray, b: int, band: int) -> np.ndarray:
     for j0 in range((m - 1) // BLOCK * BLOCK, -1, -BLOCK):
         j1 = min(j0 + BLOCK, m)
         k1, r1 = min(m, j1 + b), min(m, j1 + band)
-        l_jj_inv = scipy.linalg.solve_triangular(lower[j0:j1, j0:j1], np.eye(j1 - j0), lower=True,
-                                                 check_finite=False)  # [J, J]
+        l_jj_inv, info = scipy.linalg.lapack.dtrtri(lower[j0:j1, j0:j1], lower=1)  # [J, J]
+        if info != 0:
+            raise EngineError(f"a Cholesky factor is singular at column {j0 + info} (selected inversion)")
         z_jj = l_jj_inv.T @ l_jj_inv  # [J, J]
         if k1 > j1:
             g = lower[j1:k1, j0:j1] @ l_jj_inv  # [K, J]

@@ -29,6 +29,7 @@ import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -132,10 +133,11 @@ class CrossCovariance:
         """k_s^T w [S] and k_s^T P k_s [S] (if P is given) over the kernel blocks of S sorted points."""
         mean = w.new_zeros(n)  # [S]; 0 (the prior) for points beyond every window
         quad = None if p is None else p.new_zeros(n)  # [S]
-        for rows, cols, kb in blocks:  # kb: [c, m_w] Ksu rows of the block
-            torch.mv(kb, w[cols], out=mean[rows])
-            if quad is not None and p is not None:
-                torch.linalg.vecdot(kb @ p[cols, cols], kb, out=quad[rows])
+        with one_blas_thread():
+            for rows, cols, kb in blocks:  # kb: [c, m_w] Ksu rows of the block
+                torch.mv(kb, w[cols], out=mean[rows])
+                if quad is not None and p is not None:
+                    _quadratic_forms(kb, p[cols, cols], quad[rows])
         return mean, quad
 
     def windows(self, x: Tensor) -> tuple[Tensor, list[tuple[slice, slice]]]:
@@ -228,6 +230,16 @@ def _add_gram(out: Tensor, kb: Tensor) -> None:
     out[:half, :half].addmm_(a.T, a)
     out[half:, :half].addmm_(b.T, a)
     out[half:, half:].addmm_(b.T, b)
+
+
+def _quadratic_forms(kb: Tensor, p: Tensor, out: Tensor) -> None:
+    """out [c] = the rows' k^T P k for kb [c, m] and P [m, m]; the GEMM through numpy's BLAS on the CPU (as
+    `_add_gram`)."""
+    if kb.device.type == "cpu":
+        host = kb.numpy()
+        np.einsum("ij,ij->i", host @ p.numpy(), host, out=out.numpy())
+        return
+    torch.linalg.vecdot(kb @ p, kb, out=out)
 
 
 def _needs_floor(extent: Tensor, dtype: torch.dtype) -> bool:
