@@ -43,8 +43,10 @@ class FitParams(Section):
     iterations: int = param(
         50, ge=1, le=5000, step=1, help="Optimiser iterations when fitting hyperparameters.")
     learning_rate: float = param(
-        0.05, gt=0.0, le=10.0, step=0.01,
-        help="Adam's step size (in log-parameter units); L-BFGS chooses its steps by line search and ignores it.")
+        0.05, ge=1e-6, le=10.0, step=0.01,
+        help="Adam's step size (in log-parameter units); L-BFGS chooses its steps by line search and ignores it. "
+             "Floor 1e-6 rather than an open bound at 0: a step of 1e-6 moves nothing visible already, and the "
+             "engine flushes subnormal floats to 0 (so 5e-324 was refused as 'not > 0').")
     fit_inducing: bool = param(
         False, help="Also move the inducing points to maximise the ELBO (slower; the reference keeps them).")
     fit_noise: bool = param(
