@@ -40,7 +40,9 @@ BAND_TOL = 1e-5
 
 BAND_FRACTION = 0.4
 """The banded path is taken where the widest band (of the factors and of the inverse) is at most this fraction
-of M: above it O(M b B) no longer beats the dense O(M^3) with its better-tuned kernels."""
+of M. Measured (bench scan, M = 422, one thread, CPU time on a loaded machine): banded 11-18 ms against dense
+19-21 ms for bands of 0.28-0.68 M, so the crossover lies above 0.68; 0.4 keeps a margin (the work grows as
+M b B) and covers the reference kernel (0.28 M in float32; float64's 1e-12 truncation reaches 0.59 M: dense)."""
 
 BLOCK = 48
 """Columns per step of the selected inversion (a flat optimum between 32 and 96 on one thread)."""
