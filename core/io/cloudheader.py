@@ -42,7 +42,8 @@ def _count(words: list[str], where: str, path: Path) -> int:
     except (ValueError, IndexError):
         value = -1
     if value < 0:
-        raise SourceError(f"header line {' '.join(words)!r}: {where} must be a whole number >= 0", path=str(path))
+        line = f"header line {' '.join(words)!r}" if words else f"header without a {where} line"
+        raise SourceError(f"{line}: {where} must be a whole number >= 0", path=str(path))
     return value
 
 
