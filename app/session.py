@@ -24,6 +24,7 @@ from core.config import Config, atomic_write_text, config_from_dict, config_to_y
 from core.errors import ConfigError, VGNavError
 from core.frame import Frame
 from core.pipeline import FrameResult, Pipeline
+from core.threads import lower_priority
 
 from .fitting import FitReport, fit_g_sgp
 from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
@@ -32,6 +33,7 @@ log = logging.getLogger(__name__)
 
 MAX_UNDO = 200
 SAVE_YIELD_S = 0.1   # an autosave waits at most this long for the run of the change it saves
+COMPUTE_NICE = 5     # the engine thread runs this much nicer than the event loops and the browser (core/threads)
 
 
 class Source(Protocol):
@@ -302,6 +304,7 @@ class Session:
         return self._generation
 
     def _work(self) -> None:
+        lower_priority(COMPUTE_NICE)
         while True:
             with self._lock:
                 while not self._stop and self._done_generation >= self._generation:
