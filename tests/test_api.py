@@ -51,7 +51,7 @@ def test_a_change_made_in_the_session_shows_in_the_api(client, session) -> None:
 @pytest.mark.parametrize(("body", "field", "allowed"), [
     ({"planner": {"k_nav": 1.5}}, "planner.k_nav", "[0.5, 0.99]"),
     ({"geometry": {"kernel": {"lengthscale_azimuth_rad": 0}}}, "geometry.kernel.lengthscale_azimuth_rad",
-     "(0.0, 3.0] rad"),
+     "[0.001, 3.0] rad"),
     ({"planner": {"mode": "X"}}, "planner.mode", "VG, G, V"),
     ({"geometry": {"num_inducing": "many"}}, "geometry.num_inducing", "[4, 5000]"),
 ])
