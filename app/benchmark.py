@@ -162,13 +162,14 @@ def gpflow_compare(python: str, frame: Frame, config: Config, *, repeats: int = 
             "max_abs_var_diff": float(np.max(np.abs(np.asarray(got["var"]) - var)))}
 
 
-def run(*, repeats: int = 20, threads: int = 0, device: str = "cpu", dtype: str = "float32",
+def run(*, repeats: int = 20, threads: int | None = None, device: str = "cpu", dtype: str = "float32",
         frame: Frame | None = None, loaded: bool = False, gpflow: str | None = None) -> dict[str, Any]:
     """The whole benchmark as one dict: timings (ms medians), accuracy, conditions, and the machine it ran on.
 
-    threads 0: the cores this process may use. `loaded`: also every measure beside one busy process, with the
-    loaded / quiet ratios. `gpflow`: a Python with GPflow, to time the reference engine on the same scan."""
-    threads = resolve_threads(threads)
+    threads: torch threads (None: the config's engine.threads; 0: the cores this process may use). `loaded`:
+    also every measure beside one busy process, with the loaded / quiet ratios. `gpflow`: a Python with GPflow,
+    to time the reference engine on the same scan."""
+    threads = resolve_threads(Config().engine.threads if threads is None else threads)
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
     frame = frame if frame is not None else default_frame()

@@ -31,7 +31,7 @@ from .frame import Frame
 from .grids import GridPrediction, grid_axes, grid_points, split_predictions
 from .lnp import Command, LNPSet, Selection
 from .sgp import SGPR
-from .threads import resolve_threads
+from .threads import resolve_threads, usable_cores
 
 # Config parts each stage reads (dotted paths); the cache key hashes exactly these.
 READS: dict[str, tuple[str, ...]] = {
@@ -230,7 +230,7 @@ class Pipeline:
 
         # Fit the geometric and the visual SGPs side by side when both are due (one thread each: on a laptop
         # CPU that beats two threads per fit, since most of each fit is single-threaded M x M algebra).
-        parallel = cfg.engine.parallel_chains and run.dirty("g_sgp") and \
+        parallel = cfg.engine.parallel_chains and usable_cores() > 1 and run.dirty("g_sgp") and \
             any(run.dirty(s) for s in ("n_sgp", "d_sgp") if s in visual_stages)
         vis = None
         with _threads(1 if parallel else resolve_threads(cfg.engine.threads)):

@@ -37,7 +37,7 @@ def test_bench_json_records_conditions_and_loaded_ratios(capsys):
         assert out[f"loaded_ratio.{key}"] == pytest.approx(out[f"loaded.{key}"] / out[key])
     cond = out["conditions"]
     assert cond["usable_cores"] == len(os.sched_getaffinity(0))
-    assert cond["torch_threads"] == cond["usable_cores"]          # --threads 0: the usable cores
+    assert cond["torch_threads"] == Config().engine.threads      # the config's default thread count
     assert cond["omp_wait_policy"] == os.environ["OMP_WAIT_POLICY"] == "PASSIVE"   # conftest imports app first
     assert len(cond["load_average"]) == 3 and "loaded_conditions" in out
 

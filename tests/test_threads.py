@@ -88,3 +88,14 @@ def test_conditions_name_what_a_timing_ran_under():
     assert got["torch_threads"] == torch.get_num_threads()
     assert len(got["load_average"]) == 3
     assert {"omp_wait_policy", "nice", "cpu_count"} <= set(got)
+
+
+def test_chains_run_side_by_side_only_where_the_process_may_use_two_cores():
+    code = ("import os, sys; {pin}import app, threading; from core.config import Config, with_changes; "
+            "from core.pipeline import Pipeline; from core.synthetic import make_frame; "
+            "r = Pipeline(with_changes(Config(), {{'planner.mode': 'VG'}})).run(make_frame()); "
+            "print(any(t.name.startswith('vgnav-visual') for t in threading.enumerate()), len(r.vg_lnps) > 0)")
+    one_core = "os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]}); "
+    assert _python(code.format(pin=one_core)) == "False True"
+    if usable_cores() > 1:
+        assert _python(code.format(pin="")) == "True True"

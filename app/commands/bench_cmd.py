@@ -18,8 +18,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The benchmark's options (shared by `vgnav bench` and benchmarks/bench_engine.py)."""
     parser.add_argument("--repeats", type=int, default=20, help="timed repetitions after 3 warm-up runs")
-    parser.add_argument("--threads", type=int, default=0,
-                        help="torch CPU threads (default 0: the cores this process may use)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch CPU threads (default: the config's engine.threads; 0: the cores this process "
+                             "may use)")
     parser.add_argument("--device", default="cpu", help="torch device: cpu or cuda")
     parser.add_argument("--dtype", default="float32", choices=("float32", "float64"), help="float type")
     parser.add_argument("--loaded", action="store_true",

@@ -15,12 +15,14 @@ class EngineParams(Section):
     device: str = param("cpu", help="torch device for the GPs: cpu, cuda or cuda:N.")
     dtype: Literal["float32", "float64"] = param(
         "float32", help="Float type of the GP computations (float64 is slower and exact to 1e-12).")
-    threads: int = param(0, ge=0, le=256, step=1,
-                         help="torch CPU threads of a run; 0 (default): the cores this process may use (its CPU "
-                              "affinity). Idle OpenMP threads sleep rather than spin (core/threads.py), so a "
-                              "machine shared with the browser or the simulator costs a little speed, not 10x.")
+    threads: int = param(1, ge=0, le=256, step=1,
+                         help="torch CPU threads of a run (0: the cores this process may use, its CPU affinity). "
+                              "1 by default: a frame is many small operations, and on 2 cores a second thread made "
+                              "the G-SGP slower (fit + predict 45 -> 53 ms, waking it costs more than it shares); the "
+                              "cores are used by fitting the G-SGP and the visual SGPs side by side instead.")
     parallel_chains: bool = param(
-        True, help="Fit the G-SGP and the visual SGPs side by side, one torch thread each, when both are due.")
+        True, help="Fit the G-SGP and the visual SGPs side by side, one torch thread each, when both are due "
+                   "and this process may use more than one core.")
     jitter: float = param(1e-6, ge=0.0, le=1.0, help="Jitter added to Kuu's diagonal, relative to s2.")
 
     @field_validator("device")
