@@ -114,6 +114,8 @@ class CrossCovariance:
             for rows, cols, kb in blocks:  # kb: [c, m_w] Kfu rows of the block
                 _add_gram(kuf_kfu[cols, cols], kb)
                 kuf_y[cols].addmv_(kb.T, y[rows])
+        if kuf_kfu.device.type == "cpu":
+            return kuf_kfu, kuf_y  # `_add_gram` added whole (symmetric) grams
         lower = kuf_kfu.tril_()
         return lower + lower.tril(-1).T, kuf_y
 
