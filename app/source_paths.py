@@ -13,6 +13,9 @@ from pathlib import Path, PurePosixPath
 
 from core.errors import VGNavError
 
+NAME_MAX = 255
+"""Bytes in one file name on Linux file systems (ext4, xfs, btrfs, tmpfs); a longer one makes stat fail."""
+
 
 class SourcePathRefused(VGNavError):
     """A path a client may not open as a source (outside the data folder, or not a plain path)."""
@@ -45,6 +48,8 @@ def confine_source(path: str, data_dir: Path | None) -> Path:
         relative = given
     if not relative.parts or any(part.startswith(".") for part in relative.parts):
         raise SourcePathRefused(f"path {shown}: names the data folder itself or a hidden entry")
+    if any(len(part.encode()) > NAME_MAX for part in relative.parts):
+        raise SourcePathRefused(f"path {shown}: a name in it is over {NAME_MAX} bytes (no file system holds it)")
     try:
         target = (root / relative).resolve()
     except (OSError, RuntimeError):                 # a symlink loop inside the data folder
