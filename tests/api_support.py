@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import pytest
 from fastapi.testclient import TestClient
 
 from app.api import create_app
@@ -20,6 +21,14 @@ BASE = "http://127.0.0.1"
 def sample_session(state_dir: Path | None = None) -> Session:
     """A Session on the shipped 8-frame sample sequence."""
     return Session(open_source("sample", progress=False), source_name="sample", state_dir=state_dir)
+
+
+@pytest.fixture(scope="module", name="session")
+def module_session(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Session]:
+    """One session on the sample for a test module (its worker is the slow part); import it to use it."""
+    s = sample_session(tmp_path_factory.mktemp("state"))
+    yield s
+    s.close()
 
 
 def reset(session: Session) -> None:

@@ -6,19 +6,11 @@ from pathlib import Path
 
 import pytest
 import yaml
-from api_support import client_for, reset, sample_session
+from api_support import client_for, module_session, reset  # noqa: F401  (module_session is the `session` fixture)
 
 from app.results_json import ResultOut
 from core.config import Config, with_changes
 from core.export import export_config
-
-
-@pytest.fixture(scope="module")
-def session(tmp_path_factory: pytest.TempPathFactory):
-    """One session for the module (its worker is the slow part); each test starts from the defaults."""
-    s = sample_session(tmp_path_factory.mktemp("state"))
-    yield s
-    s.close()
 
 
 @pytest.fixture

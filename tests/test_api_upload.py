@@ -7,17 +7,9 @@ import os
 from pathlib import Path
 
 import pytest
-from api_support import client_for, reset, sample_session
+from api_support import client_for, module_session, reset  # noqa: F401  (module_session is the `session` fixture)
 from test_io_bags import tiny_frame, write_frames
 from test_io_errors import BAD_FILES, refuse
-
-
-@pytest.fixture(scope="module")
-def session(tmp_path_factory: pytest.TempPathFactory):
-    """One session for the module (its worker is the slow part)."""
-    s = sample_session(tmp_path_factory.mktemp("state"))
-    yield s
-    s.close()
 
 
 @pytest.fixture

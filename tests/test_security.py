@@ -18,18 +18,10 @@ import msgspec
 import pytest
 import viser
 import websockets
-from api_support import local_addresses, reset, running, sample_session
+from api_support import local_addresses, module_session, reset, running  # noqa: F401  (module_session is the `session` fixture)
 from waiting import until
 
 TOKEN = "test-token-0123456789"
-
-
-@pytest.fixture(scope="module")
-def session(tmp_path_factory: pytest.TempPathFactory):
-    """One session for the module."""
-    s = sample_session(tmp_path_factory.mktemp("state"))
-    yield s
-    s.close()
 
 
 @pytest.fixture(scope="module")
