@@ -27,6 +27,7 @@ SETTINGS: dict[str, dict[str, object]] = {   # path prefix -> the other values t
     "visual.d_": {"planner.mode": "V"},
     "visual.rho_": {"planner.mode": "V"},
     "geometry.fit.": {"geometry.fit_every_frame": True, "geometry.fit.optimizer": "adam"},
+    "geometry.fit.iterations": {"geometry.num_inducing": 16},   # 5,000 Adam steps: on a small model (CI time)
     "geometry.var_abs": {"geometry.var_threshold_mode": "absolute"},
     "visual.segmenter.min_red": {"visual.segmenter.method": "rgb_range"},
     "visual.segmenter.max_red": {"visual.segmenter.method": "rgb_range"},
@@ -43,7 +44,7 @@ SETTINGS: dict[str, dict[str, object]] = {   # path prefix -> the other values t
     "visual.segmenter.close_px": {"visual.segmenter.method": "rgb_range"},
 }
 SLOW = {  # (path, bound) taking seconds each on 2 cores: run with -m slow
-    ("geometry.fit.iterations", "upper"),        # 5,000 Adam steps on the ELBO
+    ("geometry.fit.iterations", "upper"),        # 5,000 Adam steps on the ELBO (M = 16)
 }
 
 
