@@ -170,8 +170,18 @@ def run(*, repeats: int = 20, threads: int | None = None, device: str = "cpu", d
     also every measure beside one busy process, with the loaded / quiet ratios. `gpflow`: a Python with GPflow,
     to time the reference engine on the same scan."""
     threads = resolve_threads(Config().engine.threads if threads is None else threads)
+    before = torch.get_num_threads()
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
+    try:
+        return _measure(frame, threads=threads, repeats=repeats, device=device, dtype=dtype, loaded=loaded,
+                        gpflow=gpflow)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _measure(frame: Frame | None, *, threads: int, repeats: int, device: str, dtype: str, loaded: bool,
+             gpflow: str | None) -> dict[str, Any]:
     frame = frame if frame is not None else default_frame()
     config = with_changes(Config(), {"engine.device": device, "engine.dtype": dtype, "engine.threads": threads})
     quiet_conditions = conditions()

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
+import torch
 
 from app.benchmark import MEASURES, busy_neighbour, gpflow_compare
 from app.cli import main
@@ -30,7 +31,9 @@ def test_the_busy_neighbour_spins_during_the_block_and_is_gone_after():
 
 
 def test_bench_json_records_conditions_and_loaded_ratios(capsys):
+    before = torch.get_num_threads()
     assert main(["bench", "--repeats", "1", "--loaded", "--json"]) == 0
+    assert torch.get_num_threads() == before                       # the caller's thread count is given back
     out = json.loads(capsys.readouterr().out)
     for key in MEASURES:
         assert out[key] > 0 and out[f"loaded.{key}"] > 0

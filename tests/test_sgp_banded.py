@@ -55,8 +55,18 @@ def test_banded_equals_dense(monkeypatch, noise, variance, dtype, truncation, to
     _, _, grid = _scan()
     (m_band, v_band), (m_dense, v_dense) = fitted.predict(grid), dense.predict(grid)
     scale = np.abs(m_dense).max()
-    np.testing.assert_allclose(m_band, m_dense, rtol=0, atol=tol * scale)
-    np.testing.assert_allclose(v_band, v_dense, rtol=tol, atol=tol * variance if tol > 2e-6 else 0.0)
+    if tol > 2e-6:   # ill-conditioned: float32 rounding (which changes with the thread count) moves both paths by
+        # more than they differ; the banded one must be as close to the float64 dense posterior as the dense one is
+        with monkeypatch.context() as patch:
+            patch.setattr(banded, "BAND_FRACTION", 0.0)
+            exact = SGPR(kernel, **{**options, "dtype": torch.float64, "truncation": 1e-6}).fit(*_scan()[:2])
+        m_ref, v_ref = exact.predict(grid)
+        for band_value, dense_value, ref in ((m_band, m_dense, m_ref), (v_band, v_dense, v_ref)):
+            error_band, error_dense = np.abs(band_value - ref).max(), np.abs(dense_value - ref).max()
+            assert error_band <= 1.25 * error_dense + tol * np.abs(ref).max(), (error_band, error_dense)
+    else:
+        np.testing.assert_allclose(m_band, m_dense, rtol=0, atol=tol * scale)
+        np.testing.assert_allclose(v_band, v_dense, rtol=tol, atol=0.0)
     assert fitted.elbo() == pytest.approx(dense.elbo(), rel=1e-8)
     terms_abs = 1e-6 if tol <= 2e-6 else fitted.num_inducing_used * banded.BAND_TOL  # log-det moves <= M tol
     for name, value in dense.elbo_terms().items():
