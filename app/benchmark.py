@@ -38,6 +38,7 @@ import torch
 from core.config import Config, with_changes
 from core.errors import VGNavError
 from core.frame import Frame
+from core.geometry import OccupancySurface
 from core.grids import grid_axes, grid_points
 from core.pipeline import Pipeline
 from core.sgp import SGPR
@@ -90,13 +91,18 @@ def bench_frame(frame: Frame, config: Config, *, repeats: int = 20, warmup: int 
     }
 
 
-def accuracy(frame: Frame, config: Config, *, noise_variance: float = 0.01) -> dict[str, float]:
-    """Mean |predicted - measured| range (m) over the G-SGP training points, with the given noise variance."""
-    cfg = with_changes(config, {"geometry.kernel.noise_variance": noise_variance})
-    occ = Pipeline(cfg).run(frame).occupancy
-    geo, engine = cfg.geometry, cfg.engine
+def _fit_g_sgp(frame: Frame, config: Config) -> tuple[SGPR, OccupancySurface]:
+    """The frame's occupancy surface S_g and a G-SGP fitted on it as the config says (outside the pipeline)."""
+    occ = Pipeline(config).run(frame).occupancy
+    geo, engine = config.geometry, config.engine
     gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing, device=engine.device,
                           dtype=getattr(torch, engine.dtype), jitter=engine.jitter).fit(occ.inputs, occ.occupancy)
+    return gp, occ
+
+
+def accuracy(frame: Frame, config: Config, *, noise_variance: float = 0.01) -> dict[str, float]:
+    """Mean |predicted - measured| range (m) over the G-SGP training points, with the given noise variance."""
+    gp, occ = _fit_g_sgp(frame, with_changes(config, {"geometry.kernel.noise_variance": noise_variance}))
     error = np.abs(gp.predict_mean(occ.inputs) - occ.occupancy)     # Omega = rho_g - r, so range error = Omega error
     return {"mean_abs_range_error_m": float(error.mean()), "p95_abs_range_error_m": float(np.percentile(error, 95)),
             "n": int(error.size), "num_inducing": int(gp.num_inducing_used)}
@@ -128,10 +134,8 @@ def busy_neighbour() -> Iterator[subprocess.Popen]:
 
 def _g_scan(frame: Frame, config: Config) -> tuple[SGPR, dict[str, np.ndarray]]:
     """Our fitted G-SGP of the frame and the scan it was fitted on, with its inducing and prediction points."""
-    geo, engine = config.geometry, config.engine
-    occ = Pipeline(config).run(frame).occupancy
-    gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing, device=engine.device,
-                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter).fit(occ.inputs, occ.occupancy)
+    geo = config.geometry
+    gp, occ = _fit_g_sgp(frame, config)
     xs = np.concatenate([grid_points(*grid_axes(g)) for g in (geo.surface_grid, geo.threshold_grid, geo.lnp_grid)])
     k = geo.kernel
     return gp, {"X": occ.inputs, "y": occ.occupancy, "Z": np.asarray(gp.inducing_points), "Xs": xs,
