@@ -5,7 +5,7 @@ public API, so this module refuses to load with another viser version (read the 
 `viser/infra/_infra.py` and `viser/_viser.py`, adjust, then change VISER_VERSION).
 
 - `guard_requests(server, rule)`: every HTTP request and websocket handshake on viser's port goes through the
-  workbench's AccessRule (app/api_guard.py) before viser sees it. viser builds its websockets server inside its
+  workbench's AccessRule (app/rest/guard.py) before viser sees it. viser builds its websockets server inside its
   loop thread and keeps it in a local variable of that thread's `start_server` coroutine; the hook replaces
   that `websockets.asyncio.server.Server`'s `process_request` (read on every handshake), keeping viser's own
   (its static client files) behind the check.
@@ -25,7 +25,7 @@ from websockets.asyncio.server import Server, ServerConnection
 from websockets.datastructures import MultipleValuesError
 from websockets.http11 import Request, Response
 
-from .api_guard import AccessRule, CookieRedirect
+from .rest.guard import AccessRule, CookieRedirect
 
 VISER_VERSION = "1.1.1"
 if viser.__version__ != VISER_VERSION:

@@ -5,7 +5,7 @@
     handle.stop()
 
 Who may connect: every request and websocket on viser's port passes the workbench's access rule
-(app/api_guard.py, hooked in by app/viser_shim.py) before viser sees it: an Origin other than the scene's own
+(app/rest/guard.py, hooked in by app/viser_shim.py) before viser sees it: an Origin other than the scene's own
 (http://127.0.0.1:PORT, http://localhost:PORT) or `trusted_origins` is refused, and with a `token` (an exposed
 server) so is a request without it. Open path opens sources from the data folder only (app/source_paths.py,
 the REST API's rule); uploads land in its `uploads/` folder.
@@ -29,8 +29,8 @@ import viser
 
 from core.errors import VGNavError
 
-from .api_guard import AccessRule, loopback_origins
 from .panels import Panels
+from .rest.guard import AccessRule, loopback_origins
 from .scene import WorkbenchScene
 from .session import Session, Update
 from .source_paths import confine_source

@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SERVER = """
 import sys, tempfile, time, torch
 torch.set_num_threads(1)
-from app.server import start_server
+from app.rest.server import start_server
 from app.session import Session
 from core.io import open_source
 session = Session(open_source("sample", progress=False), source_name="sample")

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from app.api import create_app
+from app.rest.api import create_app
 from app.session import Session
 from core.config import Config
 from core.io import open_source
@@ -66,8 +66,8 @@ def local_addresses() -> list[str]:
 
 @contextmanager
 def running(session: Session, **options) -> Iterator:
-    """app.server.start_server(session, port=0 and scene=False unless given, ...) for the duration of a block."""
-    from app.server import start_server
+    """app.rest.server.start_server(session, port=0 and scene=False unless given, ...) for the duration of a block."""
+    from app.rest.server import start_server
 
     options.setdefault("scene", False)
     options.setdefault("port", 0)

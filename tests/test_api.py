@@ -1,4 +1,4 @@
-"""app.api over one shared Session: config GET/PUT/PATCH with named errors, result, frames, exchange, health."""
+"""app.rest.api over one shared Session: config GET/PUT/PATCH with named errors, result, frames, exchange, health."""
 
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ from core.config import load_config
 CHILD = """
 import sys, time, torch
 torch.set_num_threads(1)
-from app.server import start_server
+from app.rest.server import start_server
 from app.session import Session
 from app.state_dir import restore_state
 from core.config import Config, with_changes

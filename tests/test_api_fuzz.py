@@ -22,7 +22,7 @@ from api_support import sample_session
 from hypothesis import HealthCheck, settings
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 
-from app.api import create_app
+from app.rest.api import create_app
 
 EXAMPLES = int(os.environ.get("VGNAV_FUZZ_EXAMPLES", "30"))   # per operation and phase: ~5,000 requests
 TALLY: Counter[str] = Counter()

@@ -289,7 +289,7 @@ def test_default_server_listens_on_loopback_only(session, tmp_path: Path) -> Non
 
 
 def test_exposure_rules_and_busy_ports(session, tmp_path: Path) -> None:
-    from app.server import is_loopback
+    from app.rest.server import is_loopback
 
     assert [is_loopback(h) for h in ("127.0.0.1", "127.1.2.3", "::1", "localhost", "0.0.0.0", "::", "10.0.0.5",
                                      "myhost")] == [True, True, True, True, False, False, False, False]
@@ -341,7 +341,8 @@ def test_frame_paths_outside_the_data_folder_are_refused(session, tmp_path: Path
         for path in ("../outside", "/tmp", "link", "link/../..", "a/../../outside"):
             response = httpx.post(_base(handle) + "/api/source", json={"path": path})
             assert response.status_code == 400, (path, response.text)
-        for path in ("/static/..%2f..%2fapp/api.py", "/static/../app/api.py", "/static/%2e%2e/%2e%2e/pyproject.toml"):
+        for path in ("/static/..%2f..%2fapp/rest/api.py", "/static/../app/rest/api.py",
+                     "/static/%2e%2e/%2e%2e/pyproject.toml"):
             assert httpx.get(_base(handle) + path).status_code == 404
     assert session.source_name == "sample"
 

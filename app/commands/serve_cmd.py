@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _serve(args: argparse.Namespace, session: Session, state_dir: Path) -> None:
-    from app.server import start_server
+    from app.rest.server import start_server
 
     data_dir = Path(args.data_dir) if args.data_dir else state_dir / "data"
     handle = start_server(session, host=args.host, port=args.port, token=args.token, data_dir=data_dir,

@@ -4,8 +4,8 @@
 
 The API and the viser scene change the same Session, so a PUT here shows in the scene and a slider move shows
 here. Every refusal is a 4xx with a message naming the field (and, for parameters, the allowed range); see
-app/api_errors.py. Security (token, Host, cross-site) is app/api_guard.py; uploads app/api_upload.py; the
-viser page and websocket forwarding app/proxy.py. Docs: /docs (a local page, nothing fetched from outside),
+app/rest/errors.py. Security (token, Host, cross-site) is app/rest/guard.py; uploads app/rest/upload.py; the
+viser page and websocket forwarding app/rest/proxy.py. Docs: /docs (a local page, nothing fetched from outside),
 /openapi.json.
 """
 
@@ -28,14 +28,14 @@ from core.config import Config
 from core.export import Format, import_config
 from core.export import export_config as export_text
 
-from . import api_routes_data
-from .api_errors import ApiError, ErrorOut, FieldError, config_validation_error, install_error_handlers
-from .api_guard import LOOPBACK_HOSTS, Guard
-from .api_upload import DEFAULT_UPLOAD_LIMIT
-from .results_json import ResultOut, result_to_dict
-from .session import AutosaveError, Session
+from ..results_json import ResultOut, result_to_dict
+from ..session import AutosaveError, Session
+from . import routes_data
+from .errors import ApiError, ErrorOut, FieldError, config_validation_error, install_error_handlers
+from .guard import LOOPBACK_HOSTS, Guard
+from .upload import DEFAULT_UPLOAD_LIMIT
 
-FRONTEND = Path(__file__).resolve().parents[1] / "frontend_static"
+FRONTEND = Path(__file__).resolve().parents[2] / "frontend_static"
 MAX_JSON_BYTES = 1 << 20
 # The dashboard and docs load only their own files: scripts, styles, frames and requests from this origin.
 PAGE_HEADERS = {"Content-Security-Policy": "default-src 'self'; img-src 'self' data:; object-src 'none'; "
@@ -341,7 +341,7 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
     _config_routes(app, api)
     _result_routes(app, api)
     _exchange_routes(app, api)
-    api_routes_data.add_routes(app, api)
+    routes_data.add_routes(app, api)
     if viser_port is not None:
         from .proxy import add_scene_proxy
 

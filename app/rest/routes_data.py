@@ -1,7 +1,7 @@
 """API routes for data: the frames of the loaded source, selecting one, opening a source, uploading one.
 
 Sources come from the data folder only (or "sample", the shipped sequence), by the rule the scene's Open path
-follows too (app/source_paths.py); app/api_upload.py checks the names of uploads.
+follows too (app/source_paths.py); app/rest/upload.py checks the names of uploads.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from pydantic import BaseModel, Field
 from core.errors import ConfigError, SourceError
 from core.io import Source, open_source
 
-from .api_errors import ApiError, FieldError
-from .api_upload import Staging, receive_multipart, receive_raw, safe_relpath
-from .source_paths import SourcePathRefused, confine_source
+from ..source_paths import SourcePathRefused, confine_source
+from .errors import ApiError, FieldError
+from .upload import Staging, receive_multipart, receive_raw, safe_relpath
 
 if TYPE_CHECKING:
     from .api import Api

@@ -21,7 +21,7 @@ from typing import IO
 import anyio
 from python_multipart.multipart import MultipartParser, parse_options_header
 
-from .api_errors import ApiError, FieldError
+from .errors import ApiError, FieldError
 
 DEFAULT_UPLOAD_LIMIT = 2 << 30          # 2 GiB: a bag of a few minutes
 INCOMING = ".incoming-"                 # prefix of an upload's private staging folder inside the data folder

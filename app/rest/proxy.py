@@ -1,7 +1,7 @@
 """The viser scene through the FastAPI server: its page under /scene/ and its websocket at /scene, one origin.
 
 viser stays on 127.0.0.1; an exposed workbench reaches it only through these routes, behind the same token check
-as the API (app/api_guard.py wraps them). viser's port checks the token too, so the proxy presents it there
+as the API (app/rest/guard.py wraps them). viser's port checks the token too, so the proxy presents it there
 (as a bearer header; it sends no Origin: the browser's was checked here). The viser client opens its websocket
 at the page's URL without the query and trailing slash, so the page lives at /scene/ and the socket at /scene.
 """

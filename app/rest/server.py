@@ -26,9 +26,9 @@ import uvicorn
 
 from core.errors import VGNavError
 
+from ..session import Session
 from .api import create_app
-from .api_upload import DEFAULT_UPLOAD_LIMIT
-from .session import Session
+from .upload import DEFAULT_UPLOAD_LIMIT
 
 
 def is_loopback(host: str) -> bool:
@@ -92,8 +92,8 @@ def _bind(host: str, port: int, *, strict: bool = False, tries: int = 100) -> so
 def _start_scene(session: Session, state_dir: str | Path | None, port: int, *, api_port: int, token: str | None,
                  data_dir: str | Path, cors_origins: tuple[str, ...]) -> Any:
     """The viser workbench on 127.0.0.1:port, open to the same token, data folder and origins as the API."""
-    from .api_guard import loopback_origins
-    from .workbench import start_workbench
+    from ..workbench import start_workbench
+    from .guard import loopback_origins
 
     return start_workbench(session, host="127.0.0.1", port=port, state_dir=state_dir, data_dir=data_dir,
                            token=token, trusted_origins=loopback_origins(api_port) + tuple(cors_origins))
