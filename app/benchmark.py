@@ -19,7 +19,6 @@ interpreter (benchmarks/gpflow_sgpr.py), and reports the speed-up and how far it
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import statistics
@@ -237,35 +236,16 @@ def format_report(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command-line entry: `python benchmarks/bench_engine.py [--repeats N] [--threads T] [--json]`."""
-    from app.commands.bench_cmd import add_arguments
-
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    return execute(parser.parse_args(argv))
-
-
-def execute(args: argparse.Namespace) -> int:
-    """Run the benchmark from parsed arguments and print the report."""
-    report = run(repeats=args.repeats, threads=args.threads, device=args.device, dtype=args.dtype,
-                 loaded=args.loaded, gpflow=args.gpflow)
-    if args.json:
-        flat: dict[str, Any] = {k: v for k, v in report.items() if isinstance(v, float)}
-        flat.update({f"stage.{k}": v for k, v in report["stages"].items()})
-        flat["accuracy_mean_abs_range_error_m"] = report["accuracy"]["mean_abs_range_error_m"]
-        for part in ("loaded", "loaded_ratio"):
-            flat.update({f"{part}.{k}": v for k, v in report.get(part, {}).items()})
-        if "gpflow" in report:
-            flat.update({f"gpflow.{k}": v for k, v in report["gpflow"].items()})
-        flat["conditions"] = report["conditions"]
-        if "loaded_conditions" in report:
-            flat["loaded_conditions"] = report["loaded_conditions"]
-        print(json.dumps(flat))
-    else:
-        print(format_report(report))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def flat_report(report: dict[str, Any]) -> dict[str, Any]:
+    """A run() report as one flat JSON-ready object {measure: median_ms, "stage.NAME": ms, ..., conditions}."""
+    flat: dict[str, Any] = {k: v for k, v in report.items() if isinstance(v, float)}
+    flat.update({f"stage.{k}": v for k, v in report["stages"].items()})
+    flat["accuracy_mean_abs_range_error_m"] = report["accuracy"]["mean_abs_range_error_m"]
+    for part in ("loaded", "loaded_ratio"):
+        flat.update({f"{part}.{k}": v for k, v in report.get(part, {}).items()})
+    if "gpflow" in report:
+        flat.update({f"gpflow.{k}": v for k, v in report["gpflow"].items()})
+    flat["conditions"] = report["conditions"]
+    if "loaded_conditions" in report:
+        flat["loaded_conditions"] = report["loaded_conditions"]
+    return flat

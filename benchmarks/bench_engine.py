@@ -5,9 +5,18 @@
 
 from __future__ import annotations
 
+import argparse
 import sys
 
-from app.benchmark import main
+from app.commands.bench_cmd import add_arguments, run
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse the benchmark's options (those of `vgnav bench`) and run it."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
 
 if __name__ == "__main__":
     sys.exit(main())

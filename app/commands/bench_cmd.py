@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,7 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the benchmark."""
-    from app.benchmark import execute
+    """Run the benchmark and print its report (a table, or one JSON object with --json)."""
+    from app.benchmark import flat_report, format_report
+    from app.benchmark import run as bench
 
-    return execute(args)
+    report = bench(repeats=args.repeats, threads=args.threads, device=args.device, dtype=args.dtype,
+                   loaded=args.loaded, gpflow=args.gpflow)
+    print(json.dumps(flat_report(report)) if args.json else format_report(report))
+    return 0

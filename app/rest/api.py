@@ -13,9 +13,8 @@ from __future__ import annotations
 
 import contextlib
 import json
-import threading
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import FastAPI, Query, Request
 from fastapi.concurrency import run_in_threadpool
@@ -28,9 +27,10 @@ from core.config import Config
 from core.export import Format, import_config
 from core.export import export_config as export_text
 
-from ..results_json import ResultOut, result_to_dict
+from ..results_json import ResultOut
 from ..session import AutosaveError, Session
 from . import routes_data
+from .context import Api, HealthOut
 from .errors import ApiError, ErrorOut, FieldError, config_validation_error, install_error_handlers
 from .guard import LOOPBACK_HOSTS, Guard
 from .upload import DEFAULT_UPLOAD_LIMIT
@@ -58,22 +58,6 @@ class ConfigUpdate(BaseModel):
 
     generation: int
     config: Config
-
-
-class HealthOut(BaseModel):
-    """Server and session state."""
-
-    status: Literal["ok"] = "ok"
-    generation: int = Field(description="changes made so far; results carry the generation they show")
-    done_generation: int = Field(description="the newest generation whose run has finished")
-    busy: bool
-    error: str | None = Field(description="why the newest run failed, or null")
-    source: str
-    frame_index: int
-    frames: int
-    can_undo: bool
-    can_redo: bool
-    scene: bool = Field(description="the viser scene is served under /scene/")
 
 
 class ResultEnvelope(BaseModel):
@@ -166,35 +150,6 @@ def validate_config(data: Any) -> Config:
         return Config.model_validate_json(json.dumps(data), strict=True)
     except ValidationError as exc:
         raise config_validation_error(exc) from None
-
-
-class Api:
-    """The routes' shared state: the session, the result cache, the fit lock."""
-
-    def __init__(self, session: Session, *, data_dir: Path, upload_limit: int, scene: bool) -> None:
-        self.session, self.data_dir, self.upload_limit, self.scene = session, data_dir, upload_limit, scene
-        self._cache: tuple[object, bool, bytes] | None = None
-        self._cache_lock = threading.Lock()
-        self.fit_lock = threading.Lock()
-
-    def result_bytes(self, result: object, surfaces: bool) -> bytes:
-        """The JSON of `result`, encoded once per result object and flag (polling clients share it)."""
-        with self._cache_lock:
-            cached = self._cache
-            if cached is not None and cached[0] is result and cached[1] == surfaces:
-                return cached[2]
-        blob = json.dumps(result_to_dict(result, surfaces=surfaces), allow_nan=False,  # type: ignore[arg-type]
-                          separators=(",", ":")).encode()
-        with self._cache_lock:
-            self._cache = (result, surfaces, blob)
-        return blob
-
-    def health(self) -> HealthOut:
-        s = self.session
-        update = s.wait(0, timeout=0)
-        return HealthOut(generation=s.generation, done_generation=update.generation, busy=s.busy, error=s.error,
-                         source=s.source_name, frame_index=s.frame_index, frames=s.num_frames,
-                         can_undo=s.can_undo, can_redo=s.can_redo, scene=self.scene)
 
 
 def _config_routes(app: FastAPI, api: Api) -> None:

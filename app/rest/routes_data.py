@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 import stat
 from pathlib import Path, PurePosixPath
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 from fastapi import FastAPI, Query, Request
 from fastapi.concurrency import run_in_threadpool
@@ -19,11 +19,9 @@ from core.errors import ConfigError, SourceError
 from core.io import Source, open_source
 
 from ..source_paths import SourcePathRefused, confine_source
+from .context import Api
 from .errors import ApiError, FieldError
 from .upload import Staging, receive_multipart, receive_raw, safe_relpath
-
-if TYPE_CHECKING:
-    from .api import Api
 
 
 class FrameOut(BaseModel):
