@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from core.config import Config, with_changes
-from core.errors import VGNavError
+from core.errors import EngineError, VGNavError
 from core.frame import Frame
 from core.geometry import OccupancySurface
 from core.grids import grid_axes, grid_points
@@ -62,7 +62,9 @@ def bench_frame(frame: Frame, config: Config, *, repeats: int = 20, warmup: int 
         start = time.perf_counter()
         result = pipeline.run(frame)
         vg_ms = (time.perf_counter() - start) * 1e3
-        assert abs(result.wall_ms - vg_ms) < 5.0
+        if abs(result.wall_ms - vg_ms) >= 5.0:
+            raise EngineError(f"the pipeline timed its frame at {result.wall_ms:.1f} ms, the benchmark at "
+                              f"{vg_ms:.1f} ms: its stage timings do not account for the run")
         k_nav = 0.6 if i % 2 else 0.7
         start = time.perf_counter()
         pipeline.run(frame, with_changes(vg, {"planner.k_nav": k_nav}))
@@ -109,14 +111,13 @@ def accuracy(frame: Frame, config: Config, *, noise_variance: float = 0.01) -> d
 
 def default_frame() -> Frame:
     """The benchmark frame: the shipped sample's first frame if present, else the synthetic scene."""
-    try:
-        from core.io import open_source
+    from core.io import open_source, sample_path
+    from core.synthetic import make_frame
+
+    if sample_path().exists():          # absent in a fresh checkout before samples/make_samples.py has run
         source = open_source("sample")
         if len(source) and source[0].has_camera:
             return source[0]
-    except Exception:   # no sample shipped (fresh checkout before samples exist): fall back to synthetic
-        pass
-    from core.synthetic import make_frame
     return make_frame()
 
 

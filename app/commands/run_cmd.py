@@ -13,17 +13,18 @@ MODES = ("G", "V", "VG")
 
 def frame_range(text: str) -> slice:
     """Parse --frames: 'a:b' (Python slice, either end optional, negatives from the end) or one index 'n'."""
+    usage = f"{text!r} is not a frame range: use a:b (e.g. 0:10, 5:, :-1) or one index"
     parts = text.split(":")
+    if len(parts) > 2:
+        raise argparse.ArgumentTypeError(usage)
     try:
         if len(parts) == 1:
             index = int(parts[0])
             return slice(index, index + 1 if index != -1 else None)
-        if len(parts) == 2:
-            start, stop = (int(p) if p.strip() else None for p in parts)
-            return slice(start, stop)
-    except ValueError:
-        pass
-    raise argparse.ArgumentTypeError(f"{text!r} is not a frame range: use a:b (e.g. 0:10, 5:, :-1) or one index")
+        start, stop = (int(p) if p.strip() else None for p in parts)
+    except ValueError:                  # a bound that is not an integer
+        raise argparse.ArgumentTypeError(usage) from None
+    return slice(start, stop)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -126,13 +126,14 @@ def _size(path: Path) -> int:
 
 def _entry(root: Path, path: Path) -> DataEntry:
     """One entry of the data folder; a link leading out of it, or nowhere, is listed as not openable."""
+    unopenable = DataEntry(name=path.name, folder=False, bytes=0, openable=False)
     try:
         target = path.resolve()
-        if target.is_relative_to(root) and target.exists():
-            return DataEntry(name=path.name, folder=target.is_dir(), bytes=_size(target))
-    except (OSError, RuntimeError):                   # a link loop, an entry the OS refuses
-        pass
-    return DataEntry(name=path.name, folder=False, bytes=0, openable=False)
+        if not (target.is_relative_to(root) and target.exists()):
+            return unopenable
+        return DataEntry(name=path.name, folder=target.is_dir(), bytes=_size(target))
+    except (OSError, RuntimeError):     # a link loop, an entry the OS refuses: listed, but not openable
+        return unopenable
 
 
 def add_routes(app: FastAPI, api: Api) -> None:
@@ -196,10 +197,9 @@ def add_routes(app: FastAPI, api: Api) -> None:
             declared = request.headers.get("content-length")
             if declared and declared.isdigit():
                 staging.check_declared(int(declared))
-            if multipart:
+            if relpath is None:         # multipart: the names come with the parts
                 await receive_multipart(request.stream(), content_type, staging)
             else:
-                assert relpath is not None
                 await receive_raw(request.stream(), staging, relpath)
             top = staging.top
             staging.check_free()

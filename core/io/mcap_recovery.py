@@ -28,7 +28,8 @@ class RecoveringMcapReader(McapReader):
 
     def _open(self) -> None:
         bio = self.bio
-        assert bio is not None
+        if bio is None:
+            raise ReaderError("MCAP file is not open.")
         if bio.read(8) != MAGIC:
             raise ReaderError("File magic is invalid.")
         head = bio.read(9)
@@ -53,7 +54,8 @@ class RecoveringMcapReader(McapReader):
         self.data_end = self.recovered_bytes = position
         self.meta_scan()
         stats = self.statistics
-        assert stats is not None
+        if stats is None:
+            raise ReaderError("MCAP scan gave no statistics.")
         self.connections = [c._replace(msgcount=stats.channel_message_counts.get(c.id, 0)) for c in self.connections]
         count = stats.message_count
         self.metadata = self.metadata._replace(
