@@ -193,7 +193,7 @@ def test_class_checkboxes_follow_the_frame_and_submit_the_list(bench):
     until(lambda: not classes.boxes["mud"].value)
 
 
-def test_share_url_requests_open_nothing(monkeypatch):
+def test_share_url_requests_open_nothing(monkeypatch, caplog):
     import viser._viser as viser_module
 
     opened = []
@@ -203,9 +203,13 @@ def test_share_url_requests_open_nothing(monkeypatch):
         disable_share_url(server)
         handlers = server._websock_server._incoming_handlers
         assert _messages.ShareUrlDisconnect not in handlers and len(handlers[_messages.ShareUrlRequest]) == 1
-        handlers[_messages.ShareUrlRequest][0](7, _messages.ShareUrlRequest())
-        assert server.request_share_url() is None
-        time.sleep(0.2)
+        with caplog.at_level("WARNING", logger="app.workbench"):
+            handlers[_messages.ShareUrlRequest][0](7, _messages.ShareUrlRequest())
+            assert server.request_share_url() is None
+        # Both were answered in this thread by the workbench's refusals, the one handler registered: nothing went
+        # to viser's thread pool, where its own handler would have opened the tunnel later.
+        assert [r.getMessage().split(":")[0] for r in caplog.records if r.name == "app.workbench"] == [
+            "client 7 asked for a share URL", "request_share_url() called"]
         assert opened == [] and server._share_tunnel is None
     finally:
         server.stop()

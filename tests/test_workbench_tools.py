@@ -3,7 +3,6 @@ gizmo, playing frames, and the compare panel."""
 
 from __future__ import annotations
 
-import time
 from types import SimpleNamespace
 
 import numpy as np
@@ -104,10 +103,10 @@ def test_play_advances_frames_and_pause_stops(bench):
     frames.play()
     until(lambda: session.frame_index != start, 60)
     frames.pause()
-    until(lambda: not frames.playing, 60)
+    until(lambda: not frames.playing, 60)         # the player thread has ended: nothing advances the frame now
     stopped = session.frame_index
-    time.sleep(0.5)
-    assert session.frame_index == stopped
+    session.wait(timeout=60)                      # the stopped frame's run finishes without a further step
+    assert session.frame_index == stopped and not frames.playing
 
 
 def test_compare_panel_runs_three_modes(bench):
