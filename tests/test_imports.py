@@ -14,6 +14,7 @@ two modules cannot be read, or split, one without the other). Who owns a private
 from __future__ import annotations
 
 import ast
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cache
@@ -53,6 +54,7 @@ class Module:
 
     @property
     def where(self) -> str:
+        """The file, relative to the checkout."""
         return str(self.path.relative_to(ROOT))
 
 
@@ -135,25 +137,20 @@ def _cycles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
         if v not in index:
             visit(v)
     cycles = []
-    for group in groups:
+    for group in groups:                       # breadth first: a shortest way back to the group's first module
         start = min(group)
-        paths = {start: [start]}
-        frontier = [start]
-        while frontier:                        # breadth first: the shortest way back to `start` inside the group
+        paths, frontier, cycle = {start: [start]}, [start], None
+        while cycle is None:
             step = []
             for v in frontier:
                 for w in sorted(graph[v]):
-                    if w == start:
-                        cycles.append([*paths[v], start])
-                        step, frontier = [], []
-                        break
-                    if w in group and w not in paths:
+                    if w == start and cycle is None:
+                        cycle = [*paths[v], start]
+                    elif w in group and w not in paths:
                         paths[w] = [*paths[v], w]
                         step.append(w)
-                else:
-                    continue
-                break
             frontier = step
+        cycles.append(cycle)
     return sorted(cycles, key=len)
 
 
@@ -255,10 +252,6 @@ def _owner_module(base: str, name: str) -> str | None:
     return base if base in known and name in module_privates()[base] else None
 
 
-def _package_of(name: str) -> str:
-    return modules()[name].package
-
-
 def leaks(name: str) -> Iterator[tuple[str, str]]:
     """(private name, 'file:line: what') for each private name module `name` uses that it does not own."""
     module = modules()[name]
@@ -306,3 +299,38 @@ def test_no_private_name_is_used_outside_its_owner():
     assert not refused, "private names used outside their owner:\n" + "\n".join(refused)
     stale = ALLOWED_LEAKS - {key for key, _ in found}
     assert not stale, f"ALLOWED_LEAKS entries no longer needed (remove them): {sorted(stale)}"
+
+
+PLANTED = {
+    "core/__init__.py": "",
+    "core/a/__init__.py": "",
+    "core/a/m.py": "from core.b.n import _helper\nclass A:\n    def __init__(self):\n        self._state = 1\n"
+                   "    def f(self):\n        from . import k\n        return k\n",
+    "core/a/k.py": "from .m import A\nimport core.b.n as n\ndef f(a: A):\n    return a._state + n._helper()\n",
+    "core/b/__init__.py": "",
+    "core/b/n.py": "import viser\ndef _helper():\n    return 0\n"
+                   "def g(a):\n    return viser._secret, getattr(a, '_state'), a._replace()\n",
+    "app/__init__.py": "",
+}
+
+
+def test_the_checks_find_what_is_planted_in_a_small_tree(tmp_path, monkeypatch):
+    for name, text in PLANTED.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    caches = (modules, tree, module_privates, attribute_owners)
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    for f in caches:
+        f.cache_clear()
+    try:
+        graph = {name: {target: line for target, line in imports(name)} for name in modules()}
+        assert _cycles(graph) == [["core.a.k", "core.a.m", "core.a.k"]]      # the import inside f() counts
+        found = sorted(text.split(": ", 1)[1] for name in modules() for _, text in leaks(name))
+    finally:
+        for f in caches:
+            f.cache_clear()
+    assert found == ["a._state (private to core.a.m)",                       # another module's attribute
+                     "from core.b.n import _helper (private to core.b.n)",   # another package's function
+                     "getattr(..., '_state')",
+                     "n._helper (private to core.b.n)",
+                     "viser._secret (a third-party private: app/viser_shim.py only)"]
