@@ -38,7 +38,7 @@ import torch
 from core.config import Config, with_changes
 from core.errors import VGNavError
 from core.frame import Frame
-from core.geometry import OccupancySurface
+from core.geometry import OccupancySurface, fit_g_sgp
 from core.grids import grid_axes, grid_points
 from core.pipeline import Pipeline
 from core.sgp import SGPR
@@ -94,10 +94,7 @@ def bench_frame(frame: Frame, config: Config, *, repeats: int = 20, warmup: int 
 def _fit_g_sgp(frame: Frame, config: Config) -> tuple[SGPR, OccupancySurface]:
     """The frame's occupancy surface S_g and a G-SGP fitted on it as the config says (outside the pipeline)."""
     occ = Pipeline(config).run(frame).occupancy
-    geo, engine = config.geometry, config.engine
-    gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing, device=engine.device,
-                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter).fit(occ.inputs, occ.occupancy)
-    return gp, occ
+    return fit_g_sgp(occ, config, tune=False), occ
 
 
 def accuracy(frame: Frame, config: Config, *, noise_variance: float = 0.01) -> dict[str, float]:

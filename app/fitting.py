@@ -44,16 +44,11 @@ def fit_g_sgp(frame: Frame, config: Config, *,
     `callback(iteration, elbo)` sees every iterate (nats); returning False cancels. The report's changes are
     the fitted kernel as dotted config paths, clipped to the config's ranges.
     """
-    import torch
-
     from core import geometry
-    from core.sgp import SGPR
 
     geo, fit = config.geometry, config.geometry.fit
     occ = geometry.occupancy_surface(frame.lidar_points, geo, organized_shape=frame.meta.get("lidar_shape"))
-    gp = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing, inducing=geo.inducing,
-                          device=config.engine.device, dtype=getattr(torch, config.engine.dtype),
-                          jitter=config.engine.jitter).fit(occ.inputs, occ.occupancy)
+    gp = geometry.fit_g_sgp(occ, config, tune=False)
     cancelled = [False]
 
     def step(iteration: int, elbo: float) -> bool:

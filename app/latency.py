@@ -9,7 +9,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 KEEP = 200         # samples kept per kind
 KEEP_DRAWN = 64    # drawn generations remembered while their input stamp may still arrive

@@ -16,7 +16,7 @@ from pydantic import BaseModel, Field
 
 from core.grids import GridPrediction
 from core.lnp import Command, LNPSet, Selection
-from core.pipeline import FrameResult, GPSummary
+from core.result import FrameResult, GPSummary
 
 Num = float | None
 

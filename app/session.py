@@ -23,7 +23,8 @@ from typing import Any, Protocol
 from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, with_changes
 from core.errors import ConfigError, VGNavError
 from core.frame import Frame
-from core.pipeline import FrameResult, Pipeline
+from core.pipeline import Pipeline
+from core.result import FrameResult
 from core.threads import lower_priority
 
 from .fitting import FitReport, fit_g_sgp

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from core.pipeline import FrameResult, GPSummary
+from core.result import FrameResult, GPSummary
 from core.sgp.inducing import stride_indices
 
 NEED_VISUAL = "*Not computed for this frame: the visual side runs in VG-Nav and V-Nav on frames with a camera.*"

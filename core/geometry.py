@@ -13,11 +13,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
-from .config import GeometryParams
+from .config import Config, EngineParams, GeometryParams, KernelParams
 from .errors import EngineError, FrameError
 from .grids import GridPrediction
 from .lnp import LNPSet, make_lnps
+from .sgp import SGPR
 from .transforms import to_spherical
 
 
@@ -121,3 +123,26 @@ def find_g_lnps(lnp_grid: GridPrediction, v_th: float, params: GeometryParams,
     else:
         rho = np.clip(params.rho_g_m - lnp_grid.mean[row[cols], cols], 0.0, params.rho_g_m)
     return make_lnps("G", lnp_grid.azimuth[cols], elevation, rho, T_world_lidar), free, row
+
+
+def fit_sgp(kernel: KernelParams, inputs: np.ndarray, targets: np.ndarray, *, num_inducing: int, inducing: str,
+            engine: EngineParams) -> SGPR:
+    """An SGP with `kernel` on the engine's device and float type, conditioned on inputs (n, 2) [a, b] rad."""
+    gp = SGPR.from_params(kernel, num_inducing=num_inducing, inducing=inducing, device=engine.device,
+                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter)
+    return gp.fit(inputs, targets)
+
+
+def fit_g_sgp(occupancy: OccupancySurface, config: Config, *, tune: bool | None = None) -> SGPR:
+    """The G-SGP on S_g (Omega in m) as the config says, its hyperparameters fitted by the ELBO when `tune`.
+
+    `tune` defaults to `geometry.fit_every_frame`; the fit runs with `geometry.fit`'s settings.
+    """
+    geo = config.geometry
+    gp = fit_sgp(geo.kernel, occupancy.inputs, occupancy.occupancy, num_inducing=geo.num_inducing,
+                 inducing=geo.inducing, engine=config.engine)
+    if geo.fit_every_frame if tune is None else tune:
+        fit = geo.fit
+        gp.optimize(iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,
+                    fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise)
+    return gp

@@ -1,21 +1,28 @@
-"""LNP selection and motion (paper II-C, II-D): C_g, C_v, C_vg, goal mode, argmin, the motion law.
+"""LNP selection and motion (paper II-C, II-D): C_g, C_v, C_vg, the goal, goal mode, argmin, the motion law.
 
 C_g(g_i) = k_dst d_tg + k_dir |a_i| + k_elv |b_i| with d_tg = rho_i + |goal - g_i^W| (world x, y), each term
 normalised over the LNP set to [0, 1] (divided by its max as the reference, or min-max); when the weights
 sum above 1, C_g is divided by their sum, so that C_g <= 1 and the mask value 1 stays the largest cost.
 C_v = C_g if navigable else 1. C_vg = (1 - k_nav) C_g if navigable, 1 if not, k_nav C_g outside the FoV.
-The selected LNP minimises the mode's cost (ties broken by C_g). Motion: v = k_a rho* - k_b |a*|,
+The selected LNP minimises the mode's cost (ties broken by C_g). Goal mode heads straight to the goal when
+the way to it is clear, as the mode judges it (`Mode.goal_by_depth`). Motion: v = k_a rho* - k_b |a*|,
 w = k_c a*, clipped to the robot's limits.
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .config import MotionParams, PlannerParams
+from . import visual
+from .config import Config, MotionParams, PlannerParams
+from .grids import GridPrediction
 from .lnp import Command, LNPSet, Selection
+
+if TYPE_CHECKING:
+    from .modes import Mode
 
 
 def _normalise(values: np.ndarray, how: str) -> np.ndarray:
@@ -39,12 +46,18 @@ def goal_cost(lnps: LNPSet, goal_xy: np.ndarray, params: PlannerParams) -> LNPSe
     return lnps.with_(term_dst=term_dst, term_dir=term_dir, term_elv=term_elv, c_g=c_g, cost=c_g)
 
 
-def mode_cost(lnps: LNPSet, params: PlannerParams) -> LNPSet:
-    """The mode's cost on top of C_g: C_g (G-LNPs), C_v (V-LNPs) or C_vg (VG-LNPs)."""
-    if lnps.kind == "G":
-        return lnps.with_(cost=lnps.c_g)
-    if lnps.kind == "V":
-        return lnps.with_(cost=np.where(lnps.navigable, lnps.c_g, 1.0))
+def cost_g(lnps: LNPSet, params: PlannerParams) -> LNPSet:
+    """G-LNPs: the cost is C_g itself."""
+    return lnps.with_(cost=lnps.c_g)
+
+
+def cost_v(lnps: LNPSet, params: PlannerParams) -> LNPSet:
+    """V-LNPs: C_v = C_g if navigable, else 1."""
+    return lnps.with_(cost=np.where(lnps.navigable, lnps.c_g, 1.0))
+
+
+def cost_vg(lnps: LNPSet, params: PlannerParams) -> LNPSet:
+    """VG-LNPs: C_vg = (1 - k_nav) C_g if navigable, 1 if not, k_nav C_g outside the FoV."""
     cost = np.where(~lnps.in_fov, params.k_nav * lnps.c_g,
                     np.where(lnps.navigable, (1.0 - params.k_nav) * lnps.c_g, 1.0))
     return lnps.with_(cost=cost)
@@ -67,6 +80,48 @@ def goal_in_lidar(goal_xy: np.ndarray, T_world_lidar: np.ndarray) -> tuple[float
     """Azimuth (rad) and horizontal distance (m) of the world goal seen from the LiDAR."""
     local = np.linalg.inv(T_world_lidar) @ np.array([goal_xy[0], goal_xy[1], T_world_lidar[2, 3], 1.0])
     return float(math.atan2(local[1], local[0])), float(math.hypot(local[0], local[1]))
+
+
+def resolve_goal(frame_goal: np.ndarray | None, params: PlannerParams) -> np.ndarray:
+    """The world goal (x, y) in m: the frame's own when it carries one and `use_frame_goal`, else goal_x/y."""
+    if params.use_frame_goal and frame_goal is not None:
+        return np.asarray(frame_goal, float)
+    return np.array([params.goal_x_m, params.goal_y_m])
+
+
+def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: float, *, mode: Mode,
+                   config: Config, surface: GridPrediction, n_grid: GridPrediction | None) -> Selection | None:
+    """'reached' within the goal tolerance, 'goal' in goal mode when the way is clear, else None (pick an LNP).
+
+    The way is clear when the goal is nearer than the free range the G-SGP predicts in its direction
+    (rho_g - S_mu_g), or for a mode that judges by depth, in the camera's view and nearer than rho_d; a mode that
+    reads the camera also asks the goal's azimuth strip to be visually navigable. `height_m` is the world z of
+    the goal (m), `surface` the G-SGP mean on the display grid, `n_grid` the N-SGP mean (None without one).
+    """
+    p, vis = config.planner, config.visual
+    a_goal, d_goal = goal_in_lidar(goal_xy, T_world_lidar)
+    goal_world = np.array([goal_xy[0], goal_xy[1], height_m])
+    if d_goal <= p.goal_tolerance_m:
+        return Selection("reached", None, a_goal, 0.0, d_goal, goal_world, 0.0,
+                         f"goal within {p.goal_tolerance_m} m")
+    if not p.goal_mode:
+        return None
+    in_fov = abs(a_goal) < vis.fov_half_azimuth_rad
+    if mode.goal_by_depth:
+        clear = in_fov and d_goal <= vis.rho_d_m
+        reason = "goal in view, nearer than rho_d"
+    else:
+        free_range = config.geometry.rho_g_m - surface.mean_at(a_goal, 0.0)
+        clear = d_goal < free_range
+        reason = f"goal nearer ({d_goal:.2f} m) than the free range {free_range:.2f} m in its direction"
+    if clear and mode.needs_camera and in_fov and n_grid is not None:
+        rows = visual.strip_navigability(np.array([a_goal]), n_grid, vis.nav_threshold,
+                                         config.geometry.lnp_grid.azimuth_step_rad)
+        clear = bool(rows[0] > vis.nav_rows_threshold)
+        reason += ", visually navigable"
+    if not clear:
+        return None
+    return Selection("goal", None, a_goal, 0.0, d_goal, goal_world, 0.0, reason)
 
 
 def motion_command(rho: float, azimuth: float, params: MotionParams, *,

@@ -17,7 +17,8 @@ import pytest
 
 from core.config import Config, ConfigError, iter_params, with_changes
 from core.errors import VGNavError
-from core.pipeline import FrameResult, Pipeline
+from core.pipeline import Pipeline
+from core.result import FrameResult
 from core.synthetic import make_frame
 
 SECTIONS = ("geometry", "visual", "planner", "motion", "engine")

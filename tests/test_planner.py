@@ -48,22 +48,22 @@ def _vg_set(c_g, in_fov, navigable):
 
 def test_k_nav_half_makes_navigable_and_outside_fov_equal():
     lnps = _vg_set([0.4, 0.4, 0.1], in_fov=[True, False, True], navigable=[True, True, False])
-    out = planner.mode_cost(lnps, PlannerParams(k_nav=0.5))
+    out = planner.cost_vg(lnps, PlannerParams(k_nav=0.5))
     assert out.cost[0] == pytest.approx(out.cost[1]) == pytest.approx(0.2)
     assert out.cost[2] == 1.0
 
 
 def test_k_nav_above_half_prefers_navigable():
     lnps = _vg_set([0.45, 0.40], in_fov=[True, False], navigable=[True, True])
-    assert planner.select_lnp(planner.mode_cost(lnps, PlannerParams(k_nav=0.5))).index == 1
-    chosen = planner.select_lnp(planner.mode_cost(lnps, PlannerParams(k_nav=0.7)))
+    assert planner.select_lnp(planner.cost_vg(lnps, PlannerParams(k_nav=0.5))).index == 1
+    chosen = planner.select_lnp(planner.cost_vg(lnps, PlannerParams(k_nav=0.7)))
     assert chosen.index == 0 and chosen.cost == pytest.approx(0.3 * 0.45)
 
 
 def test_c_v_masks_non_navigable_and_ties_break_on_c_g():
     lnps = _lnps([0.0, 0.3, 0.6], kind="V").with_(c_g=np.array([0.2, 0.5, 0.4]), in_fov=np.ones(3, bool),
                                                   navigable=np.zeros(3, bool))
-    out = planner.mode_cost(lnps, PlannerParams())
+    out = planner.cost_v(lnps, PlannerParams())
     np.testing.assert_array_equal(out.cost, [1.0, 1.0, 1.0])
     assert planner.select_lnp(out).index == 0        # all masked: the least C_g wins the tie
 

@@ -11,7 +11,8 @@ import viser
 
 from core.config import with_changes
 from core.errors import VGNavError
-from core.pipeline import FrameResult, Pipeline
+from core.pipeline import Pipeline
+from core.result import FrameResult
 
 from ..scene import WorkbenchScene
 from ..scene.compare import MODES, CompareView

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import viser
 
 from core.errors import VGNavError
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 from ..session import Session
 

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import viser
 
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 from ..scene.colors import Scale
 

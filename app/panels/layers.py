@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import viser
 
-from core.pipeline import FrameResult
+from core.modes import MODES, mode_named
+from core.result import FrameResult
 
 from ..scene import WorkbenchScene
 
-MODE_LNP_LAYER = {"G": "g_lnps", "VG": "vg_lnps", "V": "v_lnps"}
 PROJECTIONS = {"sphere": "on spheres (3D, reference view)", "unrolled": "unrolled (a, b) planes",
                "reconstructed": "reconstructed in 3D range"}
 
@@ -60,8 +60,9 @@ class LayersPanel:
         """Update availability, and the legends of the layers re-sent (`sent`; None: all)."""
         if result.mode_used != self._mode:      # show the LNP layer of the mode that ran
             self._mode = result.mode_used
-            for mode, key in MODE_LNP_LAYER.items():
-                self.set_visible(key, mode == result.mode_used)
+            shown = mode_named(result.mode_used).lnps
+            for mode in MODES.values():
+                self.set_visible(mode.lnps, mode.lnps == shown)
         for key, layer in self.scene.layers.items():
             reason = layer.unavailable(result)
             toggle = self.toggles[key]

@@ -11,7 +11,8 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from core.pipeline import STAGES, FrameResult
+from core.pipeline import STAGES
+from core.result import FrameResult
 
 from ..latency import LatencyMeter
 

@@ -19,7 +19,7 @@ import viser.transforms as vtf
 
 from core.config import Config
 from core.lnp import LNPSet
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 from .geometry_layers import GLnps, Inducing, MeanSurface, Occupancy, RawCloud, VarianceSurface
 from .layer import Layer, View

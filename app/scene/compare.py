@@ -7,7 +7,7 @@ import numpy as np
 import viser
 import viser.transforms as vtf
 
-from core.pipeline import FrameResult
+from core.result import FrameResult
 from core.transforms import apply
 
 from .colors import LIDAR_RGB, SELECTED_RGB

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 from . import surfaces
 from .colors import LIDAR_RGB, THRESHOLD_RGB, Scale, fitted_scale, legend_html

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 from . import surfaces
 

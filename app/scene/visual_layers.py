@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import viser.transforms as vtf
 
-from core.pipeline import FrameResult
+from core.result import FrameResult
 
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, OUTSIDE_FOV_RGB, Scale, fitted_scale, legend_html
