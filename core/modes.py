@@ -33,7 +33,7 @@ G = Mode("G", stages=("g_lnps",), plan_deps=("g_lnps", "g_predict"), lnps="g_lnp
          needs_camera=False, goal_by_depth=False)
 VG = Mode("VG", stages=("vg_lnps",), plan_deps=("vg_lnps", "g_predict", "n_sgp"), lnps="vg_lnps",
           cost=planner.cost_vg, needs_camera=True, goal_by_depth=False)
-V = Mode("V", stages=("vg_lnps", "v_lnps"), plan_deps=("v_lnps", "g_predict", "n_sgp"), lnps="v_lnps",
+V = Mode("V", stages=("vg_lnps", "v_lnps"), plan_deps=("v_lnps", "vg_lnps", "g_predict", "n_sgp"), lnps="v_lnps",
          cost=planner.cost_v, needs_camera=True, goal_by_depth=True)
 MODES: dict[str, Mode] = {m.name: m for m in (G, VG, V)}
 
