@@ -36,6 +36,7 @@ VG = Mode("VG", stages=("vg_lnps",), plan_deps=("vg_lnps", "g_predict", "n_sgp")
 V = Mode("V", stages=("vg_lnps", "v_lnps"), plan_deps=("v_lnps", "vg_lnps", "g_predict", "n_sgp"), lnps="v_lnps",
          cost=planner.cost_v, needs_camera=True, goal_by_depth=True)
 MODES: dict[str, Mode] = {m.name: m for m in (G, VG, V)}
+WITHOUT_CAMERA = G   # what a mode that needs the camera runs as on a frame without camera data
 
 
 def mode_named(name: str) -> Mode:

@@ -24,7 +24,7 @@ from .errors import FrameError
 from .frame import Frame
 from .grids import GridPrediction, grid_axes, grid_points, split_predictions
 from .lnp import LNPSet
-from .modes import Mode, mode_named
+from .modes import MODES, WITHOUT_CAMERA, Mode, mode_named
 from .result import FrameResult, GPSummary
 from .sgp import SGPR
 from .stages import StageCache, StageRun, closure, side_pool, torch_threads
@@ -62,7 +62,7 @@ DEPS: dict[str, tuple[str, ...]] = {
     "nav_image": (), "camera_cloud": (), "nav_cloud": ("camera_cloud", "nav_image"), "n_sgp": ("nav_cloud",),
     "d_sgp": ("camera_cloud",), "vg_lnps": ("g_lnps", "n_sgp"), "v_lnps": ("d_sgp", "n_sgp"), "plan": (),
 }
-LNP_SETS = ("g_lnps", "vg_lnps", "v_lnps")   # the FrameResult fields the planner costs
+LNP_SETS = tuple(m.lnps for m in MODES.values())   # the FrameResult fields the planner costs
 
 
 class Pipeline:
@@ -90,8 +90,8 @@ class Pipeline:
         warnings: list[str] = []
         mode = mode_named(cfg.planner.mode)
         if mode.needs_camera and not frame.has_camera:
-            warnings.append(f"frame has no camera data: {mode.name}-Nav ran as G-Nav")
-            mode = mode_named("G")
+            warnings.append(f"frame has no camera data: {mode.name}-Nav ran as {WITHOUT_CAMERA.name}-Nav")
+            mode = WITHOUT_CAMERA
         show_d = ("d_sgp",) if frame.has_camera and cfg.visual.d_sgp_always else ()
         deps = {**DEPS, "plan": mode.plan_deps}
         needed = closure((*mode.stages, *show_d, "plan"), deps)
@@ -255,7 +255,8 @@ def _plan(result: FrameResult, mode: Mode) -> tuple:
     goal_xy = planner.resolve_goal(frame.goal, p)
     costed = {name: _costed(getattr(result, name), goal_xy, p) for name in LNP_SETS}
     lnps = costed[mode.lnps]
-    selection = planner.goal_selection(goal_xy, frame.T_world_lidar, float(frame.pose[2, 3]), mode=mode, config=cfg,
+    selection = planner.goal_selection(goal_xy, frame.T_world_lidar, float(frame.pose[2, 3]),
+                                       by_depth=mode.goal_by_depth, by_camera=mode.needs_camera, config=cfg,
                                        surface=result.surface, n_grid=result.n_grid)
     if selection is None:
         selection = planner.select_lnp(lnps)

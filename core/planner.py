@@ -5,14 +5,13 @@ normalised over the LNP set to [0, 1] (divided by its max as the reference, or m
 sum above 1, C_g is divided by their sum, so that C_g <= 1 and the mask value 1 stays the largest cost.
 C_v = C_g if navigable else 1. C_vg = (1 - k_nav) C_g if navigable, 1 if not, k_nav C_g outside the FoV.
 The selected LNP minimises the mode's cost (ties broken by C_g). Goal mode heads straight to the goal when
-the way to it is clear, as the mode judges it (`Mode.goal_by_depth`). Motion: v = k_a rho* - k_b |a*|,
+the way to it is clear, as the mode judges it (`core.modes`). Motion: v = k_a rho* - k_b |a*|,
 w = k_c a*, clipped to the robot's limits.
 """
 
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,9 +19,6 @@ from . import visual
 from .config import Config, MotionParams, PlannerParams
 from .grids import GridPrediction
 from .lnp import Command, LNPSet, Selection
-
-if TYPE_CHECKING:
-    from .modes import Mode
 
 
 def _normalise(values: np.ndarray, how: str) -> np.ndarray:
@@ -89,14 +85,15 @@ def resolve_goal(frame_goal: np.ndarray | None, params: PlannerParams) -> np.nda
     return np.array([params.goal_x_m, params.goal_y_m])
 
 
-def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: float, *, mode: Mode,
-                   config: Config, surface: GridPrediction, n_grid: GridPrediction | None) -> Selection | None:
+def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: float, *, by_depth: bool,
+                   by_camera: bool, config: Config, surface: GridPrediction,
+                   n_grid: GridPrediction | None) -> Selection | None:
     """'reached' within the goal tolerance, 'goal' in goal mode when the way is clear, else None (pick an LNP).
 
     The way is clear when the goal is nearer than the free range the G-SGP predicts in its direction
-    (rho_g - S_mu_g), or for a mode that judges by depth, in the camera's view and nearer than rho_d; a mode that
-    reads the camera also asks the goal's azimuth strip to be visually navigable. `height_m` is the world z of
-    the goal (m), `surface` the G-SGP mean on the display grid, `n_grid` the N-SGP mean (None without one).
+    (rho_g - S_mu_g), or `by_depth`, in the camera's view and nearer than rho_d; `by_camera` also asks the
+    goal's azimuth strip to be visually navigable. `height_m` is the world z of the goal (m), `surface` the
+    G-SGP mean on the display grid, `n_grid` the N-SGP mean (None without one).
     """
     p, vis = config.planner, config.visual
     a_goal, d_goal = goal_in_lidar(goal_xy, T_world_lidar)
@@ -107,14 +104,14 @@ def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: flo
     if not p.goal_mode:
         return None
     in_fov = abs(a_goal) < vis.fov_half_azimuth_rad
-    if mode.goal_by_depth:
+    if by_depth:
         clear = in_fov and d_goal <= vis.rho_d_m
         reason = "goal in view, nearer than rho_d"
     else:
         free_range = config.geometry.rho_g_m - surface.mean_at(a_goal, 0.0)
         clear = d_goal < free_range
         reason = f"goal nearer ({d_goal:.2f} m) than the free range {free_range:.2f} m in its direction"
-    if clear and mode.needs_camera and in_fov and n_grid is not None:
+    if clear and by_camera and in_fov and n_grid is not None:
         rows = visual.strip_navigability(np.array([a_goal]), n_grid, vis.nav_threshold,
                                          config.geometry.lnp_grid.azimuth_step_rad)
         clear = bool(rows[0] > vis.nav_rows_threshold)

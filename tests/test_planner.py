@@ -88,3 +88,33 @@ def test_goal_in_lidar_frame():
     from core.transforms import pose_2d
     a, d = planner.goal_in_lidar(np.array([0.0, 5.0]), pose_2d(0.0, 0.0, math.pi / 2))
     assert a == pytest.approx(0.0, abs=1e-12) and d == pytest.approx(5.0)
+
+
+def _surface(mean_m):
+    from core.grids import GridPrediction
+    azimuth = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    elevation = np.array([-0.2, 0.0, 0.2])
+    return GridPrediction(azimuth, elevation, np.full((3, 64), mean_m), None)
+
+
+def test_goal_mode_clear_by_free_range_or_by_depth():
+    cfg, lidar = Config(), np.eye(4)                  # rho_g 10 m by default; rho_d 8 m
+    goal = np.array([5.0, 0.0])                       # 5 m straight ahead, in the camera's view
+    kwargs = dict(by_camera=False, config=cfg, n_grid=None)
+    free_6m = _surface(cfg.geometry.rho_g_m - 6.0)    # S_mu_g = rho_g - range: the way is free for 6 m
+    free_4m = _surface(cfg.geometry.rho_g_m - 4.0)
+    assert planner.goal_selection(goal, lidar, 0.0, by_depth=False, surface=free_6m, **kwargs).kind == "goal"
+    assert planner.goal_selection(goal, lidar, 0.0, by_depth=False, surface=free_4m, **kwargs) is None
+    assert planner.goal_selection(goal, lidar, 0.0, by_depth=True, surface=free_4m, **kwargs).kind == "goal"
+    far = np.array([9.0, 0.0])                        # beyond rho_d: V-Nav's depth cannot vouch for it
+    assert planner.goal_selection(far, lidar, 0.0, by_depth=True, surface=free_4m, **kwargs) is None
+    near = planner.goal_selection(np.array([0.5, 0.0]), lidar, 0.0, by_depth=False, surface=free_4m, **kwargs)
+    assert near.kind == "reached"
+
+
+def test_goal_from_frame_or_config():
+    p = PlannerParams(goal_x_m=1.0, goal_y_m=2.0)
+    np.testing.assert_array_equal(planner.resolve_goal(np.array([5.0, 6.0]), p), [5.0, 6.0])
+    np.testing.assert_array_equal(planner.resolve_goal(None, p), [1.0, 2.0])
+    off = PlannerParams(goal_x_m=1.0, goal_y_m=2.0, use_frame_goal=False)
+    np.testing.assert_array_equal(planner.resolve_goal(np.array([5.0, 6.0]), off), [1.0, 2.0])
