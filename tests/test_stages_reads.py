@@ -21,9 +21,9 @@ from core.pipeline import DEPS, READS, STAGES, Pipeline
 from core.result import FrameResult
 from core.synthetic import make_frame
 
-# Small inducing counts, coarse display grids and a two-step fit keep the 180 parameters x 3 modes in seconds.
+# Small inducing counts, coarse display grids and a two-step Adam fit keep the 180 parameters x 3 modes in seconds.
 BASE = {"geometry.num_inducing": 16, "visual.n_num_inducing": 16, "visual.d_num_inducing": 16,
-        "geometry.fit.iterations": 2, "geometry.surface_grid.azimuth_step_rad": 0.2,
+        "geometry.fit.iterations": 2, "geometry.fit.optimizer": "adam", "geometry.surface_grid.azimuth_step_rad": 0.2,
         "visual.grid.azimuth_step_rad": 0.04, "visual.grid.elevation_step_rad": 0.04}
 NO_OTHER_VALUE = {"version": "one valid value", "engine.device": "cpu is the only device every machine has"}
 
