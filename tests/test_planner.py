@@ -48,22 +48,22 @@ def _vg_set(c_g, in_fov, navigable):
 
 def test_k_nav_half_makes_navigable_and_outside_fov_equal():
     lnps = _vg_set([0.4, 0.4, 0.1], in_fov=[True, False, True], navigable=[True, True, False])
-    out = planner.mode_cost(lnps, PlannerParams(k_nav=0.5))
+    out = planner.cost_vg(lnps, PlannerParams(k_nav=0.5))
     assert out.cost[0] == pytest.approx(out.cost[1]) == pytest.approx(0.2)
     assert out.cost[2] == 1.0
 
 
 def test_k_nav_above_half_prefers_navigable():
     lnps = _vg_set([0.45, 0.40], in_fov=[True, False], navigable=[True, True])
-    assert planner.select_lnp(planner.mode_cost(lnps, PlannerParams(k_nav=0.5))).index == 1
-    chosen = planner.select_lnp(planner.mode_cost(lnps, PlannerParams(k_nav=0.7)))
+    assert planner.select_lnp(planner.cost_vg(lnps, PlannerParams(k_nav=0.5))).index == 1
+    chosen = planner.select_lnp(planner.cost_vg(lnps, PlannerParams(k_nav=0.7)))
     assert chosen.index == 0 and chosen.cost == pytest.approx(0.3 * 0.45)
 
 
 def test_c_v_masks_non_navigable_and_ties_break_on_c_g():
     lnps = _lnps([0.0, 0.3, 0.6], kind="V").with_(c_g=np.array([0.2, 0.5, 0.4]), in_fov=np.ones(3, bool),
                                                   navigable=np.zeros(3, bool))
-    out = planner.mode_cost(lnps, PlannerParams())
+    out = planner.cost_v(lnps, PlannerParams())
     np.testing.assert_array_equal(out.cost, [1.0, 1.0, 1.0])
     assert planner.select_lnp(out).index == 0        # all masked: the least C_g wins the tie
 
@@ -88,3 +88,33 @@ def test_goal_in_lidar_frame():
     from core.transforms import pose_2d
     a, d = planner.goal_in_lidar(np.array([0.0, 5.0]), pose_2d(0.0, 0.0, math.pi / 2))
     assert a == pytest.approx(0.0, abs=1e-12) and d == pytest.approx(5.0)
+
+
+def _surface(mean_m):
+    from core.grids import GridPrediction
+    azimuth = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    elevation = np.array([-0.2, 0.0, 0.2])
+    return GridPrediction(azimuth, elevation, np.full((3, 64), mean_m), None)
+
+
+def test_goal_mode_clear_by_free_range_or_by_depth():
+    cfg, lidar = Config(), np.eye(4)                  # rho_g 10 m by default; rho_d 8 m
+    goal = np.array([5.0, 0.0])                       # 5 m straight ahead, in the camera's view
+    kwargs = dict(by_camera=False, config=cfg, n_grid=None)
+    free_6m = _surface(cfg.geometry.rho_g_m - 6.0)    # S_mu_g = rho_g - range: the way is free for 6 m
+    free_4m = _surface(cfg.geometry.rho_g_m - 4.0)
+    assert planner.goal_selection(goal, lidar, 0.0, by_depth=False, surface=free_6m, **kwargs).kind == "goal"
+    assert planner.goal_selection(goal, lidar, 0.0, by_depth=False, surface=free_4m, **kwargs) is None
+    assert planner.goal_selection(goal, lidar, 0.0, by_depth=True, surface=free_4m, **kwargs).kind == "goal"
+    far = np.array([9.0, 0.0])                        # beyond rho_d: V-Nav's depth cannot vouch for it
+    assert planner.goal_selection(far, lidar, 0.0, by_depth=True, surface=free_4m, **kwargs) is None
+    near = planner.goal_selection(np.array([0.5, 0.0]), lidar, 0.0, by_depth=False, surface=free_4m, **kwargs)
+    assert near.kind == "reached"
+
+
+def test_goal_from_frame_or_config():
+    p = PlannerParams(goal_x_m=1.0, goal_y_m=2.0)
+    np.testing.assert_array_equal(planner.resolve_goal(np.array([5.0, 6.0]), p), [5.0, 6.0])
+    np.testing.assert_array_equal(planner.resolve_goal(None, p), [1.0, 2.0])
+    off = PlannerParams(goal_x_m=1.0, goal_y_m=2.0, use_frame_goal=False)
+    np.testing.assert_array_equal(planner.resolve_goal(np.array([5.0, 6.0]), off), [1.0, 2.0])
