@@ -1,25 +1,21 @@
 """Closed-loop trials: the engine drives the simulated Jackal from a start to a goal; metrics per trial.
 
-Loop, in simulated time: every control period (1 / sim.control_rate_hz) the robot's command is the motion
-law v = k_a rho - k_b |a|, w = k_c a applied to the latest selected LNP (or the goal, in goal mode), seen
-from the robot's current pose and clipped to the simulated robot's limits; every 1 / sim.plan_rate_hz the
-sensors are rendered and the engine selects a new one. This is the reference's structure: its node publishes
-the selected LNP as a world sub-goal that a separate controller tracks at its own rate (5 Hz); when the node
-finds no LNP it publishes nothing and the controller keeps the last sub-goal, as here.
+Each trial steps `core/sim/loop.py`'s ClosedLoop (the live simulation steps the same one): every
+1 / sim.plan_rate_hz of simulated time the sensors are rendered and the engine selects a new LNP (or the goal,
+in goal mode), which the motion law tracks every 1 / sim.control_rate_hz. This is the reference's structure:
+its node publishes the selected LNP as a world sub-goal that a separate controller tracks at its own rate
+(5 Hz); when the node finds no LNP it publishes nothing and the controller keeps the last sub-goal, as here.
+The loop's rules say when a trial ends: goal (success), stuck or time limit; and when it entered mud or
+high-slope ground.
 
 Each trial runs with its scenario's documented settings (world file, scenarios.<name>.settings: e.g. the
 paper's k_nav > 0.5 in simulation) applied over the config, except for parameters the caller keeps.
-
-A trial ends when the robot's base is within planner.goal_tolerance_m of the goal (success), when it stayed
-within sim.stuck_radius_m of one place for sim.stuck_timeout_s (stuck), or at sim.time_limit_s. It enters
-mud / high-slope ground when its base point is on a mud patch / on ground steeper than sim.high_slope_deg.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import time
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -29,9 +25,8 @@ import numpy as np
 from ..config import Config, config_from_dict, with_changes
 from ..errors import ConfigError
 from ..frame import Frame
-from ..lnp import Command, Selection
-from ..planner import motion_command
 from ..threads import WAIT_POLICY_ENV, usable_cores
+from .loop import ClosedLoop, Outcome, Step
 from .mesh import WorldScene
 from .simulator import Simulator, check_goal, check_pose, scene_for
 from .world import World, world_from_dict
@@ -72,7 +67,7 @@ class TrialResult:
     start: tuple[float, float, float]       # the jittered start actually used
     goal: tuple[float, float]
     success: bool
-    outcome: str                            # "goal", "stuck" or "time limit"
+    outcome: Outcome                        # "goal", "stuck" or "time limit" (core/sim/loop.py's rules)
     path_m: float
     time_s: float
     mean_speed_mps: float
@@ -166,75 +161,38 @@ def jittered_start(world: World, spec: TrialSpec, config: Config) -> tuple[float
     return spec.start[0] + float(dx), spec.start[1] + float(dy), spec.start[2] + dyaw
 
 
-def track(sim: Simulator, target: Selection | None, config: Config) -> Command:
-    """The motion law applied to a held target (world point) from the robot's current pose."""
-    if target is None:
-        return Command(0.0, 0.0)
-    T_lidar_world = np.linalg.inv(sim.pose @ sim.T_base_lidar)
-    local = T_lidar_world[:3, :3] @ target.xyz_world + T_lidar_world[:3, 3]
-    azimuth = math.atan2(local[1], local[0])
-    rho = math.hypot(local[0], local[1]) if target.kind == "goal" else float(np.linalg.norm(local))
-    return motion_command(rho, azimuth, config.motion, max_linear_speed=config.sim.max_speed_mps)
-
-
 def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene | None = None, *,
               on_frame: Callable[[int, Frame], None] | None = None) -> TrialResult:
     """Run one closed-loop trial of the engine in mode spec.mode; on_frame(i, frame) sees every planning frame."""
     from ..pipeline import Pipeline
 
     cfg = mode_config(with_changes(config, dict(spec.settings)) if spec.settings else config, spec.mode)
-    p = cfg.sim
     start = jittered_start(world, spec, cfg)
     sim = Simulator(world, cfg, scenario=spec.scenario, start=start, goal=spec.goal, scene=scene)
     sim.reset((spec.seed, spec.index), start=start)
     pipeline = Pipeline(cfg)
-    plan_every = max(1, round(p.control_rate_hz / p.plan_rate_hz))
-    window = max(1, round(p.stuck_timeout_s * p.control_rate_hz))
-    goal = np.asarray(spec.goal, dtype=float)
-    tol = cfg.planner.goal_tolerance_m
-    xy = [(sim.state.x, sim.state.y)]
-    rows = [(0.0, sim.state.x, sim.state.y, sim.state.yaw)]
-    target: Selection | None = None
-    mud = bool(world.in_mud(sim.state.x, sim.state.y))
-    steep = bool(world.slope_deg(sim.state.x, sim.state.y) > p.high_slope_deg)
-    engine_ms, render_ms, no_lnp, outcome = [], [], 0, "time limit"
-    for tick in range(int(round(p.time_limit_s * p.control_rate_hz))):
-        if math.dist(xy[-1], goal) <= tol:
-            outcome = "goal"
-            break
-        if tick % plan_every == 0:
-            t0 = time.perf_counter()
-            frame = sim.observe(camera=spec.mode != "G" or on_frame is not None)   # G-Nav never reads the camera
-            t1 = time.perf_counter()
-            selected = pipeline.run(frame).selected
-            engine_ms.append((time.perf_counter() - t1) * 1e3)
-            render_ms.append((t1 - t0) * 1e3)
-            if on_frame is not None:
-                on_frame(len(engine_ms) - 1, frame)
-            if selected is not None and selected.kind in ("lnp", "goal"):
-                target = selected
-            elif selected is None or selected.kind == "none":
-                no_lnp += 1
-        sim.advance(track(sim, target, cfg))
-        x, y = sim.state.x, sim.state.y
-        xy.append((x, y))
-        rows.append((sim.time, x, y, sim.state.yaw))
-        mud = mud or bool(world.in_mud(x, y))
-        steep = steep or bool(world.slope_deg(x, y) > p.high_slope_deg)
-        if len(xy) > window and max(math.dist(q, (x, y)) for q in xy[-window - 1:]) < p.stuck_radius_m:
-            outcome = "stuck"
-            break
-    track_xy = np.asarray(xy)
-    steps = np.hypot(*np.diff(track_xy, axis=0).T) if len(track_xy) > 1 else np.zeros(0)
+    loop = ClosedLoop(sim, lambda frame: pipeline.run(frame).selected, cfg,
+                      camera=spec.mode != "G" or on_frame is not None)   # G-Nav never reads the camera
+    engine_ms: list[float] = []
+    render_ms: list[float] = []
+
+    def measured(step: Step) -> None:
+        engine_ms.append(step.plan_ms)
+        render_ms.append(step.render_ms)
+        if on_frame is not None:
+            on_frame(len(engine_ms) - 1, step.frame)
+
+    outcome = loop.run(measured)
+    steps = loop.step_lengths_m
     duration = sim.time
     return TrialResult(
         row=spec.row, mode=spec.mode, scenario=spec.scenario, index=spec.index, seed=spec.seed, start=start,
         goal=spec.goal, success=outcome == "goal", outcome=outcome, path_m=float(steps.sum()), time_s=duration,
         mean_speed_mps=float(steps.sum() / duration) if duration > 0 else 0.0,
-        max_speed_mps=float(steps.max() / sim.dt) if steps.size else 0.0, mud=mud, high_slope=steep,
-        stuck=outcome == "stuck", goal_distance_m=float(math.dist(xy[-1], goal)), plans=len(engine_ms),
-        no_lnp_plans=no_lnp, engine_ms=float(np.median(engine_ms)) if engine_ms else 0.0,
-        render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=np.asarray(rows, dtype=float),
+        max_speed_mps=float(steps.max() / sim.dt) if steps.size else 0.0, mud=loop.mud, high_slope=loop.high_slope,
+        stuck=outcome == "stuck", goal_distance_m=loop.goal_distance_m, plans=loop.plans,
+        no_lnp_plans=loop.no_lnp_plans, engine_ms=float(np.median(engine_ms)) if engine_ms else 0.0,
+        render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=loop.trajectory,
         settings=dict(spec.settings))
 
 
