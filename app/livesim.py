@@ -4,16 +4,18 @@ The simulator's frames become a growing source of the session (`LiveSource`), so
 the same pipeline, scene and panels as recorded data, with the session's current config: a GUI change
 applies to the running robot at its next planning step. The driver (`LiveSim`) plans at sim.plan_rate_hz and
 controls at sim.control_rate_hz in simulated time, as the closed-loop trials do, paced to wall time by the
-speed factor (0 = as fast as the machine goes). Changes to sim.* settings apply on reset.
+speed factor (0 = as fast as the machine goes). Each planning period is one step of core/sim/loop.py's
+ClosedLoop, the trials' own: the live robot stops at the goal, when stuck or at the time limit by the same
+rules. Changes to sim.* settings apply on reset.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
 from collections import deque
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -23,6 +25,7 @@ from core.config import Config
 from core.errors import SourceError, VGNavError
 from core.frame import Frame
 from core.lnp import Selection
+from core.sim.loop import ClosedLoop
 
 from .scene.world_layers import WorldLayer
 from .session import Session
@@ -88,9 +91,8 @@ class LiveSim:
         self.session, self.source = session, source
         self.sim = source.simulator
         self.speed = 1.0
-        self.track: list[tuple[float, float]] = [(self.sim.state.x, self.sim.state.y)]
-        self.outcome = ""
-        self._target: Selection | None = None
+        self.loop = ClosedLoop(self.sim, self._plan, session.config)
+        self.outcome = ""                  # how the run stopped, in words (the loop's outcome or an error)
         self._run = threading.Event()
         self._stop = False
         self._lock = threading.Lock()
@@ -101,6 +103,11 @@ class LiveSim:
     def on_step(self, listener) -> None:
         """Call `listener()` after every planning step (from the driver thread)."""
         self._listeners.append(listener)
+
+    @property
+    def track(self) -> np.ndarray:
+        """(N, 2) base positions x, y (m) since the start: the start, then every control period."""
+        return self.loop.trajectory[:, 1:3]
 
     @property
     def running(self) -> bool:
@@ -121,20 +128,24 @@ class LiveSim:
         if not self.running:
             threading.Thread(target=self._step_guarded, name="vgnav-livesim-step", daemon=True).start()
 
-    def reset(self, seed: int = 0) -> None:
-        """Back to the start with a new simulator state (sim.* config changes take effect here)."""
+    def reset(self, seed: int | Sequence[int] = 0) -> None:
+        """Back to the start and goal with a new simulator seeded by `seed` (sim.* config changes take effect here).
+
+        The seed is the simulator's (a trial's is (seed, index)); the first frame is the reset's own render.
+        """
         self.pause()
         with self._lock:
             from core.sim import Simulator
 
-            config = self.session.config
-            self.sim = Simulator(self.sim.world, config, scenario=self.sim.scenario, scene=self.sim.scene
-                                 if _same_mesh(self.sim.config, config) else None)
+            config, old = self.session.config, self.sim
+            self.sim = Simulator(old.world, config, scenario=old.scenario, start=old.start, goal=old.goal,
+                                 scene=old.scene if _same_mesh(old.config, config) else None)
+            frame = self.sim.reset(seed)
             self.source.simulator = self.sim
             self.source.clear()
-            index = self.source.append(self.sim.observe())
-            self.track = [(self.sim.state.x, self.sim.state.y)]
-            self._target, self.outcome = None, ""
+            index = self.source.append(frame)
+            self.loop = ClosedLoop(self.sim, self._plan, config)
+            self.outcome = ""
         self.session.set_source(self.source, name=self.session.source_name, frame_index=index)
         self._notify()
 
@@ -170,38 +181,24 @@ class LiveSim:
         return 0.0
 
     def _step(self) -> float:
-        """Plan on a new frame and drive one planning period; returns the simulated seconds advanced."""
-        from core.sim.trials import track
-
+        """One step of the closed loop (plan on a new frame, drive a planning period); the simulated s advanced."""
         with self._lock:
-            sim, config = self.sim, self.session.config
-            frame = sim.observe()
-            generation = self.session.select_frame(self.source.append(frame))
-            update = self.session.wait(generation, timeout=120.0)
-            result = update.result
-            if update.error is None and result is not None and result.frame is frame:
-                selected = result.selected
-                if selected is not None and selected.kind in ("lnp", "goal"):
-                    self._target = selected
-                elif selected is not None and selected.kind == "reached":
-                    self._target = None
-            ticks = max(1, round(config.sim.control_rate_hz / config.sim.plan_rate_hz))
-            for _ in range(ticks):
-                sim.advance(track(sim, self._target, config))
-                self.track.append((sim.state.x, sim.state.y))
-            self._check_end(config)
+            loop, config = self.loop, self.session.config
+            ticks = loop.step(config).ticks if loop.outcome is None else 0
+            if loop.outcome is not None:
+                self.outcome = _ended(loop)
+                self.pause()
         self._notify()
-        return ticks * sim.dt
+        return ticks * self.sim.dt
 
-    def _check_end(self, config: Config) -> None:
-        sim = self.sim
-        goal_distance = math.dist(self.track[-1], sim.goal)
-        if goal_distance <= config.planner.goal_tolerance_m:
-            self.outcome = f"goal reached after {sim.time:.1f} s"
-            self.pause()
-        elif sim.time >= config.sim.time_limit_s:
-            self.outcome = f"time limit {config.sim.time_limit_s:g} s"
-            self.pause()
+    def _plan(self, frame: Frame) -> Selection | None:
+        """The session's selection for `frame` (appended to the live source), None when its run failed."""
+        generation = self.session.select_frame(self.source.append(frame))
+        update = self.session.wait(generation, timeout=120.0)
+        result = update.result
+        if update.error is None and result is not None and result.frame is frame:
+            return result.selected
+        return None
 
     def _notify(self) -> None:
         for listener in list(self._listeners):
@@ -212,17 +209,23 @@ class LiveSim:
 
     def status(self) -> str:
         """Markdown: simulated time, pose, distance to goal, mud / slope so far, outcome."""
-        sim, world = self.sim, self.sim.world
-        xy = np.asarray(self.track)
-        mud = bool(world.in_mud(xy[:, 0], xy[:, 1]).any())
-        steep = bool((world.slope_deg(xy[:, 0], xy[:, 1]) > self.session.config.sim.high_slope_deg).any())
-        path = float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+        sim, loop = self.sim, self.loop
         state = "running" if self.running else "paused"
         return (f"**{state}** &middot; t = {sim.time:.1f} s &middot; pose ({sim.state.x:.2f}, {sim.state.y:.2f}) m, "
                 f"yaw {sim.state.yaw:+.2f} rad\n\ngoal ({sim.goal[0]:.1f}, {sim.goal[1]:.1f}) at "
-                f"{math.dist(self.track[-1], sim.goal):.2f} m &middot; path {path:.1f} m &middot; "
-                f"entered mud: {'yes' if mud else 'no'} &middot; high slope: {'yes' if steep else 'no'}"
+                f"{loop.goal_distance_m:.2f} m &middot; path {loop.path_m:.1f} m &middot; "
+                f"entered mud: {'yes' if loop.mud else 'no'} &middot; high slope: {'yes' if loop.high_slope else 'no'}"
                 + (f"\n\n{self.outcome}" if self.outcome else ""))
+
+
+def _ended(loop: ClosedLoop) -> str:
+    """The loop's outcome in words, with the simulated time it ended at."""
+    p, t = loop.config.sim, loop.sim.time
+    if loop.outcome == "goal":
+        return f"goal reached after {t:.1f} s"
+    if loop.outcome == "stuck":
+        return f"stuck after {t:.1f} s (within {p.stuck_radius_m:g} m for {p.stuck_timeout_s:g} s)"
+    return f"time limit {p.time_limit_s:g} s"
 
 
 def _same_mesh(old: Config, new: Config) -> bool:

@@ -1,4 +1,4 @@
-"""The grass-mud simulator: world, meshes, ray-cast sensors, a Jackal, closed-loop trials and reports.
+"""The grass-mud simulator: world, meshes, ray-cast sensors, a Jackal, the closed loop, trials and reports.
 
     from core.sim import Simulator
     sim = Simulator(scenario="paper_hsg")     # the shipped grass-mud world, Config() defaults
@@ -11,12 +11,14 @@
     print(format_table(summarize(results), world))
 """
 
+from .loop import ClosedLoop, Step
 from .simulator import Simulator
 from .table import claims, format_table, summarize
 from .trials import TABLE_ROWS, TrialResult, TrialSpec, recorded_trial, run_trial, run_trials, trial_specs
 from .world import DEFAULT_WORLD, World, load_world, world_from_dict
 
 __all__ = [
-    "DEFAULT_WORLD", "TABLE_ROWS", "Simulator", "TrialResult", "TrialSpec", "World", "claims", "format_table",
-    "load_world", "recorded_trial", "run_trial", "run_trials", "summarize", "trial_specs", "world_from_dict",
+    "DEFAULT_WORLD", "TABLE_ROWS", "ClosedLoop", "Simulator", "Step", "TrialResult", "TrialSpec", "World", "claims",
+    "format_table", "load_world", "recorded_trial", "run_trial", "run_trials", "summarize", "trial_specs",
+    "world_from_dict",
 ]

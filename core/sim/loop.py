@@ -17,8 +17,9 @@ After the start and after every control period the loop checks, in this order:
 
 The first rule that holds ends the loop with that outcome. The base point also counts the events: it entered
 mud when it was once on a mud patch, high slope when it was once on ground steeper than sim.high_slope_deg.
-The sim.* rules are read from the config the loop was built with; motion.* and planner.goal_tolerance_m from
-the config of each step (the live simulation's GUI changes apply at the next planning step).
+The rules' sim.* parameters (rates, stuck window, time limit, high slope) are read from the config the loop was
+built with; the motion law and the goal tolerance from the config of each step (the live simulation's GUI
+changes apply at its next planning step).
 """
 
 from __future__ import annotations
