@@ -1,4 +1,5 @@
-"""Closed-loop trials: specs and jitter, a short run and its determinism, Table I metrics and claims, reports."""
+"""Closed-loop trials: specs and jitter, a short run and its determinism, outcomes on hand-built worlds (goal
+straight ahead, a pen that must end stuck, mud on the route or not), Table I metrics and claims, reports."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from sim_worlds import FLAT_GOAL, FLAT_START, flat_world, quick_config, ring
 
 from core.config import Config, with_changes
 from core.errors import ConfigError
@@ -82,6 +84,43 @@ def test_scenario_settings_ride_with_the_trials(world, short):
     assert "scenario paper_hsg: sim.time_limit_s = 1.0 (test)" in format_table(summary, timed)
 
 
+def _one(world, config, **options) -> TrialResult:
+    """One G-Nav trial of the world's 'ahead' scenario (run_trials gives the torch thread count back)."""
+    spec = trial_specs(world, mode="G", scenario="ahead", trials=1, seed=0, settings=False, **options)[0]
+    return run_trials([spec], world, config)[0]
+
+
+def test_goal_straight_ahead_on_flat_ground_is_reached():
+    """Flat ground, the goal 10 m ahead, a mud patch 6 m off the route: reached along the straight line."""
+    config = quick_config(sim__time_limit_s=30.0)
+    result = _one(flat_world(mud=[(-1.0, 6.0, 2.0, 4.0)]), config)
+    tol = config.planner.goal_tolerance_m
+    straight = math.dist(FLAT_START[:2], FLAT_GOAL) - tol                       # 9.2 m to the tolerance circle
+    assert result.outcome == "goal" and result.success and not result.stuck
+    assert straight / config.sim.max_speed_mps <= result.time_s <= 20.0        # 1 m/s at most; 200 periods
+    assert result.path_m == pytest.approx(straight, rel=0.02)
+    assert np.abs(result.trajectory[:, 2]).max() < 0.1                          # it kept to the line y = 0
+    assert tol - config.sim.max_speed_mps / config.sim.control_rate_hz <= result.goal_distance_m <= tol
+    assert not result.mud and not result.high_slope and result.no_lnp_plans == 0
+
+
+def test_mud_on_the_route_is_counted():
+    """The same route with the patch across it (x -2 .. 0 m); the time limit ends the run past it."""
+    result = _one(flat_world(mud=[(-1.0, 0.0, 2.0, 4.0)]), quick_config(sim__time_limit_s=8.0))
+    x = result.trajectory[:, 1]
+    assert result.mud and result.outcome == "time limit" and x[-1] > 0.0       # it crossed the whole patch
+
+
+def test_a_robot_penned_in_by_trunks_ends_stuck_at_the_timeout():
+    """Trunks all round the start (free disc 0.83 m across, less than the 1 m stuck radius), the goal outside:
+    whatever the robot does, the stuck rule holds first after exactly sim.stuck_timeout_s."""
+    config = quick_config(sim__stuck_timeout_s=3.0, sim__stuck_radius_m=1.0, sim__time_limit_s=20.0)
+    result = _one(flat_world(trunks=ring(FLAT_START[:2], 1.1, 10)), config)
+    assert result.outcome == "stuck" and result.stuck and not result.success
+    assert result.time_s == pytest.approx(3.0) and result.trajectory.shape == (31, 4)
+    assert result.plans == 15 and 0.0 < result.path_m < 0.83
+
+
 def _fake(row, mode, i, success, mud, slope, path=25.0, stuck=False):
     return TrialResult(row=row, mode=mode, scenario="paper_hsg", index=i, seed=0, start=(15.0, -4.0, -1.57),
                        goal=(-4.0, -16.0), success=success, outcome="goal" if success else
@@ -132,8 +171,7 @@ def test_vg_nav_closed_loop_trial(world):
     spec = trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0)[0]
     cfg = Config()
     result = run_trial(spec, world, cfg)
-    assert result.outcome in ("goal", "stuck", "time limit")
-    assert result.plans > 20 and result.path_m > 3.0
+    assert result.outcome == "goal" and result.plans > 20 and result.path_m > 3.0
     x, y = result.trajectory[:, 1:3].T
     assert result.mud == bool(world.in_mud(x, y).any())                                # the flags are the
     assert result.high_slope == bool((world.slope_deg(x, y) > cfg.sim.high_slope_deg).any())   # trajectory's
