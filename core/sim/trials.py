@@ -25,6 +25,7 @@ import numpy as np
 from ..config import Config, config_from_dict, with_changes
 from ..errors import ConfigError
 from ..frame import Frame
+from ..modes import mode_named
 from ..threads import WAIT_POLICY_ENV, usable_cores
 from .loop import ClosedLoop, Outcome, Step
 from .mesh import WorldScene
@@ -172,7 +173,7 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
     sim.reset((spec.seed, spec.index), start=start)
     pipeline = Pipeline(cfg)
     loop = ClosedLoop(sim, lambda frame: pipeline.run(frame).selected, cfg,
-                      camera=spec.mode != "G" or on_frame is not None)   # G-Nav never reads the camera
+                      camera=mode_named(spec.mode).needs_camera or on_frame is not None)
     engine_ms: list[float] = []
     render_ms: list[float] = []
 
