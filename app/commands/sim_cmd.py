@@ -68,7 +68,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one parameter, e.g. --set planner.k_nav=0.7 (repeatable)")
-    parser.add_argument("--world", metavar="FILE", help="a world file in our format (default: the grass-mud world)")
+    parser.add_argument("--world", metavar="FILE",
+                        help="a world file: ours (.yaml) or a Gazebo SDF world (.world, .sdf) (default: the grass-mud "
+                             "world)")
+    parser.add_argument("--model-path", action="append", default=[], metavar="DIRS",
+                        help="folders (colon-separated, repeatable) holding the models a Gazebo world includes by "
+                             "model://NAME; searched before GAZEBO_MODEL_PATH")
+    parser.add_argument("--stand-ins", metavar="FILE",
+                        help="YAML of primitive stand-ins for models or meshes that cannot be found, and of object "
+                             "classes, tried before the shipped samples/worlds/gazebo_stand_ins.yaml")
+    parser.add_argument("--describe", action="store_true",
+                        help="print what the world holds (terrain, objects with class, shape, pose and size, models "
+                             "left out and why) and exit; with --json as one JSON object")
     parser.add_argument("--no-scenario-settings", action="store_true",
                         help="ignore the settings the world's scenarios document for the paper's simulation (e.g. "
                              "paper_hsg's planner.k_nav = 0.7) and run the config alone; without this flag they apply "
@@ -106,6 +117,34 @@ def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any
     return result
 
 
+def _describe(world: Any, *, as_json: bool) -> int:
+    from core.sim.gazebo import GazeboWorld
+
+    if not isinstance(world, GazeboWorld):
+        data = {"terrain": {"kind": "hills", "bounds_m": list(world.bounds), "hills": len(world.spec.terrain.hills)},
+                "objects": [{"name": f"mud patch {i}", "class": world.spec.mud.class_name, "shape": "patch",
+                             "pose": [*p.center_m, world.spec.mud.surface_height_m, 0.0, 0.0, p.yaw_rad],
+                             "size": list(p.size_m)} for i, p in enumerate(world.spec.mud.patches)]
+                + [{"name": f"trunk {i}", "class": world.spec.trees.class_name, "shape": "cylinder",
+                    "pose": [*t.center_m, t.base_z_m, 0.0, 0.0, 0.0],
+                    "size": [world.spec.trees.radius_m, world.spec.trees.height_m]}
+                   for i, t in enumerate(world.spec.trees.trunks)], "skipped": []}
+    else:
+        data = world.imported.describe()
+    if as_json:
+        json.dump(data, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    terrain = data["terrain"]
+    print(f"terrain: {terrain['kind']} over x, y in {terrain['bounds_m']} m")
+    for item in data["objects"]:
+        pose = ", ".join(f"{v:.3f}" for v in item["pose"])
+        print(f"  {item['class']:<9} {item['shape']:<9} {item['name']} at ({pose}) size {item['size']}")
+    for item in data["skipped"]:
+        print(f"  left out: {item['name']}: {item['why']}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the trials, print Table I (or JSON), write the report and the map; exit 0."""
     from core.config import Config, diff_from_defaults, load_config, with_changes
@@ -121,7 +160,10 @@ def run(args: argparse.Namespace) -> int:
     changes = {f"sim.{k}": v for k, v in (("trials", args.trials), ("seed", args.seed), ("workers", args.workers))
                if v is not None}
     config = with_changes(config, changes) if changes else config
-    world = load_world(args.world)
+    world = load_world(args.world, model_path=tuple(args.model_path), stand_ins=args.stand_ins,
+                       warn=lambda line: print(f"vgnav sim: warning: {line}", file=sys.stderr))
+    if args.describe:
+        return _describe(world, as_json=args.json)
     specs = trial_specs(world, mode=args.mode, scenario=args.scenario, trials=config.sim.trials,
                         seed=config.sim.seed, start=args.start, goal=args.goal,
                         settings=not args.no_scenario_settings, keep=user_paths)

@@ -188,12 +188,11 @@ def build_scene(world: World, *, max_cell_m: float, min_cell_m: float, slope_tol
                 nthreads: int = 0) -> WorldScene:
     """The ray-casting scene of the world: adaptive terrain mesh (see `terrain_mesh`) with its apron, trunks."""
     scene = o3d.t.geometry.RaycastingScene(nthreads=nthreads)
-    terrain = terrain_mesh(world, max_cell_m=max_cell_m, min_cell_m=min_cell_m, slope_tol_deg=slope_tol_deg)
+    terrain, trunks = world.scene_meshes(max_cell_m=max_cell_m, min_cell_m=min_cell_m, slope_tol_deg=slope_tol_deg)
     apron = apron_mesh(terrain, world.bounds)
     ground = Mesh(np.concatenate([terrain.vertices, apron.vertices]),
                   np.concatenate([terrain.triangles, apron.triangles + len(terrain.vertices)]))
     terrain_id = scene.add_triangles(o3d.core.Tensor(ground.vertices), o3d.core.Tensor(ground.triangles))
-    trunks = trunk_mesh(world)
     trunk_id = None
     if len(trunks.triangles):
         trunk_id = scene.add_triangles(o3d.core.Tensor(trunks.vertices), o3d.core.Tensor(trunks.triangles))

@@ -142,6 +142,14 @@ class PaperTableSpec(_Spec):
     rows: dict[str, list[str]]
 
 
+class GazeboSourceSpec(_Spec):
+    """Where a world imported from a Gazebo SDF file was read from (core/sim/gazebo rebuilds it from there)."""
+
+    world_file: str
+    model_path: list[str] = Field(default_factory=list)
+    stand_ins: str | None = None
+
+
 class WorldSpec(_Spec):
     """A world file: terrain, mud, trees, robot, scenarios and the paper's results."""
 
@@ -153,6 +161,7 @@ class WorldSpec(_Spec):
     robot: RobotSpec
     scenarios: dict[str, ScenarioSpec]
     paper_table_1: PaperTableSpec | None = None
+    gazebo: GazeboSourceSpec | None = None
 
 
 def _rotations(yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -301,6 +310,11 @@ class World:
         d = np.hypot(x[..., None] - self.trunk_centers[:, 0], y[..., None] - self.trunk_centers[:, 1])
         return d.min(-1) - self.spec.trees.radius_m
 
+    def scene_meshes(self, **terrain: float) -> tuple[Any, Any]:
+        """(ground, blocking solids) as `core.sim.mesh.Mesh`es for ray casting; `terrain_mesh`'s options."""
+        from .mesh import terrain_mesh, trunk_mesh  # mesh.py imports this module
+        return terrain_mesh(self, **terrain), trunk_mesh(self)
+
     def inside(self, x: np.ndarray | float, y: np.ndarray | float, margin_m: float = 0.0) -> np.ndarray:
         """True where world points lie on the map, at least margin_m from its edge."""
         x0, x1, y0, y1 = self.bounds
@@ -357,12 +371,20 @@ def world_from_dict(data: Any, *, source: str = "world") -> World:
                 with_changes(Config(), {setting.path: setting.value})
             except ConfigError as exc:
                 raise ConfigError(f"{source}: scenarios.{name}.settings {setting.path}: {exc}") from None
+    if spec.gazebo is not None:
+        from .gazebo.world import rebuild  # the package imports this module
+        return rebuild(spec, path=source)
     return World(spec, path=source)
 
 
-def load_world(path: str | os.PathLike[str] | None = None) -> World:
-    """Read a world file (YAML or JSON in our format; default: the shipped grass-mud world)."""
+def load_world(path: str | os.PathLike[str] | None = None, *, model_path: tuple[str, ...] = (),
+               stand_ins: str | os.PathLike[str] | None = None, warn: Any = None) -> World:
+    """Read a world file: YAML or JSON in our format (default: the shipped grass-mud world), or a Gazebo SDF
+    world (.world, .sdf; see core/sim/gazebo: model_path, stand_ins, warn(line) per model left out)."""
     path = Path(DEFAULT_WORLD if path is None else path)
+    if path.suffix.lower() in (".world", ".sdf"):
+        from .gazebo.world import load_gazebo_world
+        return load_gazebo_world(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
     try:
         text = path.read_text()
     except OSError as exc:

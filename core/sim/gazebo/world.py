@@ -1,0 +1,171 @@
+"""A World over an imported Gazebo world: heightmap terrain, ground solids (mud boxes) and blocking solids.
+
+The ground is the highest of the terrain grid and the tops of the ground-class solids (grass, mud) over a
+point: a mud box whose top lies above the terrain is what the robot drives on and the sensors see, and that
+ground is mud where it is the box's top (not the terrain rising through it). Other solids block the robot
+(by their footprint, the convex hull of their vertices seen from above) and are drawn in the tree class.
+Robot, scenarios and the paper's table come from a base world of ours (default: the shipped grass-mud world).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+from scipy.spatial import ConvexHull
+
+from ..mesh import Mesh
+from ..world import DEFAULT_WORLD, GazeboSourceSpec, World, WorldSpec, load_world
+from .importer import ImportedWorld, Solid, import_world
+
+_ABOVE_M = 1000.0          # the downward rays for ground tops start this far above the grid's highest point
+_TOP_TOL_M = 1e-3          # a hit this close to a ground solid's top is on it
+
+
+def _footprint(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
+    """(E, 2) outward unit normals and (E,) offsets of the convex hull of a solid's vertices in x, y."""
+    xy = solid.vertices[:, :2]
+    hull = ConvexHull(xy)
+    equations = hull.equations                                  # [E, 3]: n . p + d <= 0 inside
+    return equations[:, :2], equations[:, 2]
+
+
+def _patch(solid: Solid) -> dict:
+    """A mud patch of our world format for a ground solid: its footprint's oriented rectangle."""
+    yaw = solid.pose[5]
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = (solid.vertices[:, :2] - solid.pose[:2]) @ np.array([[c, -s], [s, c]])
+    lo, hi = local.min(0), local.max(0)
+    centre = np.array(solid.pose[:2]) + np.array([[c, -s], [s, c]]) @ ((lo + hi) / 2)
+    return {"center_m": [float(v) for v in centre], "yaw_rad": float(yaw), "size_m": [float(v) for v in hi - lo]}
+
+
+def _spec(imported: ImportedWorld, base: World, source: GazeboSourceSpec) -> WorldSpec:
+    """Our world spec for an imported world: extent, mud footprints and obstacle centres for maps and messages."""
+    x0, x1, y0, y1 = (float(np.float32(v)) for v in imported.terrain.bounds)   # as the mesh's float32 vertices
+    mud = [s for s in imported.solids if s.cls == "mud"]
+    data = base.spec.model_dump(mode="json")
+    data.update(name=imported.path.stem, source=f"Gazebo SDF world {imported.path}", gazebo=source.model_dump(),
+                terrain={"x_range_m": [x0, x1], "y_range_m": [y0, y1], "class_name": imported.terrain_class,
+                         "max_height_m": max(float(imported.terrain.z.max()), 1e-3), "hills": []})
+    data["mud"] = {"class_name": "mud", "patches": [_patch(s) for s in mud],
+                   "surface_height_m": max((float(s.vertices[:, 2].max()) for s in mud), default=0.0)}
+    data["trees"] = {**data["trees"], "trunks": []}
+    return WorldSpec.model_validate(data)
+
+
+class GazeboWorld(World):
+    """The simulator's World over an imported SDF world (see the module docstring)."""
+
+    def __init__(self, spec: WorldSpec, imported: ImportedWorld, *, path: str = "") -> None:
+        super().__init__(spec, path=path)
+        self.imported = imported
+        self.grid = imported.terrain
+        self._ground = [s for s in imported.solids if s.ground]
+        self._blocking = [s for s in imported.solids if not s.ground]
+        self._scene = o3d.t.geometry.RaycastingScene()
+        for solid in self._ground:
+            self._scene.add_triangles(o3d.core.Tensor(solid.vertices.astype(np.float32)),
+                                      o3d.core.Tensor(solid.triangles.astype(np.uint32)))
+        self._ground_mud = np.array([s.cls == "mud" for s in self._ground] + [False])   # last: no hit
+        boxes = [np.concatenate([s.vertices[:, :2].min(0), s.vertices[:, :2].max(0)]) for s in self._ground]
+        self._ground_boxes = np.array(boxes).reshape(-1, 4)                            # [G, 4] x0 y0 x1 y1
+        self._top = float(max([self.grid.z.max()] + [s.vertices[:, 2].max() for s in imported.solids])) + _ABOVE_M
+        hulls = [_footprint(s) for s in self._blocking]
+        self._hull_normals = [n for n, _ in hulls]
+        self._hull_offsets = [d for _, d in hulls]
+        self.trunk_centers = np.array([s.vertices[:, :2].mean(0) for s in self._blocking]).reshape(-1, 2)
+        self.trunk_base_z = np.array([s.vertices[:, 2].min() for s in self._blocking], dtype=float)
+
+    # -- ground --------------------------------------------------------------------------------------------
+    def _tops(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Highest ground-solid top (m, -inf where none) over each point, and whether that solid is mud."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        top = np.full(x.shape, -np.inf)
+        mud = np.zeros(x.shape, dtype=bool)
+        if not self._ground:
+            return top, mud
+        b = self._ground_boxes
+        near = ((x[..., None] >= b[:, 0]) & (x[..., None] <= b[:, 2]) & (y[..., None] >= b[:, 1])
+                & (y[..., None] <= b[:, 3])).any(-1)
+        if near.any():
+            rays = np.zeros((int(near.sum()), 6), dtype=np.float32)
+            rays[:, 0], rays[:, 1], rays[:, 2], rays[:, 5] = x[near], y[near], self._top, -1.0
+            hit = self._scene.cast_rays(o3d.core.Tensor(rays))
+            t = hit["t_hit"].numpy().astype(float)
+            ids = hit["geometry_ids"].numpy().astype(np.int64)
+            ids[~np.isfinite(t)] = len(self._ground)
+            top[near] = np.where(np.isfinite(t), self._top - t, -np.inf)
+            mud[near] = self._ground_mud[ids]
+        return top, mud
+
+    def height(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Ground height (m): the terrain grid or a ground solid's top above it, at world points (m)."""
+        top, _ = self._tops(x, y)
+        return np.maximum(self.grid.height(x, y), top)
+
+    def gradient(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(dh/dx, dh/dy) (m/m) of the ground: the grid's, or a central difference of 1 cm over a solid's top."""
+        gx, gy = self.grid.gradient(x, y)
+        top, _ = self._tops(x, y)
+        on_top = top > self.grid.height(x, y)
+        if np.any(on_top):
+            xs, ys = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+            px, py, e = xs[on_top], ys[on_top], 0.01
+            gx, gy = np.array(np.broadcast_to(gx, xs.shape)), np.array(np.broadcast_to(gy, xs.shape))
+            gx[on_top] = (self.height(px + e, py) - self.height(px - e, py)) / (2 * e)
+            gy[on_top] = (self.height(px, py + e) - self.height(px, py - e)) / (2 * e)
+        return gx, gy
+
+    def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
+        """True where the ground at world (x, y) (m) is a mud solid's top (not the terrain rising through it);
+        `z`, the ground's height where the caller knows it (a ray's hit), saves evaluating the terrain."""
+        top, mud = self._tops(x, y)
+        ground = self.grid.height(x, y) if z is None else np.asarray(z, dtype=float)
+        return mud & (ground <= top + _TOP_TOL_M)
+
+    # -- obstacles -----------------------------------------------------------------------------------------
+    def trunk_clearance(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Horizontal distance (m) from world points to the nearest blocking footprint (negative inside; the
+        largest half-plane distance of each convex hull, exact along its edges, less near its corners)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        best = np.full(x.shape, np.inf)
+        for normals, offsets in zip(self._hull_normals, self._hull_offsets, strict=True):
+            d = (x[..., None] * normals[:, 0] + y[..., None] * normals[:, 1] + offsets).max(-1)
+            best = np.minimum(best, d)
+        return best
+
+    def scene_meshes(self, **terrain: float) -> tuple[Mesh, Mesh]:
+        """(ground: the terrain grid's triangles and the ground solids, blocking solids) as meshes (m)."""
+        vertices, triangles = self.grid.mesh()
+        return _merge([(vertices, triangles), *((s.vertices, s.triangles) for s in self._ground)]), \
+            _merge([(s.vertices, s.triangles) for s in self._blocking])
+
+
+def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> Mesh:
+    """One mesh (float32 vertices, uint32 triangles) of several (vertices, triangles) parts."""
+    if not parts:
+        return Mesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32))
+    offsets = np.cumsum([0] + [len(v) for v, _ in parts[:-1]])
+    vertices = np.concatenate([v for v, _ in parts])
+    triangles = np.concatenate([t + o for (_, t), o in zip(parts, offsets, strict=True)])
+    return Mesh(vertices.astype(np.float32), triangles.astype(np.uint32))
+
+def load_gazebo_world(path: str | os.PathLike[str], *, model_path: tuple[str, ...] = (),
+                      stand_ins: str | os.PathLike[str] | None = None, base: str | os.PathLike[str] | None = None,
+                      warn=None) -> GazeboWorld:
+    """Import an SDF world as a GazeboWorld; `warn(line)` gets one line per model left out."""
+    source = GazeboSourceSpec(world_file=str(Path(path)), model_path=list(model_path),
+                              stand_ins=None if stand_ins is None else str(stand_ins))
+    imported = import_world(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
+    base_world = load_world(DEFAULT_WORLD if base is None else base)
+    return GazeboWorld(_spec(imported, base_world, source), imported, path=str(path))
+
+
+def rebuild(spec: WorldSpec, *, path: str = "") -> GazeboWorld:
+    """The GazeboWorld a spec with a `gazebo` source describes (re-imported from its SDF file, e.g. in a worker)."""
+    source = spec.gazebo
+    imported = import_world(source.world_file, model_path=tuple(source.model_path), stand_ins=source.stand_ins)
+    return GazeboWorld(spec, imported, path=path)
