@@ -20,7 +20,7 @@ from ..mesh import Mesh
 from ..world import DEFAULT_WORLD, GazeboSourceSpec, World, WorldSpec, load_world
 from .importer import ImportedWorld, Solid, import_world
 
-_ABOVE_M = 1000.0          # the downward rays for ground tops start this far above the grid's highest point
+_ABOVE_M = 1.0             # the downward rays for ground tops start this far above the highest solid (float32)
 _TOP_TOL_M = 1e-3          # a hit this close to a ground solid's top is on it
 
 
