@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 from pathlib import Path
@@ -183,6 +184,18 @@ def test_unresolved_models_are_left_out_with_one_warning_each_unless_a_stand_in_
     covered = import_world(path, stand_ins=mine)
     assert [s["name"] for s in covered.skipped] == ["statue"]
     assert {s.name: s.shape for s in covered.solids} == {"Mailbox": "box", "barrel": "cylinder"}
+
+
+def test_a_mesh_that_will_not_load_is_left_out_naming_the_file(tmp_path):
+    (tmp_path / "junk.stl").write_text("junk")
+    (tmp_path / "barrel.dae").write_text("<?xml version='1.0'?><COLLADA version='1.4.1'></COLLADA>")
+    meshes = "".join(f"<model name='{n}'><link name='l'><collision name='c'><geometry><mesh><uri>{n}</uri></mesh>"
+                     "</geometry></collision></link></model>" for n in ("junk.stl", "barrel.dae"))
+    imported = import_world(_world(tmp_path, GROUND + meshes))
+    why = {s["name"]: s["why"] for s in imported.skipped}
+    assert "junk.stl holds no triangles" in why["junk.stl"] and "collision 'l/c'" in why["junk.stl"]
+    if importlib.util.find_spec("collada") is None:
+        assert "COLLADA needs pycollada, which is not installed" in why["barrel.dae"]
 
 
 def test_a_model_far_below_the_terrain_is_dropped_with_a_warning(tmp_path):

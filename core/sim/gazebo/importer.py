@@ -8,6 +8,7 @@ terrain (it fell through in the saved state: its highest point FELL_THROUGH_M or
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -145,7 +146,8 @@ def _model_solids(model: Model, stand_ins: StandIns, dirs: tuple[Path, ...], whe
 
 
 def import_world(path: str | os.PathLike[str], *, model_path: tuple[str, ...] = (),
-                 stand_ins: str | os.PathLike[str] | None = None, warn=None) -> ImportedWorld:
+                 stand_ins: str | os.PathLike[str] | None = None,
+                 warn: Callable[[str], None] | None = None) -> ImportedWorld:
     """Read an SDF world into terrain and solids; `warn(line)` gets one line per model left out."""
     world = read_sdf(path, model_path)
     where, dirs = str(world.path), model_dirs(model_path)

@@ -126,9 +126,10 @@ def load_mesh(path: Path, scale: tuple[float, float, float], where: str) -> trim
     """A mesh file as one scaled triangle mesh; ConfigError naming the file when it will not load."""
     try:
         mesh = trimesh.load(str(path), force="mesh")
-    except ImportError as exc:
-        raise ConfigError(f"{where}: mesh {path} needs {exc.name or 'an optional reader'} "
-                          "(COLLADA: pip install 'vgnav-workbench[collada]', i.e. pycollada)") from None
+    except ImportError:
+        what = "COLLADA needs pycollada, which is not installed" if path.suffix.lower() == ".dae" else \
+            "its reader is not installed"
+        raise ConfigError(f"{where}: mesh {path}: {what} (pip install 'vgnav-workbench[collada]' for .dae)") from None
     except Exception as exc:   # trimesh raises many types for a bad file: report it as the user's file
         raise ConfigError(f"{where}: mesh {path} will not load ({type(exc).__name__}: {exc})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:

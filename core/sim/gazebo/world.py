@@ -10,6 +10,7 @@ Robot, scenarios and the paper's table come from a base world of ours (default: 
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -80,13 +81,16 @@ class GazeboWorld(World):
         self.trunk_base_z = np.array([s.vertices[:, 2].min() for s in self._blocking], dtype=float)
 
     # -- ground --------------------------------------------------------------------------------------------
-    def _tops(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Highest ground-solid top (m, -inf where none) over each point, and whether that solid is mud."""
+    def _tops(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Over each point: the highest ground-solid top (m, -inf where none), whether that solid is mud, and
+        its surface's upward unit normal there (..., 3)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
         top = np.full(x.shape, -np.inf)
         mud = np.zeros(x.shape, dtype=bool)
+        normal = np.zeros((*x.shape, 3))
+        normal[..., 2] = 1.0
         if not self._ground:
-            return top, mud
+            return top, mud, normal
         b = self._ground_boxes
         near = ((x[..., None] >= b[:, 0]) & (x[..., None] <= b[:, 2]) & (y[..., None] >= b[:, 1])
                 & (y[..., None] <= b[:, 3])).any(-1)
@@ -99,30 +103,26 @@ class GazeboWorld(World):
             ids[~np.isfinite(t)] = len(self._ground)
             top[near] = np.where(np.isfinite(t), self._top - t, -np.inf)
             mud[near] = self._ground_mud[ids]
-        return top, mud
+            normal[near] = np.where(np.isfinite(t)[:, None], hit["primitive_normals"].numpy(), normal[near])
+        return top, mud, normal
 
     def height(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
         """Ground height (m): the terrain grid or a ground solid's top above it, at world points (m)."""
-        top, _ = self._tops(x, y)
+        top, _, _ = self._tops(x, y)
         return np.maximum(self.grid.height(x, y), top)
 
     def gradient(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """(dh/dx, dh/dy) (m/m) of the ground: the grid's, or a central difference of 1 cm over a solid's top."""
-        gx, gy = self.grid.gradient(x, y)
-        top, _ = self._tops(x, y)
+        """(dh/dx, dh/dy) (m/m) of the ground: the grid triangle's, or that of the solid's face on top."""
+        top, _, normal = self._tops(x, y)
         on_top = top > self.grid.height(x, y)
-        if np.any(on_top):
-            xs, ys = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-            px, py, e = xs[on_top], ys[on_top], 0.01
-            gx, gy = np.array(np.broadcast_to(gx, xs.shape)), np.array(np.broadcast_to(gy, xs.shape))
-            gx[on_top] = (self.height(px + e, py) - self.height(px - e, py)) / (2 * e)
-            gy[on_top] = (self.height(px, py + e) - self.height(px, py - e)) / (2 * e)
-        return gx, gy
+        nz = np.maximum(normal[..., 2], 1e-6)
+        gx, gy = self.grid.gradient(x, y)
+        return np.where(on_top, -normal[..., 0] / nz, gx), np.where(on_top, -normal[..., 1] / nz, gy)
 
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is a mud solid's top (not the terrain rising through it);
         `z`, the ground's height where the caller knows it (a ray's hit), saves evaluating the terrain."""
-        top, mud = self._tops(x, y)
+        top, mud, _ = self._tops(x, y)
         ground = self.grid.height(x, y) if z is None else np.asarray(z, dtype=float)
         return mud & (ground <= top + _TOP_TOL_M)
 
@@ -155,7 +155,7 @@ def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> Mesh:
 
 def load_gazebo_world(path: str | os.PathLike[str], *, model_path: tuple[str, ...] = (),
                       stand_ins: str | os.PathLike[str] | None = None, base: str | os.PathLike[str] | None = None,
-                      warn=None) -> GazeboWorld:
+                      warn: Callable[[str], None] | None = None) -> GazeboWorld:
     """Import an SDF world as a GazeboWorld; `warn(line)` gets one line per model left out."""
     source = GazeboSourceSpec(world_file=str(Path(path)), model_path=list(model_path),
                               stand_ins=None if stand_ins is None else str(stand_ins))
