@@ -208,6 +208,27 @@ def test_a_model_far_below_the_terrain_is_dropped_with_a_warning(tmp_path):
     assert len(lines) == 1 and "'fell'" in lines[0]
 
 
+def test_nested_model_poses_compose_and_foreign_frames_are_refused(tmp_path):
+    nested = ("<model name='cart'><pose>10 0 0 0 0 1.5707963267948966</pose><model name='wheel'><pose>1 0 0 0 0 0"
+              "</pose><link name='l'><pose>0 0 0.5 0 0 0</pose><collision name='c'><geometry><sphere><radius>0.5"
+              "</radius></sphere></geometry></collision></link></model></model>")
+    (solid,) = import_world(_world(tmp_path, GROUND + nested)).solids
+    assert np.allclose(solid.vertices.mean(0), (10.0, 1.0, 0.5), atol=1e-9)       # yaw 90 deg sends x 1 to y 1
+    foreign = _box("b", "1 1 1", "0 0 0 0 0 0").replace("<pose>", "<pose relative_to='other'>")
+    with pytest.raises(ConfigError, match="relative to 'other' is not supported"):
+        import_world(_world(tmp_path, GROUND + foreign, name="f.world"))
+
+
+def test_a_ground_plane_beside_a_heightmap_is_ground_not_an_obstacle(tmp_path):
+    world_file = _heightmap_world(tmp_path, np.full((3, 3), 255, dtype=np.uint8), size="4 4 1", pos="0 0 -2")
+    text = world_file.read_text().replace("</world>", GROUND + "</world>")
+    world_file.write_text(text)
+    world = load_gazebo_world(world_file)
+    (plane,) = world.imported.solids
+    assert plane.cls == "grass" and plane.ground
+    assert float(world.height(0.5, 0.5)) == pytest.approx(0.0) and np.isinf(world.trunk_clearance(0.5, 0.5))
+
+
 def test_classes_by_material_then_name_then_default(tmp_path):
     path = _world(tmp_path, GROUND + _box("patch", "2 2 0.2", "0 0 0 0 0 0", "vrc/mud")
                   + _box("oak_tree_3", "1 1 4", "5 5 2 0 0 0") + _box("shed", "1 1 1", "-5 5 0.5 0 0 0"))

@@ -38,8 +38,8 @@ class Solid:
 
     @property
     def ground(self) -> bool:
-        """True for ground classes (grass, mud): the robot drives on the solid's top."""
-        return self.cls in GROUND_CLASSES
+        """True for ground classes (grass, mud) and planes: the robot drives on the solid's top."""
+        return self.cls in GROUND_CLASSES or self.shape == "plane"
 
 
 @dataclass
@@ -133,7 +133,8 @@ def _model_solids(model: Model, stand_ins: StandIns, dirs: tuple[Path, ...], whe
         for g in model.geometries:
             if g.kind != "heightmap":
                 shape, size, vertices, triangles = _build(model, g, dirs, where)
-                solids.append(Solid(model.name, g.part, cls, shape, model.pose, pose_of(g.pose), size, vertices,
+                kind = stand_ins.classes.terrain if g.kind == "plane" else cls      # a plane is more ground
+                solids.append(Solid(model.name, g.part, kind, shape, model.pose, pose_of(g.pose), size, vertices,
                                     triangles))
     except _Unresolved as exc:
         fallback = _stand_in_solids(model, exc.uri, stand_ins, cls)

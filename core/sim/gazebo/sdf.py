@@ -57,6 +57,19 @@ def parse_pose(text: str | None, where: str) -> tuple[float, ...]:
     return values
 
 
+def element_pose(element: ET.Element, where: str, parent: str = "") -> tuple[float, ...]:
+    """The <pose> child of an element (zeros when absent), relative to its parent: a `relative_to` (SDF 1.7)
+    or `frame` (1.5-1.6) naming any other frame is refused with a ConfigError."""
+    node = element.find("pose")
+    if node is None:
+        return (0.0,) * 6
+    frame = node.get("relative_to") or node.get("frame") or ""
+    if frame not in (("", parent) if parent else ("", "world")):
+        raise ConfigError(f"{where}: <{element.tag} name={element.get('name', '')!r}> <pose> relative to "
+                          f"{frame!r} is not supported (only to its parent)")
+    return parse_pose(node.text, where)
+
+
 def pose_matrix(pose: tuple[float, ...]) -> np.ndarray:
     """World <- frame (4 x 4) of a pose (x, y, z, roll, pitch, yaw); Gazebo's R = Rz(yaw) Ry(pitch) Rx(roll)."""
     return make_transform(rpy_matrix(*pose[3:]), pose[:3])
@@ -114,23 +127,28 @@ def _geometry_params(node: ET.Element, where: str) -> tuple[str, dict]:
     raise ConfigError(f"{where}: unknown geometry <{kind}> (known: {', '.join(GEOMETRIES)})")
 
 
-def _read_model(element: ET.Element, model: Model, base: Path, where: str) -> None:
-    """Fill `model`'s geometries and materials from a <model> element whose world pose is model.pose."""
-    world_model = pose_matrix(model.pose)
-    for link in element.iter("link"):
-        world_link = world_model @ pose_matrix(parse_pose(link.findtext("pose"), where))
+def _read_model(element: ET.Element, model: Model, base: Path, where: str,
+                world_model: np.ndarray | None = None) -> None:
+    """Fill `model`'s geometries and materials from a <model> element at world pose `world_model` (default:
+    model.pose); nested <model>s are read at their pose in it."""
+    world_model = pose_matrix(model.pose) if world_model is None else world_model
+    name = element.get("name", "")
+    for link in element.findall("link"):
+        world_link = world_model @ pose_matrix(element_pose(link, where, name))
         for collision in link.findall("collision"):
             part = f"{link.get('name', '')}/{collision.get('name', '')}"
             node = collision.find("geometry")
             if node is None:
                 raise ConfigError(f"{where}: model {model.name!r} collision {part!r} lacks <geometry>")
             kind, params = _geometry_params(node, f"{where}: model {model.name!r} collision {part!r}")
-            pose = world_link @ pose_matrix(parse_pose(collision.findtext("pose"), where))
+            pose = world_link @ pose_matrix(element_pose(collision, where, link.get("name", "")))
             model.geometries.append(Geometry(kind, params, pose, part, base))
         for script in link.iter("script"):
-            name = (script.findtext("name") or "").strip()
-            if name and name not in model.materials:
-                model.materials.append(name)
+            material = (script.findtext("name") or "").strip()
+            if material and material not in model.materials:
+                model.materials.append(material)
+    for nested in element.findall("model"):
+        _read_model(nested, model, base, where, world_model @ pose_matrix(element_pose(nested, where, name)))
 
 
 def model_dirs(model_path: tuple[str, ...] = ()) -> tuple[Path, ...]:
@@ -188,9 +206,7 @@ def _include(element: ET.Element, base: Path, dirs: tuple[Path, ...], where: str
     inner = root if root.tag == "model" else root.find("model")
     if inner is None:
         raise ConfigError(f"{path}: <include> {uri} holds no <model>")
-    own = parse_pose(inner.findtext("pose"), str(path))
-    pose_text = element.findtext("pose")
-    pose = parse_pose(pose_text, where) if pose_text is not None else own
+    pose = element_pose(element if element.find("pose") is not None else inner, where)
     return Model(name or inner.get("name", uri), pose, uri=uri), inner, path.parent
 
 
@@ -221,7 +237,7 @@ def read_sdf(path: str | os.PathLike[str], model_path: tuple[str, ...] = ()) -> 
     for element in world:
         if element.tag == "model":
             model, inner, model_base = Model(element.get("name", ""), (0.0,) * 6), element, base
-            model.pose = parse_pose(element.findtext("pose"), where)
+            model.pose = element_pose(element, where)
         elif element.tag == "include":
             model, inner, model_base = _include(element, base, dirs, where)
         else:
