@@ -262,6 +262,34 @@ def test_cli_bad_world_exits_2_without_traceback(tmp_path, capsys, monkeypatch):
     assert "bad.world: not valid XML" in err and "Traceback" not in err
 
 
+def test_cli_describe_passes_model_path_and_stand_ins(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "COMMANDS", ("sim",))
+    _model_dir(tmp_path / "models", "crate", _box("crate", "1 2 3", "0 0 0 0 0 0"))
+    path = _world(tmp_path, GROUND + _include("model://crate", "crate_1", "4 0 1.5 0 0 0")
+                  + _include("model://mailbox", "Mailbox", "1 1 0 0 0 0"))
+    mine = tmp_path / "stand_ins.yaml"
+    mine.write_text("stand_ins: [{match: 'model://mailbox', shapes: [{shape: sphere, radius_m: 0.4}]}]\n"
+                    "classes: {names: {'crate*': tree}}\n")
+    args = ["sim", "--world", str(path), "--model-path", str(tmp_path / "models"), "--stand-ins", str(mine),
+            "--describe", "--json"]
+    assert cli.main(args) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["terrain"]["kind"] == "plane"                             # the plane model is the terrain
+    assert [(o["name"], o["class"], o["shape"], o["size"]) for o in data["objects"]] == [
+        ("crate_1", "tree", "box", [1.0, 2.0, 3.0]), ("Mailbox", "obstacle", "sphere", [0.4])]
+    assert data["objects"][0]["pose"] == [4.0, 0.0, 1.5, 0.0, 0.0, 0.0] and data["skipped"] == []
+
+
+def test_cli_describe_of_our_yaml_world(capsys, monkeypatch):
+    monkeypatch.setattr(cli, "COMMANDS", ("sim",))
+    assert cli.main(["sim", "--describe", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    spec = load_world().spec
+    assert data["terrain"]["kind"] == "hills"
+    assert sum(o["class"] == "mud" for o in data["objects"]) == len(spec.mud.patches)
+    assert sum(o["shape"] == "cylinder" for o in data["objects"]) == len(spec.trees.trunks)
+
+
 def test_imported_world_survives_the_trial_workers_round_trip(tmp_path):
     world = load_gazebo_world(_world(tmp_path, GROUND + _box("mud_box", "4 4 0.2", "0 0 0.05 0 0 0")))
     again = world_from_dict(world.spec.model_dump(mode="json"), source=world.path)

@@ -118,19 +118,9 @@ def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any
 
 
 def _describe(world: Any, *, as_json: bool) -> int:
-    from core.sim.gazebo import GazeboWorld
+    from core.sim.describe import describe_world
 
-    if not isinstance(world, GazeboWorld):
-        data = {"terrain": {"kind": "hills", "bounds_m": list(world.bounds), "hills": len(world.spec.terrain.hills)},
-                "objects": [{"name": f"mud patch {i}", "class": world.spec.mud.class_name, "shape": "patch",
-                             "pose": [*p.center_m, world.spec.mud.surface_height_m, 0.0, 0.0, p.yaw_rad],
-                             "size": list(p.size_m)} for i, p in enumerate(world.spec.mud.patches)]
-                + [{"name": f"trunk {i}", "class": world.spec.trees.class_name, "shape": "cylinder",
-                    "pose": [*t.center_m, t.base_z_m, 0.0, 0.0, 0.0],
-                    "size": [world.spec.trees.radius_m, world.spec.trees.height_m]}
-                   for i, t in enumerate(world.spec.trees.trunks)], "skipped": []}
-    else:
-        data = world.imported.describe()
+    data = describe_world(world)
     if as_json:
         json.dump(data, sys.stdout)
         sys.stdout.write("\n")
