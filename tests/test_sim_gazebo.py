@@ -342,3 +342,20 @@ def test_heightmap_follows_gazebos_formula_and_our_hill_fit():
     xs = np.linspace(-32, 32, 129)
     gx, gy = np.meshgrid(xs, xs)
     assert np.abs(grid.height(gx, gy) + 0.1 - load_world().height(gx, gy)).mean() < 0.06
+
+
+def test_reference_gazebo_sensor_profile_caps_the_lidar_at_6_m_and_renders_640_by_480(tmp_path):
+    from core.config import with_changes
+    from core.sim.profiles import sensor_profile
+    from core.sim.simulator import Simulator
+
+    config = with_changes(Config(), sensor_profile("reference_gazebo"))
+    assert (config.sim.camera_hfov_deg, config.sim.camera_vfov_deg) == pytest.approx((87.0, 58.0))
+    world = load_gazebo_world(_world(tmp_path, GROUND))
+    frame = Simulator(world, config, scenario="paper_hsg", start=(0.0, 0.0, 0.0), goal=(5.0, 0.0)).observe()
+    ranges = np.linalg.norm(frame.lidar_points, axis=1)
+    assert frame.meta["lidar_shape"] == (16, 1000) and frame.rgb.shape == (480, 640, 3)
+    assert np.nanmax(ranges) <= 6.0 and np.isnan(ranges).sum() > 8 * 1000       # no ground beyond 6 m
+    assert np.nanmax(frame.depth) <= 8.0
+    with pytest.raises(ConfigError, match="unknown sensor profile 'gazebo'"):
+        sensor_profile("gazebo")

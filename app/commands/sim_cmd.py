@@ -77,6 +77,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--stand-ins", metavar="FILE",
                         help="YAML of primitive stand-ins for models or meshes that cannot be found, and of object "
                              "classes, tried before the shipped samples/worlds/gazebo_stand_ins.yaml")
+    parser.add_argument("--sensors", default="ours", choices=("ours", "reference_gazebo"),
+                        help="sensor profile: ours (the config's) or reference_gazebo (the reference's simulated "
+                             "VLP-16 to 6 m and 640 x 480, 87 x 58 deg camera to 8 m); --config/--set still win")
     parser.add_argument("--describe", action="store_true",
                         help="print what the world holds (terrain, objects with class, shape, pose and size, models "
                              "left out and why) and exit; with --json as one JSON object")
@@ -138,12 +141,15 @@ def _describe(world: Any, *, as_json: bool) -> int:
 def run(args: argparse.Namespace) -> int:
     """Run the trials, print Table I (or JSON), write the report and the map; exit 0."""
     from core.config import Config, diff_from_defaults, load_config, with_changes
+    from core.sim.profiles import sensor_profile
     from core.sim.report import report_data, write_json, write_map
     from core.sim.table import claims, format_table, summarize
     from core.sim.trials import run_trials, trial_specs
     from core.sim.world import load_world
 
     config = load_config(args.config) if args.config else Config()
+    profile = {k: v for k, v in sensor_profile(args.sensors).items() if k not in diff_from_defaults(config)}
+    config = with_changes(config, profile) if profile else config
     if args.set:
         config = with_changes(config, dict(args.set))
     user_paths = set(diff_from_defaults(config)) | {path for path, _ in args.set}   # these beat scenario settings
