@@ -359,3 +359,20 @@ def test_reference_gazebo_sensor_profile_caps_the_lidar_at_6_m_and_renders_640_b
     assert np.nanmax(frame.depth) <= 8.0
     with pytest.raises(ConfigError, match="unknown sensor profile 'gazebo'"):
         sensor_profile("gazebo")
+
+
+def test_serve_sim_runs_the_live_simulator_in_a_gazebo_world(tmp_path):
+    import argparse
+
+    from app.commands.serve_cmd import build_session
+    from core.sim.gazebo import GazeboWorld
+
+    path = _world(tmp_path, GROUND + _box("mud_box", "4 4 0.2", "0 -5 0 0 0 0"))
+    args = argparse.Namespace(source=None, config=None, sim="paper_hsg", world=str(path), model_path=[],
+                              stand_ins=None, state_dir=str(tmp_path / "state"))
+    session, _ = build_session(args)
+    try:
+        world = session.source.simulator.world
+        assert isinstance(world, GazeboWorld) and bool(world.in_mud(0.0, -5.0))
+    finally:
+        session.close()

@@ -34,6 +34,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", metavar="FILE", help="config YAML to start from (instead of the autosaved one)")
     parser.add_argument("--sim", metavar="SCENARIO", help="drive the simulator live instead of a source "
                                                           "(e.g. paper_hsg)")
+    parser.add_argument("--world", metavar="FILE", help="with --sim: the world, ours (.yaml) or a Gazebo SDF world "
+                                                        "(.world, .sdf) (default: the grass-mud world)")
+    parser.add_argument("--model-path", action="append", default=[], metavar="DIRS",
+                        help="with --world FILE.world: folders (colon-separated) holding its model://NAME models")
+    parser.add_argument("--stand-ins", metavar="FILE", help="with --world FILE.world: stand-ins and classes YAML")
     parser.add_argument("--state-dir", metavar="STATE_DIR", help=STATE_DIR_HELP)
     parser.add_argument("--token", help="token an exposed server requires (default: generated and printed when "
                                         "--host is not a loopback address)")
@@ -63,8 +68,11 @@ def build_session(args: argparse.Namespace):
     state = restored.state
     if args.sim:
         from app.livesim import LiveSource
+        from core.sim import Simulator, load_world
 
-        source, name = LiveSource.start(args.sim, config), f"sim:{args.sim}"
+        world = load_world(args.world, model_path=tuple(args.model_path), stand_ins=args.stand_ins,
+                           warn=lambda line: print(f"vgnav serve: warning: {line}", file=sys.stderr))
+        source, name = LiveSource(Simulator(world, config, scenario=args.sim)), f"sim:{args.sim}"
         return Session(source, source_name=name, config=config, state_dir=state_dir), state_dir
     path = args.source or _saved_source(state) or "sample"
     source, name = open_path(path, config)
