@@ -184,6 +184,9 @@ def test_unresolved_models_are_left_out_with_one_warning_each_unless_a_stand_in_
     covered = import_world(path, stand_ins=mine)
     assert [s["name"] for s in covered.skipped] == ["statue"]
     assert {s.name: s.shape for s in covered.solids} == {"Mailbox": "box", "barrel": "cylinder"}
+    mine.write_text(mine.read_text() + "classes: {names: {'barr*': tree}, default: sign}\n")
+    classes = {s.name: s.cls for s in import_world(path, stand_ins=mine).solids}
+    assert classes == {"Mailbox": "sign", "barrel": "tree"}
 
 
 def test_a_mesh_that_will_not_load_is_left_out_naming_the_file(tmp_path):

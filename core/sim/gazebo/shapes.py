@@ -85,7 +85,8 @@ class StandIns(_Spec):
 
 
 def read_stand_ins(path: str | Path | None = None) -> StandIns:
-    """The user's stand-ins file (tried first) merged over the shipped defaults; ConfigError naming the field."""
+    """The user's stand-ins file merged over the shipped defaults (its stand-ins and class rules tried first, its
+    terrain and default class where it gives them); ConfigError naming the file and field."""
     files = [DEFAULT_STAND_INS] if path is None else [Path(path), DEFAULT_STAND_INS]
     parsed = []
     for file in files:
@@ -103,8 +104,13 @@ def read_stand_ins(path: str | Path | None = None) -> StandIns:
     if len(parsed) == 1:
         return parsed[0]
     user, default = parsed
-    fields = user.model_fields_set
-    classes = user.classes if "classes" in fields else default.classes
+    mine, shipped = user.classes, default.classes
+    given = mine.model_fields_set
+    classes = ClassesSpec(terrain=mine.terrain if "terrain" in given else shipped.terrain,
+                          materials={**mine.materials, **{k: v for k, v in shipped.materials.items()
+                                                          if k not in mine.materials}},
+                          names={**mine.names, **{k: v for k, v in shipped.names.items() if k not in mine.names}},
+                          default=mine.default if "default" in given else shipped.default)
     return StandIns(stand_ins=[*user.stand_ins, *default.stand_ins], classes=classes)
 
 

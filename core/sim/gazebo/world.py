@@ -75,8 +75,10 @@ class GazeboWorld(World):
         self._ground_boxes = np.array(boxes).reshape(-1, 4)                            # [G, 4] x0 y0 x1 y1
         self._top = float(max([self.grid.z.max()] + [s.vertices[:, 2].max() for s in imported.solids])) + _ABOVE_M
         hulls = [_footprint(s) for s in self._blocking]
-        self._hull_normals = [n for n, _ in hulls]
-        self._hull_offsets = [d for _, d in hulls]
+        edges = max((len(d) for _, d in hulls), default=1)
+        # [K, E, 3] (normal x, normal y, offset), each hull padded by repeating its last edge (same maximum).
+        self._hulls = np.array([np.pad(np.column_stack([n, d]), ((0, edges - len(d)), (0, 0)), mode="edge")
+                                for n, d in hulls]).reshape(-1, edges, 3)
         self.trunk_centers = np.array([s.vertices[:, :2].mean(0) for s in self._blocking]).reshape(-1, 2)
         self.trunk_base_z = np.array([s.vertices[:, 2].min() for s in self._blocking], dtype=float)
 
@@ -131,11 +133,11 @@ class GazeboWorld(World):
         """Horizontal distance (m) from world points to the nearest blocking footprint (negative inside; the
         largest half-plane distance of each convex hull, exact along its edges, less near its corners)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        best = np.full(x.shape, np.inf)
-        for normals, offsets in zip(self._hull_normals, self._hull_offsets, strict=True):
-            d = (x[..., None] * normals[:, 0] + y[..., None] * normals[:, 1] + offsets).max(-1)
-            best = np.minimum(best, d)
-        return best
+        if len(self._hulls) == 0:
+            return np.full(x.shape, np.inf)
+        h = self._hulls
+        d = x[..., None, None] * h[..., 0] + y[..., None, None] * h[..., 1] + h[..., 2]     # [..., K, E]
+        return d.max(-1).min(-1)
 
     def scene_meshes(self, **terrain: float) -> tuple[Mesh, Mesh]:
         """(ground: the terrain grid's triangles and the ground solids, blocking solids) as meshes (m)."""
