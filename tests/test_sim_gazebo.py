@@ -55,6 +55,10 @@ def test_state_pose_overrides_the_models_own(tmp_path):
     (solid,) = import_world(path).solids
     assert solid.model_pose == (-2.0, 3.0, 0.5, 0.0, 0.0, 0.3)
     assert np.allclose(solid.vertices.mean(0), (-2.0, 3.0, 0.5))
+    scene = scene_for(load_gazebo_world(path), Config())
+    hit = scene.cast(np.array([[-6.0, 3.0, 0.5, 1.0, 0.0, 0.0], [2.0, 5.0, 0.5, 1.0, 0.0, 0.0]], dtype=np.float32))
+    assert float(hit["t_hit"][0]) == pytest.approx(4.0 - 0.5 / math.cos(0.3), abs=1e-4)   # the state's pose
+    assert float(hit["t_hit"][1]) > 10.0                                                   # not the model's own
 
 
 def test_tilted_box_corners_in_the_world_frame(tmp_path):
@@ -119,6 +123,10 @@ def test_heightmap_height_at_pixels(tmp_path, dtype):
             x, y = 1 - 4 + j * 8 / 4, -1 + 2 - i * 4 / 4
             assert float(grid.height(x, y)) == pytest.approx(-0.1 + 2 * float(pixels[i, j]) / top, abs=1e-9)
     assert grid.bounds == (-3.0, 5.0, -3.0, 1.0)
+    scene = scene_for(load_gazebo_world(tmp_path / "w.world"), Config())
+    for i, j in ((0, 0), (2, 3), (4, 1), (1, 4)):
+        expected = -0.1 + 2 * float(pixels[i, j]) / top
+        assert _down(scene, 1 - 4 + j * 2.0, 1 - i * 1.0) == pytest.approx(expected, abs=1e-5)
 
 
 def test_heightmap_scales_its_brightest_pixel_to_size_z(tmp_path):
@@ -150,7 +158,9 @@ def test_include_resolves_model_uri_in_the_model_path_and_gazebo_model_path(tmp_
     assert solid.name == "crate_1" and solid.model_pose[:3] == (4.0, 0.0, 1.5)
     assert np.allclose(solid.vertices.min(0), (3.5, -1.0, 0.0)) and imported.skipped == []
     monkeypatch.setenv("GAZEBO_MODEL_PATH", str(models))
-    assert [s.name for s in import_world(path).solids] == ["crate_1"]
+    world = load_gazebo_world(path)
+    assert [s.name for s in world.imported.solids] == ["crate_1"]
+    assert _down(scene_for(world, Config()), 4.2, 0.5) == pytest.approx(3.0, abs=1e-5)     # the crate's top
 
 
 def test_mesh_through_trimesh_scaled_and_posed(tmp_path):
