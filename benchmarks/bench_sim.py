@@ -1,6 +1,6 @@
 """Simulator benchmark: medians of one sim step (LiDAR + camera render + robot update) and of its parts.
 
-    python benchmarks/bench_sim.py [--steps 40] [--threads 2] [--json]
+    python benchmarks/bench_sim.py [--steps 40] [--threads 2] [--world FILE [--model-path DIRS]] [--json]
 
 The robot drives the paper's start (paper_hsg) forward and turning, so the views change from step to step.
 Times are medians over the steps, in ms: wall clock, and the process's CPU time (all its threads), which on a
@@ -29,10 +29,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=40, help="steps to time (default 40)")
     parser.add_argument("--threads", type=int, default=2, help="ray-casting threads (default 2)")
+    parser.add_argument("--world", help="world file, ours or a Gazebo SDF world (default: the grass-mud world)")
+    parser.add_argument("--model-path", action="append", default=[], help="model folders of a Gazebo world")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
     config = with_changes(Config(), {"sim.raycast_threads": args.threads})
-    world = load_world()
+    world = load_world(args.world, model_path=tuple(args.model_path))
     t0 = time.perf_counter()
     scene = scene_for(world, config)
     build_ms = (time.perf_counter() - t0) * 1e3
@@ -59,7 +61,7 @@ def main() -> int:
         parts["camera"].append((t3 - t2) * 1e3)
         parts["step"].append((t4 - t3) * 1e3)
     medians = {name: statistics.median(values) for name, values in parts.items()}
-    result = {"threads": args.threads, "steps": args.steps, "triangles": scene.triangles,
+    result = {"world": world.path, "threads": args.threads, "steps": args.steps, "triangles": scene.triangles,
               "mesh_build_ms": build_ms, "median_ms": medians, "step_cpu_median_ms": statistics.median(cpu)}
     if args.json:
         print(json.dumps(result))
