@@ -162,7 +162,7 @@ def resolve_uri(uri: str, base: Path, dirs: tuple[Path, ...]) -> Path | None:
     """The file or folder a model://, file:// or relative URI names, or None where it is found nowhere."""
     if uri.startswith("model://"):
         rest = uri[len("model://"):]
-        candidates = [d / rest for d in dirs] + [base / rest, base.parent / rest]
+        candidates = [*(d / rest for d in dirs), base / rest]
     elif uri.startswith("file://"):
         rest = uri[len("file://"):]
         candidates = [Path(rest)] if Path(rest).is_absolute() else [base / rest, *(d / rest for d in dirs)]
@@ -171,8 +171,8 @@ def resolve_uri(uri: str, base: Path, dirs: tuple[Path, ...]) -> Path | None:
     return next((c for c in candidates if c.exists()), None)
 
 
-def _model_file(folder: Path, where: str) -> Path:
-    """The SDF file of a model folder, from its model.config (the highest <sdf> listed) or model.sdf."""
+def _model_file(folder: Path) -> Path:
+    """The SDF file of a model folder: the last <sdf> its model.config lists, else model.sdf."""
     config = folder / "model.config"
     if config.is_file():
         try:
@@ -198,7 +198,7 @@ def _include(element: ET.Element, base: Path, dirs: tuple[Path, ...], where: str
         model = Model(name or uri.rsplit("/", 1)[-1], (0.0,) * 6, uri=uri,
                       unresolved=f"<include> {uri} found nowhere (searched {searched} and {base})")
         return model, None, base
-    path = _model_file(folder, where) if folder.is_dir() else folder
+    path = _model_file(folder) if folder.is_dir() else folder
     try:
         root = ET.parse(path).getroot()
     except (ET.ParseError, OSError) as exc:
