@@ -68,7 +68,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one parameter, e.g. --set planner.k_nav=0.7 (repeatable)")
-    parser.add_argument("--world", metavar="FILE", help="a world file in our format (default: the grass-mud world)")
+    parser.add_argument("--world", metavar="FILE",
+                        help="a world file: ours (.yaml) or a Gazebo SDF world (.world, .sdf) (default: the grass-mud "
+                             "world)")
+    parser.add_argument("--model-path", action="append", default=[], metavar="DIRS",
+                        help="folders (colon-separated, repeatable) holding the models a Gazebo world includes by "
+                             "model://NAME; searched before GAZEBO_MODEL_PATH")
+    parser.add_argument("--stand-ins", metavar="FILE",
+                        help="YAML of primitive stand-ins for models or meshes that cannot be found, and of object "
+                             "classes, tried before the shipped samples/worlds/gazebo_stand_ins.yaml")
+    parser.add_argument("--sensors", default="ours", choices=("ours", "reference_gazebo"),
+                        help="sensor profile: ours (the config's) or reference_gazebo (the reference's simulated "
+                             "VLP-16 to 6 m and 640 x 480, 87 x 58 deg camera to 8 m); --config/--set still win")
+    parser.add_argument("--describe", action="store_true",
+                        help="print what the world holds (terrain, objects with class, shape, pose and size, models "
+                             "left out and why) and exit; with --json as one JSON object")
     parser.add_argument("--no-scenario-settings", action="store_true",
                         help="ignore the settings the world's scenarios document for the paper's simulation (e.g. "
                              "paper_hsg's planner.k_nav = 0.7) and run the config alone; without this flag they apply "
@@ -106,22 +120,46 @@ def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any
     return result
 
 
+def _describe(world: Any, *, as_json: bool) -> int:
+    from core.sim.describe import describe_world
+
+    data = describe_world(world)
+    if as_json:
+        json.dump(data, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    terrain = data["terrain"]
+    print(f"terrain: {terrain['kind']} over x, y in {terrain['bounds_m']} m")
+    for item in data["objects"]:
+        pose = ", ".join(f"{v:.3f}" for v in item["pose"])
+        print(f"  {item['class']:<9} {item['shape']:<9} {item['name']} at ({pose}) size {item['size']}")
+    for item in data["skipped"]:
+        print(f"  left out: {item['name']}: {item['why']}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the trials, print Table I (or JSON), write the report and the map; exit 0."""
     from core.config import Config, diff_from_defaults, load_config, with_changes
+    from core.sim.profiles import sensor_profile
     from core.sim.report import report_data, write_json, write_map
     from core.sim.table import claims, format_table, summarize
     from core.sim.trials import run_trials, trial_specs
     from core.sim.world import load_world
 
     config = load_config(args.config) if args.config else Config()
+    profile = {k: v for k, v in sensor_profile(args.sensors).items() if k not in diff_from_defaults(config)}
+    config = with_changes(config, profile) if profile else config
     if args.set:
         config = with_changes(config, dict(args.set))
     user_paths = set(diff_from_defaults(config)) | {path for path, _ in args.set}   # these beat scenario settings
     changes = {f"sim.{k}": v for k, v in (("trials", args.trials), ("seed", args.seed), ("workers", args.workers))
                if v is not None}
     config = with_changes(config, changes) if changes else config
-    world = load_world(args.world)
+    world = load_world(args.world, model_path=tuple(args.model_path), stand_ins=args.stand_ins,
+                       warn=lambda line: print(f"vgnav sim: warning: {line}", file=sys.stderr))
+    if args.describe:
+        return _describe(world, as_json=args.json)
     specs = trial_specs(world, mode=args.mode, scenario=args.scenario, trials=config.sim.trials,
                         seed=config.sim.seed, start=args.start, goal=args.goal,
                         settings=not args.no_scenario_settings, keep=user_paths)
