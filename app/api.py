@@ -24,7 +24,7 @@ from fastapi.responses import FileResponse, PlainTextResponse, Response
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, Field, ValidationError
 
-from core.config import Config
+from core.config import Config, flatten, merge
 from core.export import Format, import_config
 from core.export import export_config as export_text
 
@@ -112,23 +112,6 @@ class UndoOut(BaseModel):
 
     changed: bool
     generation: int
-
-
-def _merge(base: dict[str, Any], patch: dict[str, Any]) -> dict[str, Any]:
-    out = dict(base)
-    for key, value in patch.items():
-        out[key] = _merge(base[key], value) if isinstance(value, dict) and isinstance(base.get(key), dict) else value
-    return out
-
-
-def _leaves(patch: dict[str, Any], base: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in patch.items():
-        if isinstance(value, dict) and isinstance(base.get(key), dict):
-            out.update(_leaves(value, base[key], f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
 
 
 async def read_body(request: Request, *, limit: int = MAX_JSON_BYTES) -> bytes:
@@ -227,9 +210,9 @@ def _config_routes(app: FastAPI, api: Api) -> None:
             raise ApiError(422, f"body: expected an object of config sections, got {type(patch).__name__}",
                            [FieldError(field="body", message="expected an object")])
         current = session.config.model_dump()
-        validate_config(_merge(current, patch))          # names every problem against the current config
+        validate_config(merge(current, patch))          # names every problem against the current config
         try:
-            generation = await run_in_threadpool(session.update, _leaves(patch, current))
+            generation = await run_in_threadpool(session.update, flatten(patch))
         except AutosaveError as exc:                      # rolled back: memory and disk hold the old config
             raise ApiError(503, str(exc), [FieldError(field="state_dir", message=str(exc))]) from None
         return ConfigUpdate(generation=generation, config=session.config)

@@ -9,12 +9,15 @@ from core.config import (
     ConfigError,
     config_from_dict,
     diff_from_defaults,
+    flatten,
     get_path,
     iter_params,
     load_config,
+    merge,
     salvage_config,
     save_config,
     section_hash,
+    set_path,
     with_changes,
 )
 
@@ -68,6 +71,44 @@ def test_with_changes_leaves_original_and_diff(tmp_path):
     path = tmp_path / "cfg.yaml"
     save_config(changed, path)
     assert load_config(path) == changed
+
+
+def test_get_path_reads_one_leaf_or_section_and_names_an_unknown_path():
+    config = with_changes(Config(), {"visual.n_kernel.alpha": 3.0})
+    assert get_path(config, "visual.n_kernel.alpha") == 3.0
+    assert get_path(config, "planner") is config.planner
+    for bad in ("visual.n_kernel.alpha.x", "visual.nope", "", "planner."):
+        with pytest.raises(ConfigError, match="unknown parameter"):
+            get_path(config, bad)
+
+
+def test_set_path_sets_an_existing_key_in_place_and_refuses_a_new_one():
+    data = {"a": {"b": {"c": 1, "d": 2}}, "e": 3}
+    set_path(data, "a.b.c", 10)
+    set_path(data, "e", [4])
+    assert data == {"a": {"b": {"c": 10, "d": 2}}, "e": [4]}
+    for bad in ("a.b.x", "a.x.c", "e.f", "x"):
+        with pytest.raises(ConfigError, match=f"unknown parameter '{bad}'"):
+            set_path(data, bad, 0)
+    assert data == {"a": {"b": {"c": 10, "d": 2}}, "e": [4]}
+
+
+def test_flatten_gives_dotted_leaves_in_order():
+    assert flatten({"a": {"b": {"c": 1}, "d": [1, 2]}, "e": None, "f": {}}) == {"a.b.c": 1, "a.d": [1, 2], "e": None}
+    assert list(flatten({"z": 1, "a": {"y": 2, "b": 3}})) == ["z", "a.y", "a.b"]
+    assert flatten({1: {2: "x"}}) == {"1.2": "x"}                    # YAML keys need not be strings
+    flat = flatten(Config().model_dump())
+    assert flat["geometry.kernel.alpha"] == 10.0 and set(flat) == {spec.path for spec in iter_params()}
+
+
+def test_merge_puts_a_partial_dict_in_without_changing_either():
+    base = {"a": {"b": 1, "c": {"d": 2}}, "e": 3}
+    patch = {"a": {"c": {"d": 20}, "x": 5}, "e": {"f": 6}}
+    assert merge(base, patch) == {"a": {"b": 1, "c": {"d": 20}, "x": 5}, "e": {"f": 6}}
+    assert base == {"a": {"b": 1, "c": {"d": 2}}, "e": 3} and patch == {"a": {"c": {"d": 20}, "x": 5}, "e": {"f": 6}}
+    assert merge(base, {}) == base and merge({}, patch) == patch
+    merged = merge(Config().model_dump(), {"planner": {"k_nav": 0.7}})
+    assert config_from_dict(merged) == with_changes(Config(), {"planner.k_nav": 0.7})
 
 
 def test_load_errors_name_the_file(tmp_path):

@@ -22,7 +22,7 @@ from typing import Any
 
 import viser
 
-from core.config import Config, ParamSpec, iter_params
+from core.config import Config, ParamSpec, flatten, iter_params
 from core.errors import ConfigError
 
 log = logging.getLogger(__name__)
@@ -287,13 +287,3 @@ class ParamControls:
         """Stop the applier thread."""
         self.applier.close()
 
-
-def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """{dotted path: leaf value} of a nested dict (a config's model_dump())."""
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out

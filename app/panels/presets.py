@@ -12,11 +12,10 @@ from pathlib import Path
 
 import viser
 
-from core.config import Config, config_to_yaml, load_config, save_config
+from core.config import Config, config_to_yaml, flatten, load_config, save_config
 from core.errors import VGNavError
 
 from ..session import Session
-from .params import flatten
 
 ROBOT_FORMATS = {"ROS 1 vg_nav.yaml": ("ros1", "vg_nav.yaml"), "ROS 2 parameters": ("ros2", "vg_nav_ros2.yaml"),
                  "dynamic_reconfigure (segmenter)": ("reconfigure", "segmenter_reconfigure.yaml"),

@@ -29,6 +29,7 @@ from .engine import EngineParams
 from .geometry import AngleGrid, GeometryParams
 from .gp import FitParams, KernelParams
 from .motion import MotionParams
+from .paths import flatten, get_path, merge, set_path
 from .planner import PlannerParams
 from .ros import RosNodeParams
 from .sensors import SensorParams
@@ -42,9 +43,8 @@ __all__ = [
     "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
     "SensorParams",
     "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
-    "diff_from_defaults", "get_path", "iter_params", "load_config", "salvage_config", "save_config",
-    "section_hash",
-    "with_changes",
+    "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge", "salvage_config",
+    "save_config", "section_hash", "set_path", "with_changes",
 ]
 
 
@@ -118,7 +118,7 @@ def iter_params(model: BaseModel | None = None, prefix: str = "") -> Iterator[Pa
     """Every leaf parameter of `model` (default: `Config()`): its value, reference default, range, help."""
     model = Config() if model is None else model
     if not _DEFAULTS:
-        _DEFAULTS.update(_leaf_values(Config()))
+        _DEFAULTS.update(flatten(Config().model_dump()))
     for name, info in type(model).model_fields.items():
         value = getattr(model, name)
         path = f"{prefix}{name}"
@@ -132,27 +132,6 @@ def iter_params(model: BaseModel | None = None, prefix: str = "") -> Iterator[Pa
                         help=info.description or "", unit=str(extra.get("unit", "")), ge=low, le=high,
                         step=extra.get("step"), ros1=extra.get("ros1"), choices=choices, lower_open=low_open,
                         upper_open=high_open)
-
-
-def _leaf_values(model: BaseModel, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for name in type(model).model_fields:
-        value = getattr(model, name)
-        if isinstance(value, BaseModel):
-            out.update(_leaf_values(value, f"{prefix}{name}."))
-        else:
-            out[f"{prefix}{name}"] = value
-    return out
-
-
-def get_path(config: BaseModel, path: str) -> Any:
-    """The value at a dotted path, e.g. get_path(cfg, "geometry.kernel.alpha")."""
-    value: Any = config
-    for part in path.split("."):
-        if not isinstance(value, BaseModel) or part not in type(value).model_fields:
-            raise ConfigError(f"unknown parameter {path!r}")
-        value = getattr(value, part)
-    return value
 
 
 def _spec_index() -> dict[str, ParamSpec]:
@@ -189,15 +168,7 @@ def with_changes(config: Config, changes: dict[str, Any]) -> Config:
     """A new Config with dotted-path changes applied, e.g. {"planner.k_nav": 0.7}; the old one is unchanged."""
     data = config.model_dump()
     for path, value in changes.items():
-        node = data
-        parts = path.split(".")
-        for part in parts[:-1]:
-            if not isinstance(node.get(part), dict):
-                raise ConfigError(f"unknown parameter {path!r}")
-            node = node[part]
-        if parts[-1] not in node:
-            raise ConfigError(f"unknown parameter {path!r}")
-        node[parts[-1]] = value
+        set_path(data, path, value)
     return config_from_dict(data, source="change")
 
 

@@ -18,7 +18,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import ValidationError
 
-from ..config import Config, iter_params
+from ..config import Config, iter_params, set_path
 from ..errors import ConfigError
 
 Format = Literal["ros1", "ros2", "reconfigure", "config"]
@@ -260,14 +260,6 @@ def validate(data: dict[str, Any], *, labels: Mapping[str, str], source: str,
     if found or config is None:
         raise ConfigError(f"{source}: " + "; ".join(found) + " (nothing was applied)")
     return config
-
-
-def set_path(data: dict[str, Any], path: str, value: Any) -> None:
-    """Set a dotted path in nested dicts (as `model_dump()` gives)."""
-    *parents, last = path.split(".")
-    for part in parents:
-        data = data[part]
-    data[last] = value
 
 
 def import_flat(params: Mapping[Any, Any], maps: Sequence[KeyMap], *, base: Config, fmt: Format, source: str,

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from typing import Any
 
-from ..config import CONFIG_VERSION, Config, config_to_yaml, iter_params
+from ..config import CONFIG_VERSION, Config, config_to_yaml, flatten, iter_params, merge
 from .common import Exported, Imported, header, validate
 
 
@@ -23,28 +23,10 @@ def export_ours(config: Config, *, comment: Iterable[str] = ()) -> Exported:
                     not_carried=())
 
 
-def _leaves(data: dict[Any, Any], prefix: str = "") -> Iterator[str]:
-    for key, value in data.items():
-        if isinstance(value, dict):
-            yield from _leaves(value, f"{prefix}{key}.")
-        else:
-            yield f"{prefix}{key}"
-
-
-def _merge(into: dict[Any, Any], data: dict[Any, Any]) -> None:
-    for key, value in data.items():
-        if isinstance(value, dict) and isinstance(into.get(key), dict):
-            _merge(into[key], value)
-        else:
-            into[key] = value
-
-
 def import_ours(data: dict[Any, Any], *, base: Config, source: str) -> Imported:
     """Apply a (possibly partial) config YAML onto `base`, all or nothing; unknown parameters are errors."""
-    merged = base.model_dump()
-    _merge(merged, data)
-    config = validate(merged, labels={}, source=source)
-    given = set(_leaves(data))
+    config = validate(merge(base.model_dump(), data), labels={}, source=source)
+    given = set(flatten(data))
     paths = [spec.path for spec in iter_params(config)]
     return Imported(config=config, format="config", source=source,
                     set_paths=tuple(p for p in paths if p in given),
