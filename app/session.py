@@ -4,8 +4,8 @@ It owns the loaded source and frame index, the current Config with undo/redo, th
 cache, the last good result and the last error, and an autosave of config and state (atomic writes, so a
 kill -9 never loses a tuned parameter; a write that fails rolls the change back, so memory and disk agree; a
 lock gives a state dir one session). Changes are cheap calls from any thread (viser runs callbacks in a
-thread pool); the heavy work runs in one worker thread that always computes the newest request, coalescing
-queued changes and dropping results that a newer change has made stale (a generation counter).
+thread pool); the heavy work runs on one newest-request-wins worker (app/latest.py), coalescing queued changes
+and dropping results that a newer change has made stale (a generation counter).
 """
 
 from __future__ import annotations
@@ -21,12 +21,12 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, with_changes
-from core.errors import ConfigError, VGNavError
+from core.errors import ConfigError
 from core.frame import Frame
 from core.pipeline import FrameResult, Pipeline
-from core.threads import lower_priority
 
 from .fitting import FitReport, fit_g_sgp
+from .latest import LatestWorker, failure_text
 from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
 
 log = logging.getLogger(__name__)
@@ -102,14 +102,14 @@ class Session:
         self.error: str | None = None
         self.busy = False
         self._stop = False
-        self._worker = threading.Thread(target=self._work, name="vgnav-session", daemon=True)
         self.state_lock = StateDirLock(self.state_dir) if self.state_dir is not None else None
+        self._worker = LatestWorker("vgnav-session", nice=COMPUTE_NICE)
         try:
             self.select_frame(frame_index)       # the first autosave: an unusable state dir fails here
         except BaseException:
+            self._worker.close()
             self._release_state_dir()
             raise
-        self._worker.start()
 
     # ------------------------------------------------------------------ state
     @property
@@ -291,7 +291,7 @@ class Session:
         with self._lock:
             self._stop = True
             self._wake.notify_all()
-        self._worker.join(timeout=5)
+        self._worker.close()
         self._release_state_dir()
 
     def _release_state_dir(self) -> None:
@@ -301,46 +301,41 @@ class Session:
     def _bump(self) -> int:
         self._generation += 1
         self._wake.notify_all()
+        self._worker.submit(self._compute)
         return self._generation
 
-    def _work(self) -> None:
-        lower_priority(COMPUTE_NICE)
-        while True:
-            with self._lock:
-                while not self._stop and self._done_generation >= self._generation:
-                    self._wake.wait()
-                if self._stop:
-                    return
-                generation, config, index = self._generation, self._config, self._frame_index
-                self.busy = True
-            error, result = None, None
+    def _compute(self) -> None:
+        """Run the pipeline on the newest config and frame (on the worker thread) and publish the result."""
+        with self._lock:
+            if self._stop or self._done_generation >= self._generation:
+                return                  # closed, or a run that started after this job was queued covered it
+            generation, config, index = self._generation, self._config, self._frame_index
+            self.busy = True
+        error, result = None, None
+        try:
+            result = self._pipeline.run(self.frame(index), config)
+        except Exception as exc:   # an engine bug must not kill the server: report it, keep the last result
+            error = failure_text(exc)
+        with self._lock:
+            self.busy = False
+            stale = generation < self._generation
+            self._done_generation = max(self._done_generation, generation)
+            if error is None:
+                self.result = result
+            self.error = error
+            self._wake.notify_all()
+            if stale and error is None:
+                return                 # a newer change is queued: do not publish a result it has outdated
+            previous = self._published
+            self._published = (config, index)
+            update = Update(generation, self.result, error, previous is None or previous[0] != config,
+                            previous is None or previous[1] != index)
+            listeners = list(self._listeners)
+        for listener in listeners:
             try:
-                result = self._pipeline.run(self.frame(index), config)
-            except VGNavError as exc:
-                error = str(exc)
-            except Exception as exc:   # an engine bug must not kill the server: report it, keep the last result
-                log.exception("pipeline failed on frame %s", index)
-                error = f"internal error: {type(exc).__name__}: {exc}"
-            with self._lock:
-                self.busy = False
-                stale = generation < self._generation
-                self._done_generation = max(self._done_generation, generation)
-                if error is None:
-                    self.result = result
-                self.error = error
-                self._wake.notify_all()
-                if stale and error is None:
-                    continue           # a newer change is queued: do not publish a result it has outdated
-                previous = self._published
-                self._published = (config, index)
-                update = Update(generation, self.result, error, previous is None or previous[0] != config,
-                                previous is None or previous[1] != index)
-                listeners = list(self._listeners)
-            for listener in listeners:
-                try:
-                    listener(update)
-                except Exception:
-                    log.exception("session listener failed")
+                listener(update)
+            except Exception:
+                log.exception("session listener failed")
 
     # --------------------------------------------------------------- autosave
     def _save(self, generation: int) -> None:

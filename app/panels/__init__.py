@@ -212,3 +212,4 @@ class Panels:
         self.params.close()
         self.frames.pause()
         self.compare.close()
+        self.fit.close()

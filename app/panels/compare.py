@@ -3,21 +3,17 @@ mode, on a thread of its own) and show the three side by side, with a table of w
 
 from __future__ import annotations
 
-import logging
-import threading
 from collections.abc import Callable
 
 import viser
 
 from core.config import with_changes
-from core.errors import VGNavError
 from core.pipeline import FrameResult, Pipeline
 
+from ..latest import LatestWorker, failure_text
 from ..scene import WorkbenchScene
 from ..scene.compare import MODES, CompareView
 from ..session import Session
-
-log = logging.getLogger(__name__)
 
 
 def compare_table(results: dict[str, FrameResult]) -> str:
@@ -45,18 +41,15 @@ class ComparePanel:
 
     def __init__(self, gui: viser.GuiApi, session: Session, scene: WorkbenchScene, *,
                  on_error: Callable[[str], None]) -> None:
-        self.session, self.scene, self._on_error = session, scene, on_error
+        self.session, self.scene = session, scene
         self.view = CompareView(scene.server.scene)
         self.toggle = gui.add_checkbox("Compare G / V / VG side by side", False,
                                        hint="Run this frame under the three modes and show them next to each other "
                                             "(V-Nav left, G-Nav middle, VG-Nav right).")
         self.table = gui.add_markdown("", visible=False)     # shown with the comparison, like the view
         self._pipelines = {mode: Pipeline() for mode in MODES}
-        self._wake = threading.Condition()
-        self._dirty = self._busy = self._stop = False
         self.results: dict[str, FrameResult] = {}
-        self._thread = threading.Thread(target=self._run, name="vgnav-compare", daemon=True)
-        self._thread.start()
+        self._worker = LatestWorker("vgnav-compare", on_error=lambda exc: on_error(f"compare: {failure_text(exc)}"))
 
         @self.toggle.on_update
         def _(event: viser.GuiEvent) -> None:
@@ -74,49 +67,21 @@ class ComparePanel:
         """Recompute the three modes for the session's current frame and config (newest request wins)."""
         if not self.toggle.value:
             return
-        with self._wake:
-            self._dirty = True
-            self._wake.notify_all()
+        self._worker.submit(self._compare)
 
     def wait_idle(self, timeout: float = 60.0) -> bool:
         """Block until no comparison is pending (tests)."""
-        with self._wake:
-            return self._wake.wait_for(lambda: not self._dirty and not self._busy, timeout)
-
-    def _run(self) -> None:
-        while True:
-            with self._wake:
-                self._wake.wait_for(lambda: self._dirty or self._stop)
-                if self._stop:
-                    return
-                self._dirty, self._busy = False, True
-            try:
-                self._compare()
-            finally:
-                with self._wake:
-                    self._busy = False
-                    self._wake.notify_all()
+        return self._worker.wait_idle(timeout)
 
     def _compare(self) -> None:
         config, index = self.session.config, self.session.frame_index
-        try:
-            frame = self.session.frame(index)
-            results = {mode: self._pipelines[mode].run(frame, with_changes(config, {"planner.mode": mode}))
-                       for mode in MODES}
-        except VGNavError as exc:
-            self._on_error(f"compare: {exc}")
-            return
-        except Exception as exc:
-            log.exception("compare failed")
-            self._on_error(f"compare: internal error: {type(exc).__name__}: {exc}")
-            return
+        frame = self.session.frame(index)
+        results = {mode: self._pipelines[mode].run(frame, with_changes(config, {"planner.mode": mode}))
+                   for mode in MODES}
         self.results = results
         self.view.draw(results)
         self.table.content = compare_table(results)
 
     def close(self) -> None:
         """Stop the thread."""
-        with self._wake:
-            self._stop = True
-            self._wake.notify_all()
-        self._thread.join(timeout=5)
+        self._worker.close()

@@ -4,18 +4,15 @@ progress bar that can be cancelled, then applies the fitted kernel as one undoab
 from __future__ import annotations
 
 import html
-import logging
 import threading
 from collections.abc import Callable
 
 import viser
 
-from core.errors import VGNavError
 from core.pipeline import FrameResult
 
+from ..latest import LatestWorker, failure_text
 from ..session import Session
-
-log = logging.getLogger(__name__)
 
 
 class FitPanel:
@@ -29,7 +26,7 @@ class FitPanel:
         self.cancel = gui.add_button("Cancel fit", icon=viser.Icon.X, color="red", visible=False)
         self.progress = gui.add_progress_bar(0.0, visible=False, animated=True)
         self._cancelled = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._worker = LatestWorker("vgnav-fit", on_error=lambda exc: on_error(f"fit: {failure_text(exc)}"))
         self._last: tuple[float, float, bool] | None = None   # (before, after, cancelled) of the last fit
         self.readout = gui.add_html(self._readout(None, None))
 
@@ -44,7 +41,7 @@ class FitPanel:
     @property
     def running(self) -> bool:
         """True while a fit runs."""
-        return self._thread is not None and self._thread.is_alive()
+        return self._worker.busy
 
     def start(self) -> None:
         """Start a fit (ignored while one runs)."""
@@ -53,8 +50,7 @@ class FitPanel:
         self._cancelled.clear()
         self.button.disabled, self.cancel.visible, self.progress.visible = True, True, True
         self.progress.value = 0.0
-        self._thread = threading.Thread(target=self._run, name="vgnav-fit", daemon=True)
-        self._thread.start()
+        self._worker.submit(self._run)
 
     def _run(self) -> None:
         iterations = self.session.config.geometry.fit.iterations
@@ -64,21 +60,20 @@ class FitPanel:
             self.readout.content = self._readout(None, f"iteration {iteration} of {iterations}: ELBO {elbo:.1f}")
             return not self._cancelled.is_set()
 
-        try:
+        try:           # a failure goes to the worker's on_error
             report = self.session.fit_g_hyperparameters(callback=step)
-        except VGNavError as exc:
-            self._on_error(f"fit: {exc}")
-        except Exception as exc:   # the GUI must survive an engine failure
-            log.exception("fit failed")
-            self._on_error(f"fit: internal error: {type(exc).__name__}: {exc}")
-        else:
             self._last = (report.elbo_before, report.elbo_after, report.cancelled)
-            notes = "; ".join(report.notes)
-            if notes:
-                self._on_error(f"fit: {notes}")
         finally:
             self.button.disabled, self.cancel.visible, self.progress.visible = False, False, False
             self.readout.content = self._readout(self.session.result, None)
+        notes = "; ".join(report.notes)
+        if notes:
+            self._on_error(f"fit: {notes}")
+
+    def close(self) -> None:
+        """Stop the fit thread (a running fit is cancelled first)."""
+        self._cancelled.set()
+        self._worker.close()
 
     def show(self, result: FrameResult) -> None:
         """Show the current G-SGP ELBO (and the last fit's outcome)."""

@@ -25,6 +25,8 @@ import viser
 from core.config import Config, ParamSpec, flatten, iter_params
 from core.errors import ConfigError
 
+from ..latest import LatestWorker, failure_text
+
 log = logging.getLogger(__name__)
 
 MAX_SLIDER_STEPS = 1000
@@ -153,47 +155,32 @@ class Applier:
         self._apply, self._on_error, self._on_applied = apply, on_error, on_applied
         self._pending: dict[str, Any] = {}
         self._stamp: float | None = None      # arrival (perf_counter s) of the oldest queued change
-        self._cond = threading.Condition()
-        self._busy = False
-        self._stop = False
-        self._thread = threading.Thread(target=self._run, name="vgnav-gui-applier", daemon=True)
-        self._thread.start()
+        self._lock = threading.Lock()
+        self._worker = LatestWorker("vgnav-gui-applier", on_error=lambda exc: on_error(failure_text(exc), []))
 
     def submit(self, changes: dict[str, Any], stamp: float | None = None) -> None:
         """Queue changes (dotted path -> value) that arrived at `stamp` (perf_counter s); a later value for the
         same path replaces a queued one."""
         stamp = time.perf_counter() if stamp is None else stamp
-        with self._cond:
+        with self._lock:
             self._pending.update(changes)
             self._stamp = stamp if self._stamp is None else min(self._stamp, stamp)
-            self._cond.notify_all()
+            self._worker.submit(self._apply_pending)
 
     def idle(self, timeout: float = 10.0) -> bool:
         """Wait until everything submitted has been applied; False on timeout."""
-        with self._cond:
-            return self._cond.wait_for(lambda: not self._pending and not self._busy, timeout)
+        return self._worker.wait_idle(timeout)
 
     def close(self) -> None:
         """Stop the thread."""
-        with self._cond:
-            self._stop = True
-            self._cond.notify_all()
-        self._thread.join(timeout=5)
+        self._worker.close()
 
-    def _run(self) -> None:
-        while True:
-            with self._cond:
-                self._cond.wait_for(lambda: self._pending or self._stop)
-                if self._stop:
-                    return
-                changes, self._pending, self._busy = self._pending, {}, True
-                stamp, self._stamp = self._stamp, None
-            try:
-                self._apply_all(changes, stamp)
-            finally:
-                with self._cond:
-                    self._busy = False
-                    self._cond.notify_all()
+    def _apply_pending(self) -> None:
+        with self._lock:
+            changes, self._pending = self._pending, {}
+            stamp, self._stamp = self._stamp, None
+        if changes:
+            self._apply_all(changes, stamp)
 
     def _apply_all(self, changes: dict[str, Any], stamp: float | None) -> None:
         try:
