@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from pydantic import BaseModel
 
 from core.config import (
     Config,
@@ -14,6 +15,7 @@ from core.config import (
     iter_params,
     load_config,
     merge,
+    param_folders,
     salvage_config,
     save_config,
     section_hash,
@@ -109,6 +111,35 @@ def test_merge_puts_a_partial_dict_in_without_changing_either():
     assert merge(base, {}) == base and merge({}, patch) == patch
     merged = merge(Config().model_dump(), {"planner": {"k_nav": 0.7}})
     assert config_from_dict(merged) == with_changes(Config(), {"planner.k_nav": 0.7})
+
+
+def test_every_group_a_field_names_is_declared_by_its_section():
+    def check(model: type) -> None:
+        for name, info in model.model_fields.items():
+            group = (info.json_schema_extra or {}).get("group")
+            assert group is None or group in model.groups, f"{model.__name__}.{name}: group {group!r}"
+            if isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel):
+                check(info.annotation)
+
+    check(Config)
+
+
+def test_param_folders_come_from_the_sections_and_groups():
+    folders = dict(param_folders())
+    assert list(folders)[:3] == [("Mode and costs (II-C, II-D)",), ("Geometry (II-A)",),
+                                 ("Geometry (II-A)", "S_g: occupancy surface")]
+    assert [t[1] for t in folders if t[0] == "Visual (II-B)" and len(t) == 2] == [
+        "Navigable classes", "Segmenter", "Navigability cloud", "N-SGP", "D-SGP", "Camera FoV and LNP navigability"]
+    assert folders[("Geometry (II-A)", "G-SGP")] and not folders[("Geometry (II-A)", "Grids")]
+    assert list(folders)[-2:] == [("Sensors and engine",), ("Robot export keys",)]
+    spec = {s.path: s for s in iter_params()}
+    assert spec["planner.k_nav"].folder == ("Mode and costs (II-C, II-D)",)
+    alpha = spec["geometry.kernel.alpha"]
+    assert alpha.folder == ("Geometry (II-A)", "G-SGP") and alpha.short == "G"
+    assert spec["visual.v_lnp_candidates"].folder == ("Visual (II-B)", "D-SGP")       # grouped out of field order
+    assert spec["engine.device"].folder == spec["sensors.lidar_x_m"].folder == ("Sensors and engine",)
+    assert spec["sim.trials"].folder == () and spec["version"].folder == ()           # not in the parameter panel
+    assert {s.folder for s in iter_params() if s.folder} <= set(folders)
 
 
 def test_load_errors_name_the_file(tmp_path):

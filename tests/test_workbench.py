@@ -14,13 +14,12 @@ from viser import _messages
 from waiting import until
 
 from app.latency import LatencyMeter, change_kind
-from app.panels import NOT_IN_LAYOUT, _matches
 from app.panels.params import label_for, slider_bounds
 from app.session import Session
 from app.snapshot import config_in, save_snapshot
 from app.tour import NEED_VISUAL, STEPS, every, ordinal
 from app.workbench import disable_share_url, start_workbench
-from core.config import Config, iter_params, load_config, with_changes
+from core.config import Config, iter_params, load_config, param_folders, with_changes
 from core.frame import Frame
 from core.pipeline import Pipeline
 from core.synthetic import Scene, make_frame
@@ -69,10 +68,14 @@ def _settle(handle, session) -> None:
 def test_every_parameter_has_one_control_with_the_model_range(bench):
     handle, _ = bench
     controls = handle.workbench.panels.params.controls
-    for spec in iter_params(Config()):
-        if _matches(spec.path, NOT_IN_LAYOUT):
-            continue
-        assert spec.path in controls, spec.path
+    shown = [s for s in iter_params(Config()) if s.folder and s.path != "visual.segmenter.navigable_classes"]
+    assert set(controls) == {s.path for s in shown}
+    outside = {s.path for s in iter_params() if not s.folder}
+    assert outside == {s.path for s in iter_params() if s.path == "version" or s.path.startswith("sim.")}
+    folders = handle.workbench.panels._folders
+    assert list(folders) == [titles for titles, _ in param_folders()]        # the model's folders, in its order
+    assert [folders[t].expand_by_default for t, _ in param_folders()] == [open_ for _, open_ in param_folders()]
+    for spec in shown:
         control = controls[spec.path]
         if control.kind == "slider":
             low, high, step = slider_bounds(spec)

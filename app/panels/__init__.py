@@ -5,18 +5,20 @@
     panels.show_details(update)  # then timings, images, classes, presets, ...
     panels.pending(generation)   # a change was scheduled: 'computing' badge, GUI sync
 
-Parameter controls are built from the config model (`params.py`); the layout below only says which folder
-each dotted path (or path prefix) goes in, in the paper's order. Every leaf of Config except the simulator's
-(shown by the live simulation panel) and the class list (checkboxes) gets exactly one control.
+Parameter controls are built from the config model (`params.py`), in the folders the model declares: its
+sections' `groups`, which each field joins with its `group` (`core.config.param_folders`). Every leaf of Config
+in a folder except the class list (checkboxes) gets exactly one control; the simulator's section has no folder
+(the live simulation panel shows it).
 """
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import viser
 
-from core.config import Config
+from core.config import Config, iter_params, param_folders
 
 from ..latency import LatencyMeter
 from ..scene import WorkbenchScene
@@ -34,41 +36,7 @@ from .params import ParamControls
 from .presets import PresetsPanel, add_history
 from .status import StatusPanel
 
-__all__ = ["LAYOUT", "Panels"]
-
-# (folder titles from the tab down, expanded?, dotted paths, or prefixes ending in "." or "_")
-LAYOUT: tuple[tuple[tuple[str, ...], bool, tuple[str, ...]], ...] = (
-    (("Mode and costs (II-C, II-D)",), True, ("planner.",)),
-    (("Geometry (II-A)", "S_g: occupancy surface"), False,
-     ("geometry.rho_g_m", "geometry.far_points", "geometry.r_min_m", "geometry.azimuth_stride",
-      "geometry.seam_margin_rad")),
-    (("Geometry (II-A)", "G-SGP"), True,
-     ("geometry.num_inducing", "geometry.inducing", "geometry.kernel.", "geometry.fit_every_frame")),
-    (("Geometry (II-A)", "Fit hyperparameters (ELBO)"), False, ("geometry.fit.",)),
-    (("Geometry (II-A)", "Free space: V_th"), True, ("geometry.var_",)),
-    (("Geometry (II-A)", "G-LNPs"), True,
-     ("geometry.b_min_s_rad", "geometry.b_max_s_rad", "geometry.lnp_range", "geometry.subgoal_distance_m")),
-    (("Geometry (II-A)", "Grids"), False, ("geometry.surface_grid.", "geometry.threshold_grid.", "geometry.lnp_grid.")),
-    (("Visual (II-B)", "Navigable classes"), True, ()),
-    (("Visual (II-B)", "Segmenter"), False, ("visual.segmenter.",)),
-    (("Visual (II-B)", "Navigability cloud"), False, ("visual.cloud_",)),
-    (("Visual (II-B)", "N-SGP"), True, ("visual.n_num_inducing", "visual.n_inducing", "visual.nav_threshold",
-                                        "visual.n_kernel.", "visual.grid.")),
-    (("Visual (II-B)", "D-SGP"), False, ("visual.d_num_inducing", "visual.d_kernel.", "visual.rho_v_m",
-                                         "visual.rho_d_m", "visual.d_var_threshold", "visual.d_sgp_always",
-                                         "visual.v_lnp_candidates")),
-    (("Visual (II-B)", "Camera FoV and LNP navigability"), True,
-     ("visual.fov_half_azimuth_rad", "visual.lnp_navigability", "visual.nav_rows_threshold")),
-    (("Motion",), False, ("motion.",)),
-    (("Display",), False, ("display.",)),
-    (("Sensors and engine",), False, ("sensors.", "engine.")),
-    (("Robot export keys",), False, ("ros.",)),
-)
-NOT_IN_LAYOUT = ("version", "sim.", "visual.segmenter.navigable_classes")
-
-
-def _matches(path: str, patterns: tuple[str, ...]) -> bool:
-    return any(path == p or (p.endswith((".", "_")) and path.startswith(p)) for p in patterns)
+__all__ = ["Panels"]
 
 
 class Panels:
@@ -116,35 +84,14 @@ class Panels:
                                         on_error=self.show_error)
 
     def _build_params(self, gui: viser.GuiApi) -> None:
-        placed: set[str] = set()
-        paths = [spec.path for spec in self._specs()]
-        for titles, expand, patterns in LAYOUT:
-            folder = self._folder(gui, titles, expand)
-            with folder:
-                for path in paths:
-                    if path not in placed and _matches(path, patterns):
-                        self.params.add(path)
-                        placed.add(path)
-        missing = [p for p in paths if p not in placed and not _matches(p, NOT_IN_LAYOUT)]
-        if missing:
-            raise RuntimeError(f"config parameters without a GUI folder: {', '.join(missing)}")
-
-    def _specs(self):
-        from core.config import iter_params
-
-        return list(iter_params(self.session.config))
-
-    def _folder(self, gui: viser.GuiApi, titles: tuple[str, ...], expand: bool) -> viser.GuiFolderHandle:
-        for depth in range(1, len(titles) + 1):
-            key = titles[:depth]
-            if key not in self._folders:
-                parent = self._folders.get(key[:-1])
-                if parent is None:
-                    self._folders[key] = gui.add_folder(key[-1], expand_by_default=expand or depth < len(titles))
-                else:
-                    with parent:
-                        self._folders[key] = gui.add_folder(key[-1], expand_by_default=expand)
-        return self._folders[titles]
+        for titles, expand in param_folders():
+            parent = self._folders.get(titles[:-1])
+            with parent if parent is not None else contextlib.nullcontext():
+                self._folders[titles] = gui.add_folder(titles[-1], expand_by_default=expand)
+        for spec in iter_params(self.session.config):
+            if spec.folder:
+                with self._folders[spec.folder]:
+                    self.params.add(spec.path)
 
     # ------------------------------------------------------------------ events
     def _input_applied(self, generation: int, stamp: float) -> None:

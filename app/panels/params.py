@@ -30,23 +30,20 @@ from ..latest import LatestWorker, failure_text
 log = logging.getLogger(__name__)
 
 MAX_SLIDER_STEPS = 1000
-SUBSECTION_PREFIX = {"geometry.kernel": "G", "visual.n_kernel": "N", "visual.d_kernel": "D", "geometry.fit": "fit",
-                     "geometry.surface_grid": "surface grid", "geometry.threshold_grid": "V_th grid",
-                     "geometry.lnp_grid": "LNP grid", "visual.grid": "N-SGP grid"}
 UNIT_SUFFIXES = {"_m": "m", "_rad": "rad", "_s": "s", "_hz": "Hz", "_deg": "deg", "_px": "px", "_mps": "m/s",
                  "_radps": "rad/s", "_mps2": "m/s^2", "_radps2": "rad/s^2"}
 
 
 def label_for(spec: ParamSpec) -> str:
-    """The control label: the leaf name without its unit suffix, the unit in brackets, a sub-section prefix."""
-    parent, leaf = spec.path.rsplit(".", 1)
+    """The control label: the sub-section's short name, the leaf name without its unit suffix, the unit in
+    brackets."""
+    leaf = spec.path.rsplit(".", 1)[-1]
     for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
         if leaf.endswith(suffix):
             leaf = leaf[: -len(suffix)]
             break
-    prefix = SUBSECTION_PREFIX.get(parent, "")
     unit = f" ({spec.unit})" if spec.unit else ""
-    return f"{prefix} {leaf}{unit}".strip()
+    return f"{spec.short} {leaf}{unit}".strip()
 
 
 def hint_for(spec: ParamSpec) -> str:

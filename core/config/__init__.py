@@ -16,14 +16,14 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, get_args
+from typing import Any, ClassVar, get_args
 
 import yaml
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
 from ..errors import ConfigError
-from ._fields import Section, param
+from ._fields import Section, param, section
 from .display import DisplayParams
 from .engine import EngineParams
 from .geometry import AngleGrid, GeometryParams
@@ -43,7 +43,8 @@ __all__ = [
     "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
     "SensorParams",
     "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
-    "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge", "salvage_config",
+    "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge", "param_folders",
+    "salvage_config",
     "save_config", "section_hash", "set_path", "with_changes",
 ]
 
@@ -51,16 +52,21 @@ __all__ = [
 class Config(Section):
     """Every parameter of the workbench, grouped as the method is."""
 
+    groups: ClassVar[dict[str, bool]] = {
+        "Mode and costs (II-C, II-D)": True, "Geometry (II-A)": True, "Visual (II-B)": True, "Motion": False,
+        "Display": False, "Sensors and engine": False, "Robot export keys": False}
+
     version: int = param(CONFIG_VERSION, ge=1, le=CONFIG_VERSION, help="Config file format version.")
-    geometry: GeometryParams = Field(default_factory=GeometryParams, description="LiDAR side: S_g to G-LNPs.")
-    visual: VisualParams = Field(default_factory=VisualParams, description="Camera side: I_nav to N-SGP.")
-    planner: PlannerParams = Field(default_factory=PlannerParams, description="Costs, mode and goal.")
-    motion: MotionParams = Field(default_factory=MotionParams, description="Motion command and limits.")
-    sensors: SensorParams = Field(default_factory=SensorParams, description="Mounts, classes, sync.")
-    engine: EngineParams = Field(default_factory=EngineParams, description="torch device and precision.")
-    display: DisplayParams = Field(default_factory=DisplayParams, description="Drawing only.")
-    sim: SimParams = Field(default_factory=SimParams, description="Simulator only.")
-    ros: RosNodeParams = Field(default_factory=RosNodeParams, description="Reference node keys carried to exports.")
+    geometry: GeometryParams = section(GeometryParams, help="LiDAR side: S_g to G-LNPs.", group="Geometry (II-A)")
+    visual: VisualParams = section(VisualParams, help="Camera side: I_nav to N-SGP.", group="Visual (II-B)")
+    planner: PlannerParams = section(PlannerParams, help="Costs, mode and goal.", group="Mode and costs (II-C, II-D)")
+    motion: MotionParams = section(MotionParams, help="Motion command and limits.", group="Motion")
+    sensors: SensorParams = section(SensorParams, help="Mounts, classes, sync.", group="Sensors and engine")
+    engine: EngineParams = section(EngineParams, help="torch device and precision.", group="Sensors and engine")
+    display: DisplayParams = section(DisplayParams, help="Drawing only.", group="Display")
+    sim: SimParams = section(SimParams, help="Simulator only (the live simulation panel shows it).")
+    ros: RosNodeParams = section(RosNodeParams, help="Reference node keys carried to exports.",
+                                 group="Robot export keys")
 
 
 @dataclass(frozen=True)
@@ -80,6 +86,8 @@ class ParamSpec:
     choices: tuple[Any, ...] | None   # for Literal fields
     lower_open: bool = False
     upper_open: bool = False
+    folder: tuple[str, ...] = ()      # GUI folder titles, outermost first; () outside the parameter panel
+    short: str = ""                   # short name of its sub-section that its GUI label starts with, e.g. "G"
 
     @property
     def section(self) -> str:
@@ -119,19 +127,46 @@ def iter_params(model: BaseModel | None = None, prefix: str = "") -> Iterator[Pa
     model = Config() if model is None else model
     if not _DEFAULTS:
         _DEFAULTS.update(flatten(Config().model_dump()))
+    yield from _walk(model, prefix, (), "")
+
+
+def _walk(model: BaseModel, prefix: str, folder: tuple[str, ...] | None, short: str) -> Iterator[ParamSpec]:
     for name, info in type(model).model_fields.items():
         value = getattr(model, name)
         path = f"{prefix}{name}"
+        extra = _extra(info)
+        inner = _inner_folder(folder, extra.get("group"))
         if isinstance(value, BaseModel):
-            yield from iter_params(value, prefix=f"{path}.")
+            yield from _walk(value, f"{path}.", inner, str(extra.get("short", "")))
             continue
-        extra = info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
         low, high, low_open, high_open = _bounds(info)
         choices = get_args(info.annotation) if "Literal" in str(info.annotation) else None
         yield ParamSpec(path=path, annotation=info.annotation, value=value, default=_DEFAULTS.get(path, value),
                         help=info.description or "", unit=str(extra.get("unit", "")), ge=low, le=high,
                         step=extra.get("step"), ros1=extra.get("ros1"), choices=choices, lower_open=low_open,
-                        upper_open=high_open)
+                        upper_open=high_open, folder=inner or (), short=short)
+
+
+def _extra(info: FieldInfo) -> dict[str, Any]:
+    return info.json_schema_extra if isinstance(info.json_schema_extra, dict) else {}
+
+
+def _inner_folder(folder: tuple[str, ...] | None, group: str | None) -> tuple[str, ...] | None:
+    """The GUI folder of a field with `group` in a section shown in `folder` (() the root, None: not shown)."""
+    if folder is None or not (group or folder):       # a field of the root needs a group to be shown
+        return None
+    return (*folder, group) if group else folder
+
+
+def param_folders(model: type[Section] = Config, outer: tuple[str, ...] = ()) -> Iterator[tuple[tuple[str, ...], bool]]:
+    """The parameter panel's folders as (titles outermost first, starts open), each before the folders inside it."""
+    for title, expanded in model.groups.items():
+        folder = (*outer, title)
+        yield folder, expanded
+        for info in model.model_fields.values():
+            inner = info.annotation
+            if _extra(info).get("group") == title and isinstance(inner, type) and issubclass(inner, Section):
+                yield from param_folders(inner, folder)
 
 
 def _spec_index() -> dict[str, ParamSpec]:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import model_validator
 
-from ._fields import Section, param
+from ._fields import Section, param, section
 from .gp import FitParams, InducingMethod, KernelParams
 
 
@@ -52,64 +52,74 @@ def _surface_grid() -> AngleGrid:
 class GeometryParams(Section):
     """From the LiDAR cloud to G-LNPs."""
 
+    groups: ClassVar[dict[str, bool]] = {
+        "S_g: occupancy surface": False, "G-SGP": True, "Fit hyperparameters (ELBO)": False, "Free space: V_th": True,
+        "G-LNPs": True, "Grids": False}
+
     rho_g_m: float = param(
-        8.0, ge=0.5, le=100.0, step=0.5, unit="m", ros1="oc_srfc_rds",
+        8.0, group="S_g: occupancy surface", ge=0.5, le=100.0, step=0.5, unit="m", ros1="oc_srfc_rds",
         help="rho_g, radius of the occupancy surface S_g: points nearer than rho_g become occupancy "
              "Omega = rho_g - r; what happens to points beyond it is far_points.")
     far_points: Literal["free", "data"] = param(
-        "free", help="LiDAR returns beyond rho_g: free = dropped, so only ground and obstacles nearer than rho_g "
-                     "make space occupied; data = kept with a negative occupancy Omega = rho_g - r, as the "
-                     "reference node does (it fits every return), so returns from distant terrain lower the "
-                     "variance too and fewer directions read as free.")
+        "free", group="S_g: occupancy surface",
+        help="LiDAR returns beyond rho_g: free = dropped, so only ground and obstacles nearer than rho_g "
+             "make space occupied; data = kept with a negative occupancy Omega = rho_g - r, as the "
+             "reference node does (it fits every return), so returns from distant terrain lower the "
+             "variance too and fewer directions read as free.")
     r_min_m: float = param(
-        0.3, ge=0.0, le=10.0, step=0.05, unit="m",
+        0.3, group="S_g: occupancy surface", ge=0.0, le=10.0, step=0.05, unit="m",
         help="Points nearer than this are dropped (the robot's own body, sensor noise at the housing).")
     azimuth_stride: int = param(
-        3, ge=1, le=100, step=1, ros1="pcl_skp",
+        3, group="S_g: occupancy surface", ge=1, le=100, step=1, ros1="pcl_skp",
         help="Keep every k-th azimuth column of the scan (the reference's pcl_skp down-sampling).")
     seam_margin_rad: float = param(
-        0.3, ge=0.0, le=1.5, step=0.05, unit="rad",
+        0.3, group="S_g: occupancy surface", ge=0.0, le=1.5, step=0.05, unit="rad",
         help="Points within this of a = +-pi are copied across the seam so the surface is continuous.")
     num_inducing: int = param(
-        400, ge=4, le=5000, step=10, ros1="gp_nav_indpts_sz",
+        400, group="G-SGP", ge=4, le=5000, step=10, ros1="gp_nav_indpts_sz",
         help="M, the number of G-SGP inducing points (cost grows as n M^2).")
     inducing: InducingMethod = param(
-        "stride", help="How inducing points are chosen: even stride over the data (reference), k-means, "
-                       "or a regular (a, b) grid.")
-    kernel: KernelParams = Field(default_factory=KernelParams, description="G-SGP kernel and noise.")
-    fit: FitParams = Field(default_factory=FitParams, description="ELBO fitting of the G-SGP.")
+        "stride", group="G-SGP",
+        help="How inducing points are chosen: even stride over the data (reference), k-means, "
+             "or a regular (a, b) grid.")
+    kernel: KernelParams = section(KernelParams, help="G-SGP kernel and noise.", group="G-SGP", short="G")
+    fit: FitParams = section(FitParams, help="ELBO fitting of the G-SGP.", group="Fit hyperparameters (ELBO)",
+                             short="fit")
     fit_every_frame: bool = param(
-        False, help="Refit G-SGP hyperparameters by the ELBO on every frame (the reference keeps them fixed).")
-    surface_grid: AngleGrid = Field(default_factory=_surface_grid,
-                                    description="Grid of the predicted surfaces S_mu_g and S_sigma_g shown.")
-    threshold_grid: AngleGrid = Field(default_factory=_threshold_grid,
-                                      description="Grid whose variance statistics set the threshold V_th.")
-    lnp_grid: AngleGrid = Field(default_factory=_lnp_grid,
-                                description="Candidate directions and elevations for G-LNPs.")
+        False, group="G-SGP",
+        help="Refit G-SGP hyperparameters by the ELBO on every frame (the reference keeps them fixed).")
+    surface_grid: AngleGrid = section(_surface_grid, group="Grids", short="surface grid",
+                                      help="Grid of the predicted surfaces S_mu_g and S_sigma_g shown.")
+    threshold_grid: AngleGrid = section(_threshold_grid, group="Grids", short="V_th grid",
+                                        help="Grid whose variance statistics set the threshold V_th.")
+    lnp_grid: AngleGrid = section(_lnp_grid, group="Grids", short="LNP grid",
+                                  help="Candidate directions and elevations for G-LNPs.")
     var_threshold_mode: Literal["relative", "absolute"] = param(
-        "relative", help="Free-space threshold V_th: relative = var_km * mean + var_kv * variance of the "
-                         "predicted variance over the threshold grid; absolute = var_abs.")
+        "relative", group="Free space: V_th",
+        help="Free-space threshold V_th: relative = var_km * mean + var_kv * variance of the "
+             "predicted variance over the threshold grid; absolute = var_abs.")
     var_km: float = param(
-        0.5, ge=0.0, le=10.0, step=0.01, ros1="var_km",
+        0.5, group="Free space: V_th", ge=0.0, le=10.0, step=0.01, ros1="var_km",
         help="var_km, weight of the mean predicted variance in the relative threshold V_th.")
     var_kv: float = param(
-        0.03, ge=-100.0, le=100.0, step=0.01, ros1="var_kv",
+        0.03, group="Free space: V_th", ge=-100.0, le=100.0, step=0.01, ros1="var_kv",
         help="var_kv, weight of the variance of the predicted variance in the relative threshold V_th.")
     var_abs: float = param(
-        0.5, ge=0.0, le=1e5, step=0.01,
+        0.5, group="Free space: V_th", ge=0.0, le=1e5, step=0.01,
         help="Absolute threshold V_th on predicted variance (used when var_threshold_mode is absolute).")
     b_min_s_rad: float = param(
-        -0.08, ge=-1.5, le=1.5, step=0.01, unit="rad",
+        -0.08, group="G-LNPs", ge=-1.5, le=1.5, step=0.01, unit="rad",
         help="b_min_s, lowest safe elevation of a G-LNP: free space starting lower means a drop ahead.")
     b_max_s_rad: float = param(
-        0.12, ge=-1.5, le=1.5, step=0.01, unit="rad",
+        0.12, group="G-LNPs", ge=-1.5, le=1.5, step=0.01, unit="rad",
         help="b_max_s, highest safe elevation of a G-LNP: occupied ground reaching higher is a wall or a "
              "slope steeper than the robot can climb.")
     lnp_range: Literal["fixed", "predicted"] = param(
-        "fixed", help="rho_i of an LNP (local navigation point): fixed sub-goal distance (reference) or "
-                      "predicted by the G-SGP as rho_g - mean (the paper).")
+        "fixed", group="G-LNPs",
+        help="rho_i of an LNP (local navigation point): fixed sub-goal distance (reference) or "
+             "predicted by the G-SGP as rho_g - mean (the paper).")
     subgoal_distance_m: float = param(
-        5.0, gt=0.0, le=100.0, step=0.5, unit="m", ros1="sb_gl_dst",
+        5.0, group="G-LNPs", gt=0.0, le=100.0, step=0.5, unit="m", ros1="sb_gl_dst",
         help="Distance of an LNP from the robot when lnp_range is fixed (the reference's sb_gl_dst).")
 
     @model_validator(mode="after")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from pydantic import model_validator
 
 from ._fields import Section, param
@@ -9,6 +11,9 @@ from ._fields import Section, param
 
 class SimParams(Section):
     """Simulated world mesh, sensors, robot and closed-loop trials."""
+
+    groups: ClassVar[dict[str, bool]] = {"terrain": False, "lidar": False, "camera": False, "robot": False,
+                                         "trials": False}
 
     # --- terrain mesh
     terrain_max_cell_m: float = param(1.0, ge=0.01, le=10.0, step=0.05, unit="m", group="terrain",

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import ClassVar, Literal
 
-from pydantic import Field, model_validator
+from pydantic import model_validator
 
-from ._fields import Section, param
+from ._fields import Section, param, section
 from .gp import InducingMethod, KernelParams
 
 
@@ -70,47 +70,56 @@ def _n_kernel() -> KernelParams:
 class VisualParams(Section):
     """From camera data to the navigability of LNPs."""
 
-    segmenter: SegmenterParams = Field(default_factory=SegmenterParams, description="Navigability image.")
-    cloud_r_min_m: float = param(0.4, ge=0.0, le=50.0, step=0.1, unit="m",
+    groups: ClassVar[dict[str, bool]] = {
+        "Navigable classes": True,              # holds the GUI's class checkboxes (segmenter.navigable_classes)
+        "Segmenter": False, "Navigability cloud": False, "N-SGP": True, "D-SGP": False,
+        "Camera FoV and LNP navigability": True}
+
+    segmenter: SegmenterParams = section(SegmenterParams, help="Navigability image.", group="Segmenter")
+    cloud_r_min_m: float = param(0.4, group="Navigability cloud", ge=0.0, le=50.0, step=0.1, unit="m",
                                  help="Navigability cloud: camera points nearer than this are dropped.")
     cloud_r_max_m: float = param(
-        8.0, gt=0.0, le=200.0, step=0.5, unit="m",
+        8.0, group="Navigability cloud", gt=0.0, le=200.0, step=0.5, unit="m",
         help="Navigability cloud: camera points farther than this are dropped. The reference node filters at 20 m, "
              "but its simulated RealSense cut its cloud at 8 m (pointCloudCutoffMax), so the strip test counted "
              "the ground up to 8 m only; 8 m keeps that meaning.")
-    cloud_stride: int = param(10, ge=1, le=1000, step=1,
+    cloud_stride: int = param(10, group="Navigability cloud", ge=1, le=1000, step=1,
                               help="Keep every k-th valid camera point for the visual SGPs (the reference's 10).")
-    n_kernel: KernelParams = Field(default_factory=_n_kernel, description="N-SGP kernel and noise.")
-    n_num_inducing: int = param(300, ge=4, le=5000, step=10,
+    n_kernel: KernelParams = section(_n_kernel, help="N-SGP kernel and noise.", group="N-SGP", short="N")
+    n_num_inducing: int = param(300, group="N-SGP", ge=4, le=5000, step=10,
                                 help="Inducing points of the N-SGP (navigability model).")
-    n_inducing: InducingMethod = param("stride", help="How the N-SGP's inducing points are chosen.")
+    n_inducing: InducingMethod = param("stride", group="N-SGP", help="How the N-SGP's inducing points are chosen.")
     nav_threshold: float = param(
-        120.0, ge=0.0, le=255.0, step=1.0,
+        120.0, group="N-SGP", ge=0.0, le=255.0, step=1.0,
         help="Omega_v_th: an N-SGP mean above this (of 0..255) is navigable.")
-    grid: VisualGrid = Field(default_factory=VisualGrid, description="N-SGP prediction grid.")
-    d_kernel: KernelParams = Field(default_factory=KernelParams, description="D-SGP kernel and noise.")
-    d_num_inducing: int = param(300, ge=4, le=5000, step=10, help="Inducing points of the D-SGP (depth).")
-    rho_v_m: float = param(10.0, gt=0.0, le=200.0, step=0.5, unit="m",
+    grid: VisualGrid = section(VisualGrid, help="N-SGP prediction grid.", group="N-SGP", short="N-SGP grid")
+    d_kernel: KernelParams = section(KernelParams, help="D-SGP kernel and noise.", group="D-SGP", short="D")
+    d_num_inducing: int = param(300, group="D-SGP", ge=4, le=5000, step=10,
+                                help="Inducing points of the D-SGP (depth).")
+    rho_v_m: float = param(10.0, group="D-SGP", gt=0.0, le=200.0, step=0.5, unit="m",
                            help="rho_v, radius of the visual surface S_v: D-SGP target is rho_v - r.")
-    rho_d_m: float = param(8.0, gt=0.0, le=200.0, step=0.5, unit="m",
+    rho_d_m: float = param(8.0, group="D-SGP", gt=0.0, le=200.0, step=0.5, unit="m",
                            help="rho_d, the D-SGP trains only on camera points nearer than this.")
     d_var_threshold: float = param(
-        0.1, gt=0.0, le=1e5, step=0.01,
+        0.1, group="D-SGP", gt=0.0, le=1e5, step=0.01,
         help="V_d_th: a D-SGP prediction is certain (usable for V-LNPs) when its variance is below this.")
     d_sgp_always: bool = param(
-        False, help="Compute the D-SGP in every mode (to show it); V-Nav always computes it.")
+        False, group="D-SGP",
+        help="Compute the D-SGP in every mode (to show it); V-Nav always computes it.")
     fov_half_azimuth_rad: float = param(
-        0.55, gt=0.0, le=math.pi, step=0.01, unit="rad",
+        0.55, group="Camera FoV and LNP navigability", gt=0.0, le=math.pi, step=0.01, unit="rad",
         help="Camera field of view in the LiDAR frame: LNPs with |a| below this are judged by the camera.")
     v_lnp_candidates: Literal["cells", "farthest"] = param(
-        "cells", help="V-LNP (V-Nav candidate) set: every certain D-SGP cell inside the safe elevations (the "
-                      "paper: 'points within the safe elevation boundaries are considered as LNP candidates'), "
-                      "or per azimuth only the farthest such cell.")
+        "cells", group="D-SGP",
+        help="V-LNP (V-Nav candidate) set: every certain D-SGP cell inside the safe elevations (the "
+             "paper: 'points within the safe elevation boundaries are considered as LNP candidates'), "
+             "or per azimuth only the farthest such cell.")
     lnp_navigability: Literal["strip", "point"] = param(
-        "strip", help="Navigability of an LNP: the N-SGP grid columns in its azimuth strip (reference) or "
-                      "the N-SGP mean at the LNP itself (the paper's literal reading).")
+        "strip", group="Camera FoV and LNP navigability",
+        help="Navigability of an LNP: the N-SGP grid columns in its azimuth strip (reference) or "
+             "the N-SGP mean at the LNP itself (the paper's literal reading).")
     nav_rows_threshold: float = param(
-        16.5, ge=0.0, le=1000.0, step=0.5, ros1="v_nvgblti_th",
+        16.5, group="Camera FoV and LNP navigability", ge=0.0, le=1000.0, step=0.5, ros1="v_nvgblti_th",
         help="Strip test: an LNP is navigable when its strip's columns have on average more navigable "
              "rows than this (of the N-SGP grid's 38 rows by default).")
 
