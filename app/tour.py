@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from core.config import c_vg_rule
 from core.pipeline import FrameResult, GPSummary
 from core.sgp.inducing import stride_indices
 
@@ -125,10 +126,9 @@ def _vg(r: FrameResult) -> str:
     lnps, k_nav = r.vg_lnps, r.config.planner.k_nav
     counts = {s: int((lnps.status == s).sum()) for s in ("navigable", "non-navigable", "outside-fov")}
     return (f"Each G-LNP inside the camera FoV (|a| < {r.config.visual.fov_half_azimuth_rad:g} rad) is judged by "
-            f"the N-SGP: **C_vg = (1 - k_nav) C_g** if navigable, **1** if not, **k_nav C_g** outside the FoV "
-            f"(k_nav = {k_nav:g}).\n\nThis frame: {counts['navigable']} navigable (spheres), "
-            f"{counts['non-navigable']} non-navigable and masked to 1 (cubes), {counts['outside-fov']} outside the "
-            f"FoV (octahedra).")
+            f"the N-SGP: **{c_vg_rule()}** (k_nav = {k_nav:g}).\n\nThis frame: {counts['navigable']} navigable "
+            f"(spheres), {counts['non-navigable']} non-navigable and masked to 1 (cubes), {counts['outside-fov']} "
+            f"outside the FoV (octahedra).")
 
 
 def _selection(r: FrameResult) -> str:

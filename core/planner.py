@@ -3,7 +3,7 @@
 C_g(g_i) = k_dst d_tg + k_dir |a_i| + k_elv |b_i| with d_tg = rho_i + |goal - g_i^W| (world x, y), each term
 normalised over the LNP set to [0, 1] (divided by its max as the reference, or min-max); when the weights
 sum above 1, C_g is divided by their sum, so that C_g <= 1 and the mask value 1 stays the largest cost.
-C_v = C_g if navigable else 1. C_vg = (1 - k_nav) C_g if navigable, 1 if not, k_nav C_g outside the FoV.
+C_v = C_g if navigable else 1. C_vg: see `core.config.c_vg_rule`, the help of planner.k_nav.
 The selected LNP minimises the mode's cost (ties broken by C_g). Motion: v = k_a rho* - k_b |a*|,
 w = k_c a*, clipped to the robot's limits.
 """

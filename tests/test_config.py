@@ -8,6 +8,7 @@ from pydantic import BaseModel
 from core.config import (
     Config,
     ConfigError,
+    c_vg_rule,
     config_from_dict,
     diff_from_defaults,
     flatten,
@@ -140,6 +141,13 @@ def test_param_folders_come_from_the_sections_and_groups():
     assert spec["engine.device"].folder == spec["sensors.lidar_x_m"].folder == ("Sensors and engine",)
     assert spec["sim.trials"].folder == () and spec["version"].folder == ()           # not in the parameter panel
     assert {s.folder for s in iter_params() if s.folder} <= set(folders)
+
+
+def test_the_c_vg_rule_is_in_the_k_nav_help_and_takes_numbers():
+    k_nav = next(s for s in iter_params() if s.path == "planner.k_nav")
+    assert "C_vg = (1 - k_nav) C_g if navigable, 1 if non-navigable, k_nav C_g outside the FoV" in k_nav.help
+    assert c_vg_rule() in k_nav.help
+    assert c_vg_rule(0.7) == "C_vg = 0.30 C_g if navigable, 1 if non-navigable, 0.70 C_g outside the FoV"
 
 
 def test_load_errors_name_the_file(tmp_path):

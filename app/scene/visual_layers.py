@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import viser.transforms as vtf
 
+from core.config import c_vg_rule
 from core.pipeline import FrameResult
 
 from . import surfaces
@@ -186,7 +187,7 @@ class _LnpStatusLayer(Layer):
             f"sphere: navigable ({counts['navigable']})": NAVIGABLE_RGB,
             f"cube: non-navigable ({counts['non-navigable']})": NON_NAVIGABLE_RGB,
             f"octahedron: outside FoV ({counts['outside-fov']})": OUTSIDE_FOV_RGB},
-            note=self.rule.format(k_nav=k_nav, one_minus=1 - k_nav))
+            note=self.rule(k_nav))
 
 
 class VgLnps(_LnpStatusLayer):
@@ -194,7 +195,10 @@ class VgLnps(_LnpStatusLayer):
 
     key, title, path = "vg_lnps", "VG-LNPs (C_vg)", "/lnp/vg"
     attr = "vg_lnps"
-    rule = "C_vg = {one_minus:.2f} C_g navigable, 1 non-navigable, {k_nav:.2f} C_g outside the FoV"
+
+    def rule(self, k_nav: float) -> str:
+        """The legend's cost rule, with this k_nav's numbers."""
+        return c_vg_rule(k_nav)
 
 
 class VLnps(_LnpStatusLayer):
@@ -203,7 +207,10 @@ class VLnps(_LnpStatusLayer):
     key, title, path = "v_lnps", "V-LNPs (C_v)", "/lnp/v"
     default_visible = False
     attr = "v_lnps"
-    rule = "C_v = C_g if navigable, else 1 (k_nav {k_nav:.2f} unused)"
+
+    def rule(self, k_nav: float) -> str:
+        """The legend's cost rule (k_nav plays no part in C_v)."""
+        return f"C_v = C_g if navigable, else 1 (k_nav {k_nav:.2f} unused)"
 
     def unavailable(self, result: FrameResult) -> str | None:
         missing = _visual_missing(result, "v_lnps")

@@ -30,7 +30,7 @@ from .geometry import AngleGrid, GeometryParams
 from .gp import FitParams, KernelParams
 from .motion import MotionParams
 from .paths import flatten, get_path, merge, set_path
-from .planner import PlannerParams
+from .planner import PlannerParams, c_vg_rule
 from .ros import RosNodeParams
 from .sensors import SensorParams
 from .sim import SimParams
@@ -41,11 +41,9 @@ CONFIG_VERSION = 1
 __all__ = [
     "AngleGrid", "CONFIG_VERSION", "Config", "ConfigError", "DisplayParams", "EngineParams", "FitParams",
     "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
-    "SensorParams",
-    "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "config_from_dict", "config_to_yaml",
-    "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge", "param_folders",
-    "salvage_config",
-    "save_config", "section_hash", "set_path", "with_changes",
+    "SensorParams", "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "c_vg_rule", "config_from_dict",
+    "config_to_yaml", "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge",
+    "param_folders", "salvage_config", "save_config", "section_hash", "set_path", "with_changes",
 ]
 
 

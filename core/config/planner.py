@@ -7,6 +7,12 @@ from typing import Literal
 from ._fields import Section, param
 
 
+def c_vg_rule(k_nav: float | None = None) -> str:
+    """The VG-LNP cost C_vg of the paper (II-D) in words: with the symbol k_nav, or with `k_nav`'s numbers."""
+    own, other = ("(1 - k_nav)", "k_nav") if k_nav is None else (f"{1 - k_nav:.2f}", f"{k_nav:.2f}")
+    return f"C_vg = {own} C_g if navigable, 1 if non-navigable, {other} C_g outside the FoV"
+
+
 class PlannerParams(Section):
     """Which LNP wins."""
 
@@ -22,9 +28,8 @@ class PlannerParams(Section):
                          help="k_elv, weight of the elevation term |b_i| in C_g (prefer level LNPs).")
     k_nav: float = param(
         0.5, ge=0.5, le=0.99, step=0.01, ros1="k_nav",
-        help="k_nav, preference for visually navigable LNPs over LNPs outside the camera FoV: C_vg is "
-             "(1 - k_nav) C_g if navigable, k_nav C_g if outside the FoV, 1 if non-navigable; 0.5 = no "
-             "preference.")
+        help=f"k_nav, preference for visually navigable LNPs over LNPs outside the camera FoV: {c_vg_rule()}; "
+             "0.5 = no preference.")
     normalisation: Literal["max", "minmax"] = param(
         "max", help="Each C_g term is scaled to [0, 1] over the LNP set: divided by its max (reference) or "
                     "min-max; the mask value 1 stays the largest cost.")
