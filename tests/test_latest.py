@@ -63,9 +63,16 @@ def _boom() -> None:
     raise ValueError("boom")
 
 
-def test_a_failing_job_is_reported_and_the_worker_carries_on():
+@pytest.mark.parametrize("callback_fails", [False, True])
+def test_a_failing_job_is_reported_and_the_worker_carries_on(callback_fails):
     errors: list[Exception] = []
-    worker = LatestWorker("test-latest-error", on_error=errors.append)
+
+    def report(exc: Exception) -> None:
+        errors.append(exc)
+        if callback_fails:                              # not even a broken callback ends the thread
+            raise RuntimeError("callback broke")
+
+    worker = LatestWorker("test-latest-error", on_error=report)
     ran = threading.Event()
     try:
         worker.submit(_boom)
@@ -75,21 +82,6 @@ def test_a_failing_job_is_reported_and_the_worker_carries_on():
     finally:
         worker.close()
     assert [type(e) for e in errors] == [ValueError] and str(errors[0]) == "boom"
-
-
-def test_a_failing_error_callback_does_not_end_the_worker():
-    def broken(exc: Exception) -> None:
-        raise RuntimeError("callback broke")
-
-    worker = LatestWorker("test-latest-callback", on_error=broken)
-    ran = threading.Event()
-    try:
-        worker.submit(_boom)
-        assert worker.wait_idle(WAIT_S)
-        worker.submit(ran.set)
-        assert ran.wait(WAIT_S)
-    finally:
-        worker.close()
 
 
 def test_the_thread_has_its_name_and_the_nice_it_was_given():
