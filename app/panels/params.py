@@ -22,29 +22,28 @@ from typing import Any
 
 import viser
 
-from core.config import Config, ParamSpec, iter_params
+from core.config import Config, ParamSpec, flatten, iter_params
 from core.errors import ConfigError
+
+from ..latest import LatestWorker, failure_text
 
 log = logging.getLogger(__name__)
 
 MAX_SLIDER_STEPS = 1000
-SUBSECTION_PREFIX = {"geometry.kernel": "G", "visual.n_kernel": "N", "visual.d_kernel": "D", "geometry.fit": "fit",
-                     "geometry.surface_grid": "surface grid", "geometry.threshold_grid": "V_th grid",
-                     "geometry.lnp_grid": "LNP grid", "visual.grid": "N-SGP grid"}
 UNIT_SUFFIXES = {"_m": "m", "_rad": "rad", "_s": "s", "_hz": "Hz", "_deg": "deg", "_px": "px", "_mps": "m/s",
                  "_radps": "rad/s", "_mps2": "m/s^2", "_radps2": "rad/s^2"}
 
 
 def label_for(spec: ParamSpec) -> str:
-    """The control label: the leaf name without its unit suffix, the unit in brackets, a sub-section prefix."""
-    parent, leaf = spec.path.rsplit(".", 1)
+    """The control label: the sub-section's short name, the leaf name without its unit suffix, the unit in
+    brackets."""
+    leaf = spec.path.rsplit(".", 1)[-1]
     for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
         if leaf.endswith(suffix):
             leaf = leaf[: -len(suffix)]
             break
-    prefix = SUBSECTION_PREFIX.get(parent, "")
     unit = f" ({spec.unit})" if spec.unit else ""
-    return f"{prefix} {leaf}{unit}".strip()
+    return f"{spec.short} {leaf}{unit}".strip()
 
 
 def hint_for(spec: ParamSpec) -> str:
@@ -153,47 +152,32 @@ class Applier:
         self._apply, self._on_error, self._on_applied = apply, on_error, on_applied
         self._pending: dict[str, Any] = {}
         self._stamp: float | None = None      # arrival (perf_counter s) of the oldest queued change
-        self._cond = threading.Condition()
-        self._busy = False
-        self._stop = False
-        self._thread = threading.Thread(target=self._run, name="vgnav-gui-applier", daemon=True)
-        self._thread.start()
+        self._lock = threading.Lock()
+        self._worker = LatestWorker("vgnav-gui-applier", on_error=lambda exc: on_error(failure_text(exc), []))
 
     def submit(self, changes: dict[str, Any], stamp: float | None = None) -> None:
         """Queue changes (dotted path -> value) that arrived at `stamp` (perf_counter s); a later value for the
         same path replaces a queued one."""
         stamp = time.perf_counter() if stamp is None else stamp
-        with self._cond:
+        with self._lock:
             self._pending.update(changes)
             self._stamp = stamp if self._stamp is None else min(self._stamp, stamp)
-            self._cond.notify_all()
+            self._worker.submit(self._apply_pending)
 
     def idle(self, timeout: float = 10.0) -> bool:
         """Wait until everything submitted has been applied; False on timeout."""
-        with self._cond:
-            return self._cond.wait_for(lambda: not self._pending and not self._busy, timeout)
+        return self._worker.wait_idle(timeout)
 
     def close(self) -> None:
         """Stop the thread."""
-        with self._cond:
-            self._stop = True
-            self._cond.notify_all()
-        self._thread.join(timeout=5)
+        self._worker.close()
 
-    def _run(self) -> None:
-        while True:
-            with self._cond:
-                self._cond.wait_for(lambda: self._pending or self._stop)
-                if self._stop:
-                    return
-                changes, self._pending, self._busy = self._pending, {}, True
-                stamp, self._stamp = self._stamp, None
-            try:
-                self._apply_all(changes, stamp)
-            finally:
-                with self._cond:
-                    self._busy = False
-                    self._cond.notify_all()
+    def _apply_pending(self) -> None:
+        with self._lock:
+            changes, self._pending = self._pending, {}
+            stamp, self._stamp = self._stamp, None
+        if changes:
+            self._apply_all(changes, stamp)
 
     def _apply_all(self, changes: dict[str, Any], stamp: float | None) -> None:
         try:
@@ -287,13 +271,3 @@ class ParamControls:
         """Stop the applier thread."""
         self.applier.close()
 
-
-def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """{dotted path: leaf value} of a nested dict (a config's model_dump())."""
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            out.update(flatten(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
