@@ -25,7 +25,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-from core.sgp import SGPR, RQKernel
+from core.sgp import SGPR, RQKernel, bound
 
 RHO_G = 8.0
 SENSOR_HEIGHT = 0.322
@@ -88,8 +88,9 @@ def median_ms(fn: Callable[[], object], repeats: int, warmup: int = 3) -> float:
 
 def parts(gp: SGPR, x: torch.Tensor, y: torch.Tensor, xs: torch.Tensor, repeats: int) -> dict[str, float]:
     """Median ms of each part of fit + predict, timed separately on the fitted model's internals."""
-    cross, factors = gp._cross, gp._factors
-    assert cross is not None and factors is not None and gp._stats is not None and gp._p is not None
+    post = gp._fitted()
+    cross, factors, stats = post.cross, post.factors, post.stats
+    p = bound.variance_matrix(factors) if post.p is None else post.p
     u, order = cross._sorted(x)
     us, _ = cross._sorted(xs)
     y_sorted = y[order].double()
@@ -99,12 +100,12 @@ def parts(gp: SGPR, x: torch.Tensor, y: torch.Tensor, xs: torch.Tensor, repeats:
     out = {"kernel blocks Kuf (fit)": median_ms(lambda: list(cross._blocks(u, torch.float64)), repeats),
            "Kuf Kfu, Kuf y products": median_ms(lambda: cross.products(fit_blocks, y_sorted), repeats),
            f"Kuu, factors, P ({gp.factorization})": median_ms(
-               lambda: gp._factorize(cross, gp._stats, factors.noise), repeats),
+               lambda: gp._factorize(cross, stats, factors.noise), repeats),
            "kernel blocks Ksu (predict)": median_ms(lambda: list(cross._blocks(us, torch.float64)), repeats),
            "predict mean sums": median_ms(
                lambda: cross.predictive_sums(predict_blocks, len(xs), factors.w, None), repeats),
            "predict mean + variance sums": median_ms(
-               lambda: cross.predictive_sums(predict_blocks, len(xs), factors.w, gp._p), repeats),
+               lambda: cross.predictive_sums(predict_blocks, len(xs), factors.w, p), repeats),
            "predict_mean() whole": median_ms(lambda: gp.predict_mean(xs), repeats),
            "predict() whole": median_ms(lambda: gp.predict(xs), repeats)}
     return out

@@ -56,6 +56,26 @@ def test_kmeans_is_deterministic_per_seed_and_grid_covers_the_box():
     assert len(azimuths) * len(elevations) == len(g) and len(azimuths) > len(elevations)
 
 
+
+def test_set_state_conditions_again_as_a_fresh_fit():
+    """set_state (the optimiser's way in) keeps the data and gives what a fresh fit with that state gives."""
+    x, y = _scan()
+    z = x[::15] + 0.003
+    other = RQKernel(lengthscales=(0.2, 0.05), variance=1.3, alpha=2.5)
+    moved = _gp().fit(x, y).set_state(kernel=other, white_variance=0.01, noise_variance=0.5, inducing_points=z)
+    fresh = SGPR(other, noise_variance=0.5, white_variance=0.01, num_inducing=100).fit(x, y, inducing_points=z)
+    assert moved.hyperparameters == fresh.hyperparameters
+    np.testing.assert_array_equal(moved.inducing_points, fresh.inducing_points)
+    np.testing.assert_array_equal(moved.predict(x[:40])[1], fresh.predict(x[:40])[1])
+    assert moved.elbo() == fresh.elbo()
+    data = moved.data
+    assert data.x.shape == (len(x), 2) and data.y.shape == (len(x),) and data.z.shape == (len(z), 2)
+    with pytest.raises(EngineError, match="fit"):
+        _gp().set_state(noise_variance=0.5)
+    with pytest.raises(ValueError, match="noise_variance > 0"):
+        moved.set_state(noise_variance=0.0)
+    assert moved.noise_variance == 0.5   # a refused state changes nothing
+
 def test_explicit_inducing_points_and_outputs():
     x, y = _scan()
     z = x[::20]
@@ -123,7 +143,7 @@ def test_tiny_float32_kernel_values_are_flushed():
     x, y = _scan()
     kernel = RQKernel(lengthscales=(0.09, 0.002), variance=0.7, alpha=10.0)   # elevation pairs decay fast
     gp = SGPR(kernel, white_variance=0.005, num_inducing=100).fit(x, y)
-    cross = gp._cross
+    cross = gp._posterior.cross
     u, _ = cross._sorted(torch.as_tensor(x, dtype=torch.float32))
     plan = cross._plan(u)
     assert any(flush for _, _, flush in plan.blocks)

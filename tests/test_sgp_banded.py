@@ -77,7 +77,7 @@ def test_band_is_a_fraction_of_m():
     """On the reference scan the factors' bands are well under M (the reason for the banded path)."""
     x, y, _ = _scan()
     gp = SGPR(REFERENCE, white_variance=0.005, num_inducing=400).fit(x, y)
-    lower = gp._factors.L_sigma.numpy()
+    lower = gp._posterior.factors.L_sigma.numpy()
     band = banded.half_bandwidth(lower @ lower.T, 0.0)
     assert gp.factorization == "banded"
     assert band < 0.4 * gp.num_inducing_used

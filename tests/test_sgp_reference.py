@@ -92,7 +92,7 @@ def test_truncated_blocks_match_dense(alpha, tol):
     dense = SGPR(kernel, white_variance=0.005, num_inducing=100, dtype=F64, truncation=0.0).fit(x, y)
     local = SGPR(kernel, white_variance=0.005, num_inducing=100, dtype=F64, truncation=tol).fit(x, y)
     scaled_span = 6.0 / (0.09 * math.sqrt(2 * alpha))
-    assert local._cross.reach < scaled_span / 2                      # the local plan really drops pairs
+    assert local._posterior.cross.reach < scaled_span / 2                      # the local plan really drops pairs
     (m0, v0), (m1, v1) = dense.predict(xs), local.predict(xs)
     np.testing.assert_allclose(m1, m0, rtol=0, atol=20 * tol * np.abs(m0).max())
     np.testing.assert_allclose(v1, v0, rtol=20 * tol)

@@ -20,7 +20,8 @@ posterior mean by 1e-3..1e-2 at noise 0.01 in tests. With float64 sums a float32
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import torch
@@ -43,6 +44,25 @@ SUM_DTYPE = torch.float64
 
 TRUNCATION = {torch.float32: 1e-6, torch.float64: 1e-12}
 """Default `truncation` per dtype: kernel values below this fraction of s2 are taken as zero in Kuf and Kus."""
+
+
+class TrainingData(NamedTuple):
+    """What a fit conditions on: inputs x [N, D], targets y [N] and inducing inputs z [M, D] (model dtype)."""
+
+    x: Tensor
+    y: Tensor
+    z: Tensor
+
+
+@dataclass
+class _Posterior:
+    """What a fit caches for the reports and every predict."""
+
+    cross: CrossCovariance      # kernel blocks against the sorted inducing points
+    stats: bound.DataStats
+    factors: bound.Factors
+    banded: bool                # whether the factors came from the banded path (`banded.py`)
+    p: Tensor | None            # [M, M] P = Kuu^-1 - Sigma (sorted order); None until a variance is asked
 
 
 def _dtype(value: torch.dtype | str) -> torch.dtype:
@@ -75,11 +95,10 @@ class SGPR:
         """
         if inducing not in INDUCING_METHODS:
             raise ValueError(f"inducing must be one of {', '.join(INDUCING_METHODS)}, not {inducing!r}")
-        if not noise_variance > 0 or not white_variance >= 0 or not jitter >= 0 or num_inducing < 1:
-            raise ValueError("need noise_variance > 0, white_variance >= 0, jitter >= 0 and num_inducing >= 1")
+        if not jitter >= 0 or num_inducing < 1:
+            raise ValueError("need jitter >= 0 and num_inducing >= 1")
         self.kernel = kernel
-        self.noise_variance = float(noise_variance)
-        self.white_variance = float(white_variance)
+        self.noise_variance, self.white_variance = _variances(noise_variance, white_variance)
         self.num_inducing = int(num_inducing)
         self.inducing = inducing
         self.jitter = float(jitter)
@@ -87,14 +106,8 @@ class SGPR:
         self.dtype = _dtype(dtype)
         self.seed = int(seed)
         self.truncation = TRUNCATION[self.dtype] if truncation is None else float(truncation)
-        self._x: Tensor | None = None   # [N, D] training inputs
-        self._y: Tensor | None = None   # [N] training targets
-        self._z: Tensor | None = None   # [M, D] inducing inputs, in the order chosen
-        self._cross: CrossCovariance | None = None
-        self._stats: bound.DataStats | None = None
-        self._factors: bound.Factors | None = None
-        self._p: Tensor | None = None   # [M, M] P = Kuu^-1 - Sigma, sorted inducing order
-        self._banded = False            # whether the factors came from the banded path (`banded.py`)
+        self._data: TrainingData | None = None  # set by fit
+        self._posterior: _Posterior | None = None  # set with the data
 
     @classmethod
     def from_params(cls, kernel: KernelParams, *, num_inducing: int, inducing: str = "stride",
@@ -119,36 +132,53 @@ class SGPR:
                                 seed=self.seed)
         else:
             z = self._inputs(inducing_points, "inducing_points")
-        self._x, self._y, self._z = x, y, z
-        self._condition()
+        self._condition(TrainingData(x, y, z))
         return self
 
-    def _condition(self) -> None:
-        """Compute the data statistics, the bound's factors and the cached posterior for the current state."""
-        assert self._x is not None and self._y is not None and self._z is not None
-        cross = CrossCovariance(self.kernel, self._z, tol=self.truncation, acc_dtype=SUM_DTYPE)
-        kuf_kfu, kuf_y = cross.stats(self._x, self._y)
+    def set_state(self, *, kernel: RQKernel | None = None, white_variance: float | None = None,
+                  noise_variance: float | None = None, inducing_points: Any = None) -> SGPR:
+        """Replace the kernel, the white and noise variances and / or the inducing inputs [M, D] (None: keep) and
+        condition again on the data of the last fit; self."""
+        data = self.data
+        noise, white = _variances(self.noise_variance if noise_variance is None else noise_variance,
+                                  self.white_variance if white_variance is None else white_variance)
+        z = data.z if inducing_points is None else self._inputs(inducing_points, "inducing_points")
+        self.kernel = self.kernel if kernel is None else kernel
+        self.noise_variance, self.white_variance = noise, white
+        self._condition(data._replace(z=z))
+        return self
+
+    @property
+    def data(self) -> TrainingData:
+        """The inputs [N, D], targets [N] and inducing inputs [M, D] of the last fit, as tensors."""
+        if self._data is None:
+            raise EngineError("SGPR: fit() has not been called")
+        return self._data
+
+    def _condition(self, data: TrainingData) -> None:
+        """Compute the data statistics, the bound's factors and the cached posterior for `data`, and keep both."""
+        x, y, z = data
+        cross = CrossCovariance(self.kernel, z, tol=self.truncation, acc_dtype=SUM_DTYPE)
+        kuf_kfu, kuf_y = cross.stats(x, y)
         stats = bound.DataStats(
-            n=len(self._x), yy=(self._y.to(SUM_DTYPE) ** 2).sum(),
-            trace_kff=torch.tensor(len(self._x) * (self.kernel.variance + self.white_variance),
+            n=len(x), yy=(y.to(SUM_DTYPE) ** 2).sum(),
+            trace_kff=torch.tensor(len(x) * (self.kernel.variance + self.white_variance),
                                    dtype=SUM_DTYPE, device=self.device),
             kuf_y=kuf_y, kuf_kfu=kuf_kfu)
         noise = torch.tensor(self.noise_variance, dtype=SUM_DTYPE, device=self.device)
-        factors, self._p, self._banded = self._factorize(cross, stats, noise)
-        self._cross, self._stats, self._factors = cross, stats, factors
+        self._data, self._posterior = data, self._factorize(cross, stats, noise)
 
-    def _factorize(self, cross: CrossCovariance, stats: bound.DataStats,
-                   noise: Tensor) -> tuple[bound.Factors, Tensor, bool]:
-        """The bound's factors, P [M, M] and whether they are banded: on the band where it is narrow (CPU only,
-        `banded.py`), else dense (`bound.py`, the reference)."""
+    def _factorize(self, cross: CrossCovariance, stats: bound.DataStats, noise: Tensor) -> _Posterior:
+        """The posterior cache: on the band where it is narrow (CPU only, `banded.py`, with P), else dense
+        (`bound.py`, the reference; P formed by the first predict that reads it)."""
         kuu = self._with_white(cross.kuu())  # [M, M]
         floor = self.white_variance + self.jitter * self.kernel.variance  # Kuu's diagonal term
         if self.device.type == "cpu" and floor > 0:
             on_band = banded.factorize(kuu, stats, noise, band=cross.index_band(2.0 * cross.reach), floor=floor)
             if on_band is not None:
-                return *on_band, True
-        factors = bound.factorize(kuu, stats, noise)
-        return factors, bound.variance_matrix(factors), False
+                factors, p = on_band
+                return _Posterior(cross, stats, factors, banded=True, p=p)
+        return _Posterior(cross, stats, bound.factorize(kuu, stats, noise), banded=False, p=None)
 
     def _with_white(self, kzz: Tensor) -> Tensor:
         """Kuu [M, M] = k(Z, Z) + (white + jitter s2) I, in place on k(Z, Z) [M, M]."""
@@ -159,52 +189,49 @@ class SGPR:
     def predict(self, xs: Any, *, as_numpy: bool = True) -> tuple[Any, Any]:
         """Posterior mean [S] and variance [S] of the latent f (variance includes the white term) at xs [S, D]."""
         self._set_flush()
-        cross = self._fitted()
+        post = self._fitted()
+        if post.p is None:
+            post.p = bound.variance_matrix(post.factors)  # [M, M]
         kss = self.kernel.variance + self.white_variance
-        assert self._factors is not None
-        mean, var = cross.predict(self._inputs(xs, "Xs", allow_empty=True), self._factors.w, self._p, kss)
+        mean, var = post.cross.predict(self._inputs(xs, "Xs", allow_empty=True), post.factors.w, post.p, kss)
         mean, var = mean.to(self.dtype), var.to(self.dtype).clamp_min_(0.0)
         return (mean.cpu().numpy(), var.cpu().numpy()) if as_numpy else (mean, var)
 
     def predict_mean(self, xs: Any, *, as_numpy: bool = True) -> Any:
         """Posterior mean [S] of f at xs [S, D] only (no variance work)."""
         self._set_flush()
-        cross = self._fitted()
-        assert self._factors is not None
-        mean = cross.predict(self._inputs(xs, "Xs", allow_empty=True), self._factors.w, None, 0.0)[0].to(self.dtype)
+        post = self._fitted()
+        mean = post.cross.predict(self._inputs(xs, "Xs", allow_empty=True), post.factors.w, None, 0.0)[0]
+        mean = mean.to(self.dtype)
         return mean.cpu().numpy() if as_numpy else mean
 
     # ------------------------------------------------------------ reporting
     def elbo(self) -> float:
         """The collapsed evidence lower bound (nats) at the current hyperparameters and inducing points."""
-        self._fitted()
-        assert self._stats is not None and self._factors is not None
-        return float(bound.elbo(self._stats, self._factors))
+        post = self._fitted()
+        return float(bound.elbo(post.stats, post.factors))
 
     def elbo_terms(self) -> dict[str, float]:
         """The bound's terms (nats): const, logdet, quad and trace; they sum to `elbo()`."""
-        self._fitted()
-        s, f = self._stats, self._factors
-        assert s is not None and f is not None
+        post = self._fitted()
+        s, f = post.stats, post.factors
         return {"const": bound.const_term(s), "logdet": float(bound.logdet_term(s, f)),
                 "quad": float(bound.quad_term(s, f)), "trace": float(bound.trace_term(s, f))}
 
     @property
     def inducing_points(self) -> np.ndarray:
         """The inducing inputs Z [M, D] in use (numpy, in the order chosen or given)."""
-        if self._z is None:
-            raise EngineError("SGPR: fit() has not been called")
-        return self._z.cpu().numpy()
+        return self.data.z.cpu().numpy()
 
     @property
     def factorization(self) -> str:
         """How the last fit factorised Kuu and Sigma^-1: "banded" (`banded.py`) or "dense" (`bound.py`)."""
-        return "banded" if self._banded else "dense"
+        return "banded" if self._fitted().banded else "dense"
 
     @property
     def num_inducing_used(self) -> int:
         """M actually used: N when N <= num_inducing; the stride rule may give a few more than asked."""
-        return 0 if self._z is None else len(self._z)
+        return 0 if self._data is None else len(self._data.z)
 
     @property
     def hyperparameters(self) -> dict[str, Any]:
@@ -225,10 +252,10 @@ class SGPR:
                              fit_inducing=fit_inducing, fit_noise=fit_noise, callback=callback)
 
     # ------------------------------------------------------------ internals
-    def _fitted(self) -> CrossCovariance:
-        if self._cross is None:
+    def _fitted(self) -> _Posterior:
+        if self._posterior is None:
             raise EngineError("SGPR: fit() has not been called")
-        return self._cross
+        return self._posterior
 
     def _set_flush(self) -> None:
         if self.dtype == torch.float32 and self.device.type == "cpu":
@@ -253,3 +280,10 @@ class SGPR:
         if len(tensor) == 0 and not allow_empty:
             raise EngineError(f"SGPR: {name} is empty (no data points to fit)")
         return tensor.contiguous()
+
+
+def _variances(noise_variance: float, white_variance: float) -> tuple[float, float]:
+    """(noise, white) as floats, checked: noise > 0, white >= 0."""
+    if not noise_variance > 0 or not white_variance >= 0:
+        raise ValueError(f"need noise_variance > 0 and white_variance >= 0, not {noise_variance}, {white_variance}")
+    return float(noise_variance), float(white_variance)

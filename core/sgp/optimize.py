@@ -55,9 +55,9 @@ class _Objective:
     """ELBO(theta) for one data set, differentiable, in float64."""
 
     def __init__(self, gp: SGPR, *, fit_inducing: bool, fit_noise: bool) -> None:
-        assert gp._x is not None and gp._y is not None and gp._z is not None
         dt = torch.float64
-        self.x, self.y = gp._x.to(dt), gp._y.to(dt)
+        x, y, z = gp.data
+        self.x, self.y = x.to(dt), y.to(dt)
         self.jitter = gp.jitter
         kernel = gp.kernel
         self.fit_white = gp.white_variance > 0
@@ -70,7 +70,7 @@ class _Objective:
             logs.append(gp.noise_variance)
         self.theta = torch.tensor([math.log(v) for v in logs], dtype=dt, device=self.x.device,
                                   requires_grad=True)
-        self.z = gp._z.to(dt).clone().requires_grad_(fit_inducing)
+        self.z = z.to(dt).clone().requires_grad_(fit_inducing)
         self.d = kernel.input_dim
         self.tol = gp.truncation
 
@@ -199,8 +199,6 @@ def maximize_elbo(gp: SGPR, *, iterations: int, optimizer: str, learning_rate: f
 
 
 def _apply(gp: SGPR, state: _State) -> None:
-    """Put a search state into the model and refresh its posterior cache."""
-    gp.kernel = replace(state.kernel)
-    gp.white_variance, gp.noise_variance = state.white, state.noise
-    gp._z = state.z.to(device=gp.device, dtype=gp.dtype)
-    gp._condition()
+    """Put a search state into the model (which refreshes its posterior cache)."""
+    gp.set_state(kernel=replace(state.kernel), white_variance=state.white, noise_variance=state.noise,
+                 inducing_points=state.z)
