@@ -34,10 +34,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+import scipy.linalg
 import torch
 from torch import Tensor
 
 from ..errors import EngineError
+from .host import one_blas_thread
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,15 @@ class Factors:
     noise: Tensor       # []      s_n
 
 
+def _on_host(matrix: Tensor) -> bool:
+    """Whether LAPACK through scipy can take this matrix: float64 on the CPU, outside autograd. Its potri ran
+    1.7-1.9x faster than torch's cholesky_inverse (MKL) at M = 311..412 on the 2-core AMD machine measured (issue
+    13). (Its potrf too, 1.5-2.9x, but at cond ~ 1e12 its rounding moved the log-det by 3e-3 from MKL's, which
+    is the dense reference that the banded path is tested against.)"""
+    return matrix.device.type == "cpu" and matrix.dtype == torch.float64 and not (
+        matrix.requires_grad and torch.is_grad_enabled())
+
+
 def _cholesky(matrix: Tensor, what: str) -> Tensor:
     factor, info = torch.linalg.cholesky_ex(matrix)
     if int(info) != 0:
@@ -75,7 +87,20 @@ def factorize(kuu: Tensor, stats: DataStats, noise: Tensor) -> Factors:
     L = _cholesky(kuu, "Kuu")  # [M, M]
     L_sigma = _cholesky(kuu + stats.kuf_kfu / noise, "Kuu + Kuf Kfu / noise")  # [M, M]
     w = torch.cholesky_solve(stats.kuf_y[:, None], L_sigma)[:, 0] / noise  # [M]
-    return Factors(L=L, L_sigma=L_sigma, kuu_inv=torch.cholesky_inverse(L), w=w, noise=noise)
+    return Factors(L=L, L_sigma=L_sigma, kuu_inv=_cholesky_inverse(L), w=w, noise=noise)
+
+
+def _cholesky_inverse(factor: Tensor) -> Tensor:
+    """(L L^T)^-1 [M, M] from the lower factor L [M, M]."""
+    if not _on_host(factor):
+        return torch.cholesky_inverse(factor)
+    with one_blas_thread():
+        inverse, info = scipy.linalg.lapack.dpotri(factor.detach().numpy(), lower=1)  # lower triangle
+    if info != 0:
+        raise EngineError(f"a Cholesky factor is singular at column {info} (inverse)")
+    full = np.tril(inverse)
+    full += np.tril(inverse, -1).T
+    return torch.from_numpy(full)
 
 
 def const_term(stats: DataStats) -> float:
@@ -107,4 +132,4 @@ def elbo(stats: DataStats, f: Factors) -> Tensor:
 
 def variance_matrix(f: Factors) -> Tensor:
     """P = Kuu^-1 - Sigma [M, M], so that var(s) = k(s, s) + white - k_s^T P k_s."""
-    return f.kuu_inv - torch.cholesky_inverse(f.L_sigma)
+    return f.kuu_inv - _cholesky_inverse(f.L_sigma)
