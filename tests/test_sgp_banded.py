@@ -77,10 +77,12 @@ def test_band_is_a_fraction_of_m():
     """On the reference scan the factors' bands are well under M (the reason for the banded path)."""
     x, y, _ = _scan()
     gp = SGPR(REFERENCE, white_variance=0.005, num_inducing=400).fit(x, y)
-    lower = gp._posterior.factors.L_sigma.numpy()
-    band = banded.half_bandwidth(lower @ lower.T, 0.0)
+    post = gp._posterior
+    kuu = gp._with_white(post.cross.kuu()).numpy()
+    budget = banded.BAND_TOL * (gp.white_variance + gp.jitter * REFERENCE.variance)
     assert gp.factorization == "banded"
-    assert band < 0.4 * gp.num_inducing_used
+    for matrix in (kuu, kuu + post.stats.kuf_kfu.numpy() / gp.noise_variance):
+        assert banded.half_bandwidth(matrix, budget) < 0.4 * gp.num_inducing_used
 
 
 @pytest.mark.parametrize(("kernel", "white"), [

@@ -89,13 +89,12 @@ def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int,
         return None
     l_uu, l_ss = _cholesky(a_uu, b_uu, "Kuu"), _cholesky(a_ss, b_ss, "Kuu + Kuf Kfu / noise")
     w = scipy.linalg.cho_solve_banded((l_ss, True), stats.kuf_y.numpy(), check_finite=False) / float(noise)  # [M]
-    dense_uu, dense_ss = _dense_lower(l_uu), _dense_lower(l_ss)  # [M, M]
-    kuu_inv = _selected_inverse(dense_uu, b_uu, band)  # [M, M] on the band
-    p = _selected_inverse(dense_ss, b_ss, band)  # [M, M] Sigma on the band ...
+    kuu_inv = _selected_inverse(l_uu, band)  # [M, M] on the band
+    p = _selected_inverse(l_ss, band)  # [M, M] Sigma on the band ...
     np.subtract(kuu_inv, p, out=p)  # ... P = Kuu^-1 - Sigma
     as_tensor = torch.from_numpy
-    factors = Factors(L=as_tensor(dense_uu), L_sigma=as_tensor(dense_ss), kuu_inv=as_tensor(kuu_inv),
-                      w=as_tensor(w), noise=noise)
+    factors = Factors(L_diag=as_tensor(l_uu[0].copy()), L_sigma_diag=as_tensor(l_ss[0].copy()),
+                      kuu_inv=as_tensor(kuu_inv), w=as_tensor(w), noise=noise)
     return factors, as_tensor(p)
 
 
@@ -113,17 +112,13 @@ def _lower_band(matrix: np.ndarray, count: int) -> np.ndarray:
     return band
 
 
-def _dense_lower(factor: np.ndarray) -> np.ndarray:
-    """The lower triangular [M, M] of a banded factor [b + 1, M] (the inverse of `_lower_band`)."""
-    count, m = factor.shape
-    dense = np.zeros((m, m))
-    head = m - count + 1
-    _skewed(dense, count, head)[...] = factor[:, :head]
-    if count > 1:
-        corner = np.zeros((2 * (count - 1), count - 1))
-        _skewed(corner, count, count - 1)[...] = factor[:, head:]
-        dense[head:, head:] = corner[: count - 1]
-    return dense
+def _panel(factor: np.ndarray, j0: int, j1: int, rows: int) -> np.ndarray:
+    """Rows j0 .. j0 + rows of columns j0 .. j1 of a banded lower factor [b + 1, M] (LAPACK storage), dense
+    [rows, j1 - j0] (rows <= j1 - j0 + b and j0 + rows <= M)."""
+    count, width = len(factor), j1 - j0
+    panel = np.zeros((width + count - 1, width))  # every a_{j+k, j} of these columns fits
+    _skewed(panel, count, width)[...] = factor[:, j0:j1]
+    return panel[:rows]
 
 
 def _skewed(matrix: np.ndarray, count: int, columns: int) -> np.ndarray:
@@ -151,22 +146,23 @@ def _cholesky(matrix: np.ndarray, b: int, what: str) -> np.ndarray:
                           "or use fewer / more distinct inducing points") from None
 
 
-def _selected_inverse(lower: np.ndarray, b: int, band: int) -> np.ndarray:
+def _selected_inverse(factor: np.ndarray, band: int) -> np.ndarray:
     """Entries of (L L^T)^-1 [M, M] within `band` of the diagonal (and a few beyond), zero elsewhere.
 
-    lower [M, M] is a Cholesky factor with half-bandwidth b <= band.
+    factor [b + 1, M] is a lower Cholesky factor in LAPACK's band storage, b <= band.
     """
-    m = len(lower)
+    b, m = len(factor) - 1, factor.shape[1]
     z = np.zeros((m, m))
     for j0 in range((m - 1) // BLOCK * BLOCK, -1, -BLOCK):
         j1 = min(j0 + BLOCK, m)
         k1, r1 = min(m, j1 + b), min(m, j1 + band)
-        l_jj_inv, info = scipy.linalg.lapack.dtrtri(lower[j0:j1, j0:j1], lower=1)  # [J, J]
+        lower = _panel(factor, j0, j1, k1 - j0)  # [J + K, J] columns J of L from row j0
+        l_jj_inv, info = scipy.linalg.lapack.dtrtri(lower[: j1 - j0], lower=1)  # [J, J]
         if info != 0:
             raise EngineError(f"a Cholesky factor is singular at column {j0 + info} (selected inversion)")
         z_jj = l_jj_inv.T @ l_jj_inv  # [J, J]
         if k1 > j1:
-            g = lower[j1:k1, j0:j1] @ l_jj_inv  # [K, J]
+            g = lower[j1 - j0:] @ l_jj_inv  # [K, J]
             z_rj = -(z[j1:r1, j1:k1] @ g)  # [R, J]
             z[j1:r1, j0:j1] = z_rj
             z[j0:j1, j1:r1] = z_rj.T

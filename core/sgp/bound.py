@@ -56,13 +56,15 @@ class DataStats:
 
 @dataclass(frozen=True)
 class Factors:
-    """The shared factors of one bound evaluation: chol(Kuu), chol(Sigma^-1), Kuu^-1, w and s_n."""
+    """The shared factors of one bound evaluation: the diagonals of chol(Kuu) and chol(Sigma^-1), Kuu^-1, w and
+    s_n; and chol(Sigma^-1) itself where it was formed dense (for P)."""
 
-    L: Tensor           # [M, M]  chol(Kuu)
-    L_sigma: Tensor     # [M, M]  chol(Kuu + C / s_n)
-    kuu_inv: Tensor     # [M, M]  Kuu^-1
-    w: Tensor           # [M]     Sigma b / s_n
-    noise: Tensor       # []      s_n
+    L_diag: Tensor                  # [M]     diag chol(Kuu)
+    L_sigma_diag: Tensor            # [M]     diag chol(Kuu + C / s_n)
+    kuu_inv: Tensor                 # [M, M]  Kuu^-1
+    w: Tensor                       # [M]     Sigma b / s_n
+    noise: Tensor                   # []      s_n
+    L_sigma: Tensor | None = None   # [M, M]  chol(Kuu + C / s_n), dense path only
 
 
 def _on_host(matrix: Tensor) -> bool:
@@ -87,7 +89,8 @@ def factorize(kuu: Tensor, stats: DataStats, noise: Tensor) -> Factors:
     L = _cholesky(kuu, "Kuu")  # [M, M]
     L_sigma = _cholesky(kuu + stats.kuf_kfu / noise, "Kuu + Kuf Kfu / noise")  # [M, M]
     w = torch.cholesky_solve(stats.kuf_y[:, None], L_sigma)[:, 0] / noise  # [M]
-    return Factors(L=L, L_sigma=L_sigma, kuu_inv=_cholesky_inverse(L), w=w, noise=noise)
+    return Factors(L_diag=L.diagonal(), L_sigma_diag=L_sigma.diagonal(), kuu_inv=_cholesky_inverse(L), w=w,
+                   noise=noise, L_sigma=L_sigma)
 
 
 def _cholesky_inverse(factor: Tensor) -> Tensor:
@@ -110,7 +113,7 @@ def const_term(stats: DataStats) -> float:
 
 def logdet_term(stats: DataStats, f: Factors) -> Tensor:
     """-1/2 log|Qff + s_n I| = -(sum log diag L_s - sum log diag L) - N/2 log s_n."""
-    half_logdet_b = f.L_sigma.diagonal().log().sum() - f.L.diagonal().log().sum()  # = 1/2 log|B|
+    half_logdet_b = f.L_sigma_diag.log().sum() - f.L_diag.log().sum()  # = 1/2 log|B|
     return -half_logdet_b - 0.5 * stats.n * torch.log(f.noise)
 
 
@@ -131,5 +134,7 @@ def elbo(stats: DataStats, f: Factors) -> Tensor:
 
 
 def variance_matrix(f: Factors) -> Tensor:
-    """P = Kuu^-1 - Sigma [M, M], so that var(s) = k(s, s) + white - k_s^T P k_s."""
+    """P = Kuu^-1 - Sigma [M, M], so that var(s) = k(s, s) + white - k_s^T P k_s (from dense factors)."""
+    if f.L_sigma is None:
+        raise EngineError("P needs the dense factor of Sigma^-1; the banded path forms P itself")
     return f.kuu_inv - _cholesky_inverse(f.L_sigma)
