@@ -200,22 +200,19 @@ class Session:
 
     def undo(self) -> bool:
         """Go back one config change; False when there is nothing to undo."""
-        with self._lock:
-            if not self._undo:
-                return False
-            self._redo.append(self._config)
-            self._config = self._undo.pop()
-            generation = self._bump()
-        self._save(generation)
-        return True
+        return self._step_history(self._undo, self._redo)
 
     def redo(self) -> bool:
         """Re-apply an undone change; False when there is nothing to redo."""
+        return self._step_history(self._redo, self._undo)
+
+    def _step_history(self, source: list[Config], other: list[Config]) -> bool:
+        """Take the config from the top of `source`, keeping the current one on `other`; False when empty."""
         with self._lock:
-            if not self._redo:
+            if not source:
                 return False
-            self._undo.append(self._config)
-            self._config = self._redo.pop()
+            other.append(self._config)
+            self._config = source.pop()
             generation = self._bump()
         self._save(generation)
         return True

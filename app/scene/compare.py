@@ -12,7 +12,7 @@ from core.transforms import apply
 
 from .colors import LIDAR_RGB, SELECTED_RGB
 from .geometry_layers import cost_scale
-from .layer import PointsNode
+from .layer import PointsNode, Shown
 from .markers import Markers
 from .robot_layers import command_arc
 from .visual_layers import STATUS_SHAPES
@@ -74,21 +74,12 @@ class CompareCopy:
         self.label.text = f"{self.mode}-Nav{asked}: {where}, v {cmd.v:.2f} m/s, w {cmd.w:+.2f} rad/s"
 
 
-class CompareView:
+class CompareView(Shown):
     """Three copies (G, V, VG) under /compare, hidden until shown."""
 
     def __init__(self, scene: viser.SceneApi) -> None:
         self.node = scene.add_frame("/compare", show_axes=False, visible=False)
         self.copies = {mode: CompareCopy(scene, mode) for mode in MODES}
-
-    @property
-    def visible(self) -> bool:
-        """Whether the copies are shown."""
-        return self.node.visible
-
-    @visible.setter
-    def visible(self, value: bool) -> None:
-        self.node.visible = bool(value)
 
     def draw(self, results: dict[str, FrameResult]) -> None:
         """Draw each mode's result in its copy: V-Nav to the left, G-Nav in the middle, VG-Nav to the right."""

@@ -49,7 +49,22 @@ class View:
         return (self.projection, self.point_size, self.surface_style, tuple(sorted(self.radii.items())))
 
 
-class Layer:
+class Shown:
+    """Something drawn under one parent frame node, shown or hidden by one assignment on that node."""
+
+    node: viser.FrameHandle
+
+    @property
+    def visible(self) -> bool:
+        """Whether it is shown."""
+        return self.node.visible
+
+    @visible.setter
+    def visible(self, value: bool) -> None:
+        self.node.visible = bool(value)
+
+
+class Layer(Shown):
     """One thing drawn in the scene under its own parent node `path`, with a legend and availability."""
 
     key: str = ""
@@ -62,15 +77,6 @@ class Layer:
         self.node = scene.add_frame(self.path, show_axes=False, visible=self.default_visible)
         self._drawn: tuple | None = None
         self.sent = 0          # how many times this layer sent data (for tests and the timing readout)
-
-    @property
-    def visible(self) -> bool:
-        """Whether the layer is shown (one assignment on the parent node)."""
-        return self.node.visible
-
-    @visible.setter
-    def visible(self, value: bool) -> None:
-        self.node.visible = bool(value)
 
     def unavailable(self, result: FrameResult) -> str | None:
         """Why this layer has nothing to draw for `result` (e.g. no camera), or None when it can be drawn."""

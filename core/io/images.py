@@ -9,6 +9,7 @@ multi-byte data may be big-endian.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import cv2
@@ -69,12 +70,17 @@ def image_array(image: ImageLike) -> np.ndarray:
     return pixels.reshape(height, width, channels) if channels > 1 else pixels.reshape(height, width)
 
 
+def _encoding(image: ImageLike, supported: Sequence[str], kind: str) -> str:
+    """The image's encoding; FrameError naming the supported ones when it is not among them."""
+    encoding = str(image.encoding)
+    if encoding not in supported:
+        raise FrameError(f"{kind} image encoding {encoding!r} is not supported (supported: {', '.join(supported)})")
+    return encoding
+
+
 def image_rgb(image: ImageLike) -> np.ndarray:
     """(H, W, 3) uint8 RGB from a colour Image."""
-    encoding = str(image.encoding)
-    if encoding not in COLOR_ENCODINGS:
-        raise FrameError(f"colour image encoding {encoding!r} is not supported "
-                         f"(supported: {', '.join(COLOR_ENCODINGS)})")
+    encoding = _encoding(image, COLOR_ENCODINGS, "colour")
     pixels = image_array(image)
     if pixels.ndim == 2:
         return np.repeat(pixels[..., None], 3, axis=2)
@@ -85,10 +91,7 @@ def image_rgb(image: ImageLike) -> np.ndarray:
 
 def image_depth(image: ImageLike) -> np.ndarray:
     """(H, W) float32 depth in m from a 16UC1/mono16 (mm) or 32FC1 (m) Image; 0 stays 0 (no return)."""
-    encoding = str(image.encoding)
-    if encoding not in DEPTH_ENCODINGS:
-        raise FrameError(f"depth image encoding {encoding!r} is not supported "
-                         f"(supported: {', '.join(DEPTH_ENCODINGS)})")
+    encoding = _encoding(image, DEPTH_ENCODINGS, "depth")
     pixels = image_array(image)
     if encoding == "32FC1":
         return pixels.astype(np.float32)
@@ -97,10 +100,7 @@ def image_depth(image: ImageLike) -> np.ndarray:
 
 def image_labels(image: ImageLike) -> np.ndarray:
     """(H, W) int32 class ids from a mono8/8UC1/mono16/16UC1/32SC1 Image."""
-    encoding = str(image.encoding)
-    if encoding not in LABEL_ENCODINGS:
-        raise FrameError(f"label image encoding {encoding!r} is not supported "
-                         f"(supported: {', '.join(LABEL_ENCODINGS)})")
+    _encoding(image, LABEL_ENCODINGS, "label")
     return image_array(image).astype(np.int32)
 
 
