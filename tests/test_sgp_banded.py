@@ -3,6 +3,10 @@ scan: mean, variance, the ELBO and each of its terms; and the cases that must st
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -125,3 +129,14 @@ def test_half_bandwidth_bounds_what_it_drops():
         assert np.where(np.abs(offset) > b - 4, matrix, 0.0).sum(1).max() > budget  # and not much wider
     assert banded.half_bandwidth(np.where(np.abs(offset) <= 7, matrix, 0.0), 0.0) == 7
     assert banded.half_bandwidth(matrix, 1e-12) == m - 1  # wider than BAND_FRACTION M
+
+
+def test_host_blas_limit_covers_an_openblas_loaded_after_it():
+    """opencv brings its own OpenBLAS; imported after core.sgp.host, it is still held to one thread."""
+    script = ("from core.sgp.host import one_blas_thread\nimport cv2\n"
+              "from threadpoolctl import ThreadpoolController\n"
+              "c = ThreadpoolController().select(internal_api='openblas')\n"
+              "with one_blas_thread():\n    print(len(c.info()), sorted({i['num_threads'] for i in c.info()}))\n")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True,
+                         env={**os.environ, "OPENBLAS_NUM_THREADS": "2"}).stdout.split()
+    assert int(out[0]) >= 3 and out[1:] == ["[1]"]

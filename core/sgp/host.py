@@ -10,6 +10,7 @@ restore the user's setting only when the last of them leaves.
 
 from __future__ import annotations
 
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -27,12 +28,21 @@ class _OneThread:
         self._lock = threading.Lock()
         self._holders = 0
         self._limit: Any = None
-        self._controller = ThreadpoolController().select(internal_api="openblas")
+        self._controller: Any = None
+        self._modules_seen = -1
+
+    def _openblas(self) -> Any:
+        """Every OpenBLAS loaded now; scanned again (7-11 ms) only after a new module was imported (opencv
+        brings a third copy of its own)."""
+        if len(sys.modules) != self._modules_seen:
+            self._modules_seen = len(sys.modules)
+            self._controller = ThreadpoolController().select(internal_api="openblas")
+        return self._controller
 
     def enter(self) -> None:
         with self._lock:
             if self._holders == 0:
-                self._limit = self._controller.limit(limits=1)
+                self._limit = self._openblas().limit(limits=1)
             self._holders += 1
 
     def leave(self) -> None:
