@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from core.config import Config, iter_params
 from core.frame import Frame
+from core.sgp import maximize_elbo
 
 
 @dataclass(frozen=True)
@@ -56,8 +57,9 @@ def fit_g_sgp(frame: Frame, config: Config, *,
         cancelled[0] = not keep_going
         return keep_going
 
-    history = gp.optimize(iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,
-                          fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise, callback=step)
+    history = maximize_elbo(gp, iterations=fit.iterations, optimizer=fit.optimizer,
+                            learning_rate=fit.learning_rate, fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise,
+                            callback=step)
     hyper = gp.hyperparameters
     fitted = {"geometry.kernel.lengthscale_azimuth_rad": hyper["lengthscales"][0],
               "geometry.kernel.lengthscale_elevation_rad": hyper["lengthscales"][1],

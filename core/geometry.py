@@ -19,7 +19,7 @@ from .config import Config, EngineParams, GeometryParams, KernelParams
 from .errors import EngineError, FrameError
 from .grids import GridPrediction
 from .lnp import LNPSet, make_lnps
-from .sgp import SGPR
+from .sgp import SGPR, maximize_elbo
 from .transforms import to_spherical
 
 
@@ -143,6 +143,6 @@ def fit_g_sgp(occupancy: OccupancySurface, config: Config, *, tune: bool | None 
                  inducing=geo.inducing, engine=config.engine)
     if geo.fit_every_frame if tune is None else tune:
         fit = geo.fit
-        gp.optimize(iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,
-                    fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise)
+        maximize_elbo(gp, iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,
+                      fit_inducing=fit.fit_inducing, fit_noise=fit.fit_noise)
     return gp

@@ -31,12 +31,8 @@ ACCESSORS = {"getattr", "setattr", "hasattr", "delattr"}
 
 # Known violations in files other helpers own while issue 15 is being worked on. The lead empties both sets
 # after the merge; the tests fail as soon as an entry is no longer needed.
-ALLOWED_CYCLES: set[frozenset[str]] = {
-    frozenset({"core.sgp.model", "core.sgp.optimize"}),      # owner: the speed helper (SGPR's state for the optimiser)
-}
-ALLOWED_LEAKS: set[tuple[str, str]] = {                        # (module, private name)
-    *(("core.sgp.optimize", n) for n in ("_x", "_y", "_z", "_condition")),   # owner: the speed helper
-}
+ALLOWED_CYCLES: set[frozenset[str]] = set()
+ALLOWED_LEAKS: set[tuple[str, str]] = set()                     # (module, private name)
 
 
 @dataclass(frozen=True)

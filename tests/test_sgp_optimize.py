@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from core.sgp import SGPR, RQKernel
+from core.sgp import SGPR, RQKernel, maximize_elbo
 
 F64 = torch.float64
 TRUE = RQKernel(lengthscales=(0.3, 0.15), variance=1.0, alpha=3.0)
@@ -39,7 +39,7 @@ def _wrong_start(x: torch.Tensor, y: torch.Tensor, **kwargs) -> SGPR:
 def test_lbfgs_raises_the_elbo_and_recovers_the_lengthscales(prior_draw):
     gp = _wrong_start(*prior_draw)
     start = gp.elbo()
-    history = gp.optimize(iterations=25, optimizer="lbfgs")
+    history = maximize_elbo(gp, iterations=25, optimizer="lbfgs")
     assert history[0] == pytest.approx(start, rel=1e-8)
     assert gp.elbo() > start + 1000.0                                  # from about -5.5e3 to about +100
     assert gp.elbo() == pytest.approx(max(history), rel=1e-6)          # the model holds the best iterate
@@ -49,7 +49,7 @@ def test_lbfgs_raises_the_elbo_and_recovers_the_lengthscales(prior_draw):
     assert gp.hyperparameters["noise_variance"] == NOISE               # not fitted unless asked
     # at the optimum, huge Adam steps only make things worse: the model keeps its start
     best, best_params = gp.elbo(), gp.hyperparameters
-    history = gp.optimize(iterations=3, optimizer="adam", learning_rate=3.0)
+    history = maximize_elbo(gp, iterations=3, optimizer="adam", learning_rate=3.0)
     assert max(history[1:]) < best
     assert gp.elbo() == pytest.approx(best, rel=1e-12) and gp.hyperparameters == best_params
 
@@ -57,7 +57,7 @@ def test_lbfgs_raises_the_elbo_and_recovers_the_lengthscales(prior_draw):
 def test_adam_with_noise_and_inducing_points(prior_draw):
     gp = _wrong_start(*prior_draw, white_variance=0.01)
     z0 = gp.inducing_points.copy()
-    history = gp.optimize(iterations=25, optimizer="adam", learning_rate=0.1, fit_noise=True, fit_inducing=True)
+    history = maximize_elbo(gp, iterations=25, optimizer="adam", learning_rate=0.1, fit_noise=True, fit_inducing=True)
     assert len(history) == 26 and history[-1] > history[0]
     assert gp.elbo() == pytest.approx(max(history), rel=1e-6)
     params = gp.hyperparameters
@@ -68,7 +68,7 @@ def test_adam_with_noise_and_inducing_points(prior_draw):
 def test_callback_sees_each_iteration_and_cancels(prior_draw):
     seen: list[tuple[int, float]] = []
     gp = _wrong_start(*prior_draw)
-    history = gp.optimize(iterations=30, callback=lambda i, e: seen.append((i, e)) or i < 3)
+    history = maximize_elbo(gp, iterations=30, callback=lambda i, e: seen.append((i, e)) or i < 3)
     assert [i for i, _ in seen] == [1, 2, 3] and len(history) == 4
     assert [e for _, e in seen] == history[1:]
 
@@ -76,6 +76,6 @@ def test_callback_sees_each_iteration_and_cancels(prior_draw):
 def test_bad_optimizer_arguments(prior_draw):
     gp = _wrong_start(*prior_draw)
     with pytest.raises(ValueError, match="optimizer must be one of"):
-        gp.optimize(optimizer="sgd")
+        maximize_elbo(gp, optimizer="sgd")
     with pytest.raises(ValueError, match="learning_rate"):
-        gp.optimize(learning_rate=0.0)
+        maximize_elbo(gp, learning_rate=0.0)

@@ -34,8 +34,6 @@ from .inducing import INDUCING_METHODS, select_inducing
 from .kernel import RQKernel
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
-
     from ..config import KernelParams
 
 SUM_DTYPE = torch.float64
@@ -239,17 +237,6 @@ class SGPR:
         return {"lengthscales": self.kernel.lengthscales, "variance": self.kernel.variance,
                 "alpha": self.kernel.alpha, "white_variance": self.white_variance,
                 "noise_variance": self.noise_variance}
-
-    # ------------------------------------------------------------- fitting
-    def optimize(self, iterations: int = 50, optimizer: str = "lbfgs", learning_rate: float = 0.05, *,
-                 fit_inducing: bool = False, fit_noise: bool = False,
-                 callback: Callable[[int, float], bool | None] | None = None) -> list[float]:
-        """Maximise the ELBO over log hyperparameters (and Z); returns the ELBO at the start and each iteration."""
-        from .optimize import maximize_elbo
-
-        self._fitted()
-        return maximize_elbo(self, iterations=iterations, optimizer=optimizer, learning_rate=learning_rate,
-                             fit_inducing=fit_inducing, fit_noise=fit_noise, callback=callback)
 
     # ------------------------------------------------------------ internals
     def _fitted(self) -> _Posterior:

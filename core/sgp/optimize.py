@@ -131,9 +131,11 @@ def _optimizer(name: str, params: list[Tensor], learning_rate: float) -> torch.o
     raise ValueError(f"optimizer must be one of {', '.join(OPTIMIZERS)}, not {name!r}")
 
 
-def maximize_elbo(gp: SGPR, *, iterations: int, optimizer: str, learning_rate: float, fit_inducing: bool,
-                  fit_noise: bool, callback: Callable[[int, float], bool | None] | None) -> list[float]:
-    """Run the optimiser, keep the best iterate in `gp` (refitted); the ELBO at the start and each iteration."""
+def maximize_elbo(gp: SGPR, iterations: int = 50, optimizer: str = "lbfgs", learning_rate: float = 0.05, *,
+                  fit_inducing: bool = False, fit_noise: bool = False,
+                  callback: Callable[[int, float], bool | None] | None = None) -> list[float]:
+    """Maximise a fitted gp's ELBO over log hyperparameters (and Z), keeping the best iterate in `gp` (refitted);
+    returns the ELBO at the start and each iteration; callback(i, elbo) returning False stops early."""
     if iterations < 0 or not learning_rate > 0:
         raise ValueError("need iterations >= 0 and learning_rate > 0")
     objective = _Objective(gp, fit_inducing=fit_inducing, fit_noise=fit_noise)
