@@ -19,7 +19,7 @@ from typing import Any
 
 import torch
 
-from .config import Config, section_hash
+from .config import Config, section_hasher
 
 Table = Mapping[str, tuple[str, ...]]
 
@@ -73,8 +73,9 @@ class StageRun:
                  reads: Table, deps: Table) -> None:
         self.cache = cache
         self.keys: dict[str, str] = {}
+        digest = section_hasher(config)
         for name in needed:   # `needed` lists every stage after its inputs
-            parts = [str(uid), section_hash(config, *reads[name]) if reads[name] else "",
+            parts = [str(uid), digest(*reads[name]) if reads[name] else "",
                      *(self.keys[d] for d in deps[name])]
             self.keys[name] = hashlib.blake2b("|".join(parts).encode(), digest_size=8).hexdigest()
         self.timings: dict[str, float] = {}

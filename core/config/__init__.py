@@ -13,7 +13,7 @@ import json
 import os
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar, get_args
@@ -43,7 +43,7 @@ __all__ = [
     "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
     "SensorParams", "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "c_vg_rule", "config_from_dict",
     "config_to_yaml", "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge",
-    "param_folders", "salvage_config", "save_config", "section_hash", "set_path", "with_changes",
+    "param_folders", "salvage_config", "save_config", "section_hash", "section_hasher", "set_path", "with_changes",
 ]
 
 
@@ -210,12 +210,28 @@ def diff_from_defaults(config: Config) -> dict[str, tuple[Any, Any]]:
     return {spec.path: (spec.default, spec.value) for spec in iter_params(config) if spec.value != spec.default}
 
 
+def section_hasher(config: Config) -> Callable[..., str]:
+    """section_hash for many sets of paths of one config, which is dumped once (0.04 ms; a cost update hashes
+    ten stages' parts)."""
+    plain = config.model_dump(mode="json")
+
+    def digest(*paths: str) -> str:
+        parts = {}
+        for path in paths:
+            value: Any = plain
+            for part in path.split("."):
+                if not isinstance(value, dict) or part not in value:
+                    raise ConfigError(f"unknown parameter {path!r}")
+                value = value[part]
+            parts[path] = value
+        return hashlib.blake2b(json.dumps(parts, sort_keys=True).encode(), digest_size=8).hexdigest()
+
+    return digest
+
+
 def section_hash(config: Config, *paths: str) -> str:
     """A short stable hash of the named parts of the config (dotted paths), for cache keys."""
-    parts = {path: get_path(config, path) for path in paths}
-    blob = json.dumps({k: v.model_dump(mode="json") if isinstance(v, BaseModel) else v
-                       for k, v in parts.items()}, sort_keys=True)
-    return hashlib.blake2b(blob.encode(), digest_size=8).hexdigest()
+    return section_hasher(config)(*paths)
 
 
 def load_config(path: str | os.PathLike[str]) -> Config:
