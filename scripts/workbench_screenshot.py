@@ -31,6 +31,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("-o", "--output", type=Path, default=ROOT / "docs" / "workbench.png")
     parser.add_argument("--frame", type=int, default=0, help="sample frame to show (default 0)")
+    parser.add_argument("--tab", default="Layers", help="panel tab to show: Method, Layers, Frames, Tools")
     args = parser.parse_args()
     from playwright.sync_api import sync_playwright
 
@@ -45,9 +46,7 @@ def main() -> int:
                     for _ in range(args.frame):
                         page.press("Frame", "ArrowRight")
                     page.wait_status(lambda s: s.get("frame") == str(args.frame) and s.get("state") == "ok")
-                    page.tab("Layers")
-                else:
-                    page.tab("Layers")
+                page.tab(args.tab)
                 page.settled()
                 # viser's "software WebGL" notice covers the scene corner; close it (absent on a GPU)
                 notice = page.page.locator(".mantine-Notification-root", has_text="Software WebGL")
