@@ -10,6 +10,8 @@ public API, so this module refuses to load with another viser version (read the 
   that `websockets.asyncio.server.Server`'s `process_request` (read on every handshake), keeping viser's own
   (its static client files) behind the check.
 - `replace_message_handler(server, message, handler)`: drop viser's handlers of a client message type.
+- For tests and benchmarks, what a browser would do or see: `emulate_client_update(handle, value)`,
+  `message_handlers(server)`, `watch_outgoing(server, record)`.
 """
 
 from __future__ import annotations
@@ -99,3 +101,30 @@ def replace_message_handler(server: viser.ViserServer, message: str, handler: Ca
         infra.unregister_handler(message_cls)
     if handler is not None:
         infra.register_handler(message_cls, handler)
+
+
+def emulate_client_update(handle: Any, value: Any, client_id: int = 1) -> None:
+    """What viser does when a browser sets a GUI control (tests, benchmarks): the value, then its callbacks."""
+    handle._impl.value = value
+    event = viser.GuiEvent(client=object(), client_id=client_id, target=handle)
+    for callback in list(handle._impl.update_cb):
+        outcome = callback(event)
+        if inspect.iscoroutine(outcome):
+            asyncio.run(outcome)
+
+
+def message_handlers(server: viser.ViserServer) -> dict[type, list[Callable[[int, Any], None]]]:
+    """viser's registered handlers of client messages, by message type (read-only use: tests)."""
+    return server._websock_server._incoming_handlers
+
+
+def watch_outgoing(server: viser.ViserServer, record: Callable[[Any], None]) -> None:
+    """Call record(message) for every message the server queues for its browsers (tests)."""
+    infra = server._websock_server
+    original = infra.queue_message
+
+    def queue(message: Any) -> None:
+        record(message)
+        original(message)
+
+    infra.queue_message = queue

@@ -12,7 +12,6 @@ it, step by step (tests/browser_timeline.py says what each step is).
 from __future__ import annotations
 
 import argparse
-import asyncio
 import os
 import statistics
 import sys
@@ -34,16 +33,13 @@ def _samples(panels) -> int:
 
 def _change(panels, path: str, value) -> None:
     """What a browser change does on the server: the control's async callback (or the class checkboxes')."""
-    import viser
+    from app.viser_shim import emulate_client_update
 
     control = panels.params.controls.get(path)
     if control is None:
         panels.params.submit(path, value, time.perf_counter())
         return
-    control.handle._impl.value = control.to_gui(value)
-    event = viser.GuiEvent(client=object(), client_id=0, target=control.handle)
-    for callback in control.handle._impl.update_cb:
-        asyncio.run(callback(event))
+    emulate_client_update(control.handle, control.to_gui(value), client_id=0)
 
 
 def _in_process(count: int) -> dict[str, dict[str, float]]:

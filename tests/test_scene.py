@@ -12,6 +12,7 @@ from app.scene.colors import Scale, legend_html
 from app.scene.compare import CompareView
 from app.scene.picking import describe_lnp, nearest_on_ray
 from app.scene.surfaces import grid_faces, threshold_crossings, unrolled
+from app.viser_shim import watch_outgoing
 from core.config import Config, with_changes
 from core.grids import GridPrediction
 from core.pipeline import Pipeline
@@ -23,14 +24,7 @@ class Wire:
 
     def __init__(self, server: viser.ViserServer) -> None:
         self.messages: list = []
-        ws = server._websock_server
-        original = ws.queue_message
-
-        def queue(message) -> None:
-            self.messages.append(message)
-            original(message)
-
-        ws.queue_message = queue
+        watch_outgoing(server, lambda message: self.messages.append(message))
 
     def take(self) -> list:
         out, self.messages = self.messages, []

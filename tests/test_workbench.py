@@ -3,7 +3,6 @@ without loops, errors kept apart from the last good result, the share URL refuse
 
 from __future__ import annotations
 
-import asyncio
 import threading
 import time
 
@@ -18,6 +17,7 @@ from app.panels.params import label_for, slider_bounds
 from app.session import Session
 from app.snapshot import config_in, save_snapshot
 from app.tour import NEED_VISUAL, STEPS, every, ordinal
+from app.viser_shim import emulate_client_update, message_handlers
 from app.workbench import disable_share_url, start_workbench
 from core.config import Config, iter_params, load_config, param_folders, with_changes
 from core.frame import Frame
@@ -42,20 +42,12 @@ def bench(frame, frame_no_mud, tmp_path_factory):
 def _user_change(handle, path: str, value) -> None:
     """What a browser change does: the control's value, then its async callback with a client."""
     control = handle.workbench.panels.params.controls[path]
-    control.handle._impl.value = control.to_gui(value)
-    event = viser.GuiEvent(client=object(), client_id=1, target=control.handle)
-    for callback in control.handle._impl.update_cb:
-        asyncio.run(callback(event))
+    emulate_client_update(control.handle, control.to_gui(value))
 
 
 def _click(handle_obj, value) -> None:
     """What a browser click on a button (group) or a checkbox does: its value, then its callbacks with a client."""
-    handle_obj._impl.value = value
-    event = viser.GuiEvent(client=object(), client_id=1, target=handle_obj)
-    for callback in handle_obj._impl.update_cb:
-        outcome = callback(event)
-        if asyncio.iscoroutine(outcome):
-            asyncio.run(outcome)
+    emulate_client_update(handle_obj, value)
 
 
 def _settle(handle, session) -> None:
@@ -183,11 +175,7 @@ def test_class_checkboxes_follow_the_frame_and_submit_the_list(bench):
     handle, session = bench
     classes = handle.workbench.panels.classes
     assert set(classes.boxes) == {"grass", "mud"} and classes.boxes["grass"].value
-    box = classes.boxes["mud"]
-    box._impl.value = True
-    event = viser.GuiEvent(client=object(), client_id=1, target=box)
-    for callback in box._impl.update_cb:
-        asyncio.run(callback(event))
+    emulate_client_update(classes.boxes["mud"], True)
     _settle(handle, session)
     assert session.config.visual.segmenter.navigable_classes == ["grass", "mud"]
     until(lambda: session.result.vg_lnps.navigable.all())
@@ -204,7 +192,7 @@ def test_share_url_requests_open_nothing(monkeypatch, caplog):
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         disable_share_url(server)
-        handlers = server._websock_server._incoming_handlers
+        handlers = message_handlers(server)
         assert _messages.ShareUrlDisconnect not in handlers and len(handlers[_messages.ShareUrlRequest]) == 1
         with caplog.at_level("WARNING", logger="app.workbench"):
             handlers[_messages.ShareUrlRequest][0](7, _messages.ShareUrlRequest())
