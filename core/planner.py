@@ -53,7 +53,7 @@ def cost_v(lnps: LNPSet, params: PlannerParams) -> LNPSet:
 
 
 def cost_vg(lnps: LNPSet, params: PlannerParams) -> LNPSet:
-    """VG-LNPs: C_vg = (1 - k_nav) C_g if navigable, 1 if not, k_nav C_g outside the FoV."""
+    """VG-LNPs costed with C_vg, the rule `core.config.c_vg_rule` states (the help of planner.k_nav)."""
     cost = np.where(~lnps.in_fov, params.k_nav * lnps.c_g,
                     np.where(lnps.navigable, (1.0 - params.k_nav) * lnps.c_g, 1.0))
     return lnps.with_(cost=cost)
