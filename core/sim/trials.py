@@ -14,9 +14,10 @@ paper's k_nav > 0.5 in simulation) applied over the config, except for parameter
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-from collections.abc import Callable, Collection, Sequence
+from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -257,24 +258,31 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     world_data = world.spec.model_dump(mode="json")
-    # The workers' numpy BLAS and OpenMP pools get the same thread count (read when they import numpy).
+    with worker_thread_env(threads), \
+            ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                initializer=_init_worker,
+                                initargs=(world_data, world.path, config.model_dump(mode="json"), threads)) as pool:
+        futures = {pool.submit(_run_in_worker, spec): i for i, spec in enumerate(specs)}
+        for done, future in enumerate(as_completed(futures), start=1):
+            results[futures[future]] = future.result()
+            if progress:
+                progress(results[futures[future]], done, len(specs))
+    return results  # type: ignore[return-value]
+
+
+@contextlib.contextmanager
+def worker_thread_env(threads: int) -> Iterator[None]:
+    """While inside: the environment that worker processes started now inherit gives their numpy BLAS and OpenMP
+    pools `threads` threads (read when they import numpy), sleeping rather than spinning (core/threads.py)."""
     limits = {name: str(threads) for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
-    limits[WAIT_POLICY_ENV] = os.environ.get(WAIT_POLICY_ENV, "PASSIVE")   # sleeping, not spinning (core/threads.py)
+    limits[WAIT_POLICY_ENV] = os.environ.get(WAIT_POLICY_ENV, "PASSIVE")
     saved = {name: os.environ.get(name) for name in limits}
     os.environ.update(limits)
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_init_worker,
-                                 initargs=(world_data, world.path, config.model_dump(mode="json"), threads)) as pool:
-            futures = {pool.submit(_run_in_worker, spec): i for i, spec in enumerate(specs)}
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[futures[future]] = future.result()
-                if progress:
-                    progress(results[futures[future]], done, len(specs))
+        yield
     finally:
         for name, value in saved.items():
             if value is None:
                 os.environ.pop(name, None)
             else:
                 os.environ[name] = value
-    return results  # type: ignore[return-value]
