@@ -1,6 +1,7 @@
 """Property-based fuzzing of the API from its own OpenAPI schema (schemathesis: valid and invalid inputs).
 
-Every operation but POST /api/fit (seconds per call; tested in test_api.py) gets generated requests, positive
+Every operation but POST /api/fit (seconds per call; tested in test_api.py) and the tuning studies (minutes of
+simulations per study; tested in test_api_tune.py) gets generated requests, positive
 and negative. Checks: no 5xx ever, responses match their documented schemas, schema-invalid requests are
 refused, and every 4xx is JSON whose message names each field it lists. Not checked: that every schema-valid
 request is accepted, because rules the schema cannot state refuse some (min below max, plan rate under control
@@ -44,7 +45,8 @@ class _FixedPipeline:
 # The OpenAPI document, read from an app whose routes are never called (the session is not needed for it);
 # requests go to the real app of the fixture below.
 schema = schemathesis.openapi.from_dict(
-    create_app(None, data_dir=tempfile.mkdtemp(prefix="vgnav-fuzz-")).openapi()).exclude(path="/api/fit")
+    create_app(None, data_dir=tempfile.mkdtemp(prefix="vgnav-fuzz-")).openapi()).exclude(path="/api/fit") \
+    .exclude(path_regex="^/api/tune")
 
 
 @pytest.fixture(scope="module")

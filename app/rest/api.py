@@ -29,7 +29,7 @@ from core.export import export_config as export_text
 
 from ..results_json import ResultOut
 from ..session import AutosaveError, Session
-from . import routes_data
+from . import routes_data, routes_tune
 from .context import Api, HealthOut
 from .errors import ApiError, ErrorOut, FieldError, config_validation_error, install_error_handlers
 from .guard import LOOPBACK_HOSTS, Guard
@@ -261,8 +261,11 @@ def _exchange_routes(app: FastAPI, api: Api) -> None:
 
 def create_app(session: Session, *, token: str | None = None, data_dir: str | Path = "data",
                cors_origins: tuple[str, ...] | list[str] = (), upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT,
-               viser_port: int | None = None, allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS) -> FastAPI:
-    """The FastAPI app over `session`: API under /api, dashboard at /, docs at /docs, viser under /scene/."""
+               viser_port: int | None = None, allowed_hosts: tuple[str, ...] = LOOPBACK_HOSTS,
+               tune_storage: str | None = None) -> FastAPI:
+    """The FastAPI app over `session`: API under /api, dashboard at /, docs at /docs, viser under /scene/.
+
+    Tuning studies go to `tune_storage` or SQLite files in STATE_DIR/tune (without a state dir: DATA_DIR/.tune)."""
     data = Path(data_dir)
     data.mkdir(parents=True, exist_ok=True)
     app = FastAPI(title="VG-Nav Workbench API", version="1", docs_url=None, redoc_url=None, responses=ERRORS,
@@ -280,6 +283,9 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
     _result_routes(app, api)
     _exchange_routes(app, api)
     routes_data.add_routes(app, api)
+    state_dir = getattr(session, "state_dir", None)
+    tune_dir = Path(state_dir) / "tune" if state_dir is not None else data / ".tune"
+    routes_tune.add_routes(app, api, routes_tune.TuneService(tune_dir, tune_storage))
     if viser_port is not None:
         from .proxy import add_scene_proxy
 
@@ -297,6 +303,6 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
     app.add_middleware(Guard, token=token, allowed_hosts=allowed_hosts, trusted_origins=cors_origins)
     if cors_origins:
         app.add_middleware(CORSMiddleware, allow_origins=list(cors_origins), allow_credentials=True,
-                           allow_methods=["GET", "PUT", "PATCH", "POST"], allow_headers=["Authorization",
+                           allow_methods=["GET", "PUT", "PATCH", "POST", "DELETE"], allow_headers=["Authorization",
                                                                                          "Content-Type"])
     return app
