@@ -250,3 +250,12 @@ def test_the_cli_choices_are_the_engines() -> None:
     from core.tune import OBJECTIVES, SAMPLERS
 
     assert tune_cmd.SAMPLERS == SAMPLERS and tune_cmd.OBJECTIVES == OBJECTIVES
+
+
+def test_a_searched_parameter_beats_the_scenarios_documented_setting(world, tmp_path) -> None:
+    url = f"sqlite:///{tmp_path / 't.db'}"
+    for params, settings in ((["planner.k_nav=0.5:0.6"], ()), (["motion.k_a=0.5:1.0"], (("planner.k_nav", 0.7),))):
+        d = StudyDefinition(scenarios=("paper_hsg",), mode="VG", space=parse_space(params), seeds=1)
+        executor = InlineExecutor()
+        StudyRun(d, world, storage=url, budget=1).run(executor)
+        assert executor.jobs[0].specs[0].settings == settings        # paper_hsg documents k_nav = 0.7

@@ -154,8 +154,10 @@ def run(args: argparse.Namespace) -> int:
 def _run_study(args: argparse.Namespace) -> int:
     from core.config import Config, load_config, with_changes
     from core.sim.world import load_world
-    from core.tune import StudyDefinition, StudyRun, make_executor, parse_space
+    from core.tune import StudyDefinition, StudyRun, import_ray, make_executor, parse_space
 
+    if args.ray:
+        import_ray()                        # without Ray, say how to install it before a study is made
     config = load_config(args.config) if args.config else Config()
     if args.set:
         config = with_changes(config, dict(args.set))
