@@ -86,3 +86,18 @@ def test_one_study_at_a_time_and_a_running_one_is_cancelled(client) -> None:
     states = [c["state"] for c in cancelled.json()["configurations"]]
     assert "complete" in states and "running" not in states and len(states) < 50
     assert client.delete("/api/tune/api-long").status_code == 409              # not running any more
+
+
+def test_the_storage_a_request_may_name(tmp_path) -> None:
+    from app.rest.errors import ApiError
+    from app.rest.routes_tune import TuneService
+
+    configured = "postgresql://tuner@db.internal/studies"
+    service = TuneService(tmp_path / "tune", configured)
+    assert service.storage(None) == service.storage(configured) == configured
+    assert service.storage("mine.db") == f"sqlite:///{tmp_path / 'tune' / 'mine.db'}"
+    assert service.storage(f"sqlite:///{tmp_path / 'tune' / 'mine.db'}") == service.storage("mine.db")
+    for refused in ("postgresql://tuner@db.internal/other", "sqlite:////tmp/x.db", ".hidden.db", "a/b.db", "x.txt"):
+        with pytest.raises(ApiError):
+            service.storage(refused)
+    assert TuneService(tmp_path / "own").storage(None) == f"sqlite:///{tmp_path / 'own' / 'tune.db'}"
