@@ -259,3 +259,15 @@ def test_a_searched_parameter_beats_the_scenarios_documented_setting(world, tmp_
         executor = InlineExecutor()
         StudyRun(d, world, storage=url, budget=1).run(executor)
         assert executor.jobs[0].specs[0].settings == settings        # paper_hsg documents k_nav = 0.7
+
+
+@pytest.mark.parametrize("objectives", ["success", "pareto"])
+def test_tpe_searches_past_its_random_start_on_either_objectives(tiny, tmp_path, objectives) -> None:
+    d = definition(["planner.k_nav=0.5:0.99", "motion.k_a=0.1:2.0:log"], sampler="tpe", objectives=objectives)
+    run = StudyRun(d, tiny, storage=f"sqlite:///{tmp_path / 't.db'}", budget=14)     # TPE starts after 10
+    report = run.run(InlineExecutor())
+    assert [c["state"] for c in report["configurations"]] == ["complete"] * 14
+    best = report["best"]
+    assert best["success_rate"] == 1.0 and best["params"]["planner.k_nav"] == min(
+        c["params"]["planner.k_nav"] for c in report["configurations"] if c["success_rate"] == 1.0)
+    assert len(run.study.directions) == (1 if objectives == "success" else 4)
