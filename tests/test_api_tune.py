@@ -101,3 +101,13 @@ def test_the_storage_a_request_may_name(tmp_path) -> None:
         with pytest.raises(ApiError):
             service.storage(refused)
     assert TuneService(tmp_path / "own").storage(None) == f"sqlite:///{tmp_path / 'own' / 'tune.db'}"
+
+
+def test_the_servers_configured_storage_is_the_one_url_a_request_may_name(session, tmp_path) -> None:
+    configured = f"sqlite:///{tmp_path / 'shared' / 'studies.db'}"
+    (tmp_path / "shared").mkdir()
+    client = client_for(session, tmp_path / "data", tune_storage=configured)
+    missing = client.get("/api/tune/none-here", params={"storage": configured})
+    assert missing.status_code == 404 and "studies.db" in missing.json()["detail"]     # opened, no such study
+    other = client.get("/api/tune/none-here", params={"storage": f"sqlite:///{tmp_path / 'other.db'}"})
+    assert other.status_code == 422 and not (tmp_path / "other.db").exists()

@@ -46,6 +46,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="folder uploads go to (from the dashboard and the REST API: DATA_DIR/NAME; from the 3D "
                              "scene: DATA_DIR/uploads/NAME) and the browser opens sources from (default "
                              "STATE_DIR/data)")
+    parser.add_argument("--tune-storage", metavar="URL",
+                        help="database URL of the tuning studies POST /api/tune runs (default: SQLite files in "
+                             "STATE_DIR/tune); requests may name only this or a SQLite file there")
     parser.set_defaults(func=run)
 
 
@@ -106,7 +109,7 @@ def _serve(args: argparse.Namespace, session: Session, state_dir: Path) -> None:
 
     data_dir = Path(args.data_dir) if args.data_dir else state_dir / "data"
     handle = start_server(session, host=args.host, port=args.port, token=args.token, data_dir=data_dir,
-                          state_dir=state_dir, strict_port=args.strict_port)
+                          state_dir=state_dir, strict_port=args.strict_port, tune_storage=args.tune_storage)
     try:
         if args.port not in (0, handle.port):
             print(f"vgnav serve: port {args.port} is busy: serving on {handle.port} (--strict-port fails instead)",

@@ -101,7 +101,8 @@ def _start_scene(session: Session, state_dir: str | Path | None, port: int, *, a
 
 def _prepare(session: Session, *, host: str, port: int, token: str | None, data_dir: str | Path,
              cors_origins: tuple[str, ...], upload_limit_bytes: int, scene: bool, state_dir: str | Path | None,
-             strict_port: bool = False) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
+             strict_port: bool = False, tune_storage: str | None = None,
+             ) -> tuple[ServerHandle, uvicorn.Server, socket.socket]:
     if not is_loopback(host) and not token:
         token = secrets.token_urlsafe(24)
     sock = _bind(host, port, strict=strict_port)        # before viser starts: a busy range fails fast
@@ -110,7 +111,7 @@ def _prepare(session: Session, *, host: str, port: int, token: str | None, data_
     scene_handle = _start_scene(session, state_dir, 0 if port == 0 else bound + 1, api_port=bound, token=token,
                                 data_dir=data_dir, cors_origins=cors_origins) if scene else None
     app = create_app(session, token=token, data_dir=data_dir, cors_origins=cors_origins,
-                     upload_limit_bytes=upload_limit_bytes,
+                     upload_limit_bytes=upload_limit_bytes, tune_storage=tune_storage,
                      viser_port=None if scene_handle is None else int(scene_handle.port))
     config = uvicorn.Config(app, log_level="warning", lifespan="off", ws_max_size=16 << 20, timeout_graceful_shutdown=3)
     server = uvicorn.Server(config)
@@ -124,16 +125,18 @@ def _prepare(session: Session, *, host: str, port: int, token: str | None, data_
 def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
                  data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
                  upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
-                 state_dir: str | Path | None = None, strict_port: bool = False) -> ServerHandle:
+                 state_dir: str | Path | None = None, strict_port: bool = False,
+                 tune_storage: str | None = None) -> ServerHandle:
     """Start the servers in a background thread; returns once they accept.
 
     A busy `port` moves on to the next free one (handle.port says which), or with `strict_port` raises
     VGNavError; 0 picks any free port.
 
-    `scene=False` serves the API and dashboard without the viser scene; `state_dir` goes to the workbench."""
+    `scene=False` serves the API and dashboard without the viser scene; `state_dir` goes to the workbench;
+    `tune_storage` is the database URL tuning studies may use besides SQLite files in STATE_DIR/tune."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
                                     cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene,
-                                    state_dir=state_dir, strict_port=strict_port)
+                                    state_dir=state_dir, strict_port=strict_port, tune_storage=tune_storage)
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, name="vgnav-http", daemon=True)
     handle._thread = thread
     thread.start()
@@ -149,11 +152,11 @@ def start_server(session: Session, *, host: str = "127.0.0.1", port: int = 8080,
 def serve(session: Session, *, host: str = "127.0.0.1", port: int = 8080, token: str | None = None,
           data_dir: str | Path = "data", cors_origins: tuple[str, ...] = (),
           upload_limit_bytes: int = DEFAULT_UPLOAD_LIMIT, scene: bool = True,
-          state_dir: str | Path | None = None, strict_port: bool = False) -> None:
+          state_dir: str | Path | None = None, strict_port: bool = False, tune_storage: str | None = None) -> None:
     """Serve the workbench until interrupted, printing its URL (with the token when exposed)."""
     handle, server, sock = _prepare(session, host=host, port=port, token=token, data_dir=data_dir,
                                     cors_origins=cors_origins, upload_limit_bytes=upload_limit_bytes, scene=scene,
-                                    state_dir=state_dir, strict_port=strict_port)
+                                    state_dir=state_dir, strict_port=strict_port, tune_storage=tune_storage)
     if port not in (0, handle.port):
         print(f"port {port} is busy: serving on {handle.port}", file=sys.stderr, flush=True)
     print(f"VG-Nav Workbench: {handle.url}", flush=True)
