@@ -18,7 +18,8 @@ import open3d as o3d
 from scipy.spatial import ConvexHull
 
 from ..mesh import Mesh
-from ..world import DEFAULT_WORLD, GazeboSourceSpec, World, WorldSpec, load_world
+from ..world import DEFAULT_WORLD, World, load_world
+from ..world_spec import GazeboSourceSpec, WorldSpec
 from .importer import ImportedWorld, Solid, import_world
 
 _ABOVE_M = 1.0             # the downward rays for ground tops start this far above the highest solid (float32)
