@@ -85,3 +85,36 @@ def test_trunks_and_the_map_edge_block(world, jackal):
     assert blocked and edge.x == pytest.approx(-32.5 + jackal.radius_m, abs=0.03)
     assert jackal.free(-20.0, -25.0) and not jackal.free(cx, cy) and not jackal.free(-32.4, 0.0)
     assert np.isclose(jackal.radius_m, math.hypot(0.255, 0.215))
+
+
+STEP_LANES = {0.01: -6.0, 0.03: -2.0, 0.05: 2.0, 0.10: 6.0}      # step height (m) -> lane y (m)
+
+
+@pytest.fixture(scope="module")
+def steps_world(tmp_path_factory):
+    """Flat ground and, per lane, a 2 x 1.5 m box from x = 0 to 2 m whose top is a step of that height."""
+    from core.sim.gazebo import load_gazebo_world
+
+    boxes = "".join(f"<model name='mud_box_{k}'><static>1</static><pose>1 {y} {h / 2} 0 0 0</pose><link name='l'>"
+                    f"<collision name='c'><geometry><box><size>2 1.5 {h}</size></box></geometry></collision></link>"
+                    "</model>" for k, (h, y) in enumerate(STEP_LANES.items()))
+    path = tmp_path_factory.mktemp("steps") / "steps.world"
+    path.write_text("<?xml version='1.0'?><sdf version='1.6'><world name='steps'><model name='ground'><static>1"
+                    "</static><link name='l'><collision name='c'><geometry><plane><size>20 20</size></plane>"
+                    f"</geometry></collision></link></model>{boxes}</world></sdf>")
+    return load_gazebo_world(path)
+
+
+@pytest.mark.parametrize(("step_m", "climbs"), [(0.01, True), (0.03, True), (0.05, True), (0.10, False)])
+def test_steps_up_to_max_step_are_climbed_higher_ones_block(steps_world, step_m, climbs):
+    jackal = Jackal(steps_world, Config().sim)                     # max_step_m 0.076: 0.78 x the 0.098 m wheel
+    start = RobotState(-2.0, STEP_LANES[step_m], 0.0)
+    state, blocked = _drive(jackal, start, 1.0, 0.0, 6.0)        # 1 s to 1 m/s, then 1 m/s: x = 3.5 m
+    if climbs:                                                     # up the edge at x = 0, over the top, down
+        assert not blocked and state.x == pytest.approx(3.5, abs=0.01)
+    else:
+        assert blocked and -0.03 < state.x <= 0.0 and state.v == 0.0
+    on_top, _ = _drive(jackal, start, 1.0, 0.0, 3.0)              # x = 0.5 m, on the box when it climbed
+    assert (float(steps_world.height(on_top.x, on_top.y)) == pytest.approx(step_m, abs=1e-4)) == climbs
+    flat = Jackal(steps_world, with_changes(Config(), {"sim.max_step_m": 0.0}).sim)   # the slope rule alone
+    assert _drive(flat, start, 1.0, 0.0, 6.0)[0].x < 0.0

@@ -68,6 +68,10 @@ class SimParams(Section):
     climb_limit_deg: float = param(20.0, gt=0.0, le=90.0, step=1.0, unit="deg", group="robot",
                                    help="The simulated robot cannot climb ground steeper than this along its direction "
                                         "of travel (it can still turn, back off or cross the slope).")
+    max_step_m: float = param(0.076, ge=0.0, le=1.0, step=0.005, unit="m", group="robot",
+                              help="Highest step edge (a box's edge, a kerb) the simulated robot drives up between "
+                                   "ground it may drive on: 0.78 x the Jackal's 0.098 m wheel radius, the quasi-"
+                                   "static limit of its four driven wheels at friction 0.5 (docs/gazebo.md).")
     control_rate_hz: float = param(10.0, ge=1.0, le=200.0, step=1.0, unit="Hz", group="robot",
                                    help="Control rate in simulated time: the robot's command is updated, from "
                                         "the latest selected LNP, this often.")

@@ -24,7 +24,7 @@ class RobotState:
 
 
 class Jackal:
-    """Unicycle kinematics with speed and acceleration limits; cannot climb past the climb limit."""
+    """Unicycle kinematics with speed and acceleration limits; cannot climb past the climb limit or a step."""
 
     def __init__(self, world: World, params: SimParams) -> None:
         self.world = world
@@ -46,8 +46,17 @@ class Jackal:
         return bool(self.world.inside(x, y, self.radius_m)) and bool(self.world.trunk_clearance(x, y) >= self.radius_m)
 
     def _too_steep(self, x0: float, y0: float, x1: float, y1: float) -> bool:
+        """True when moving from (x0, y0) to (x1, y1) (m) climbs more than the robot can (see `step`)."""
+        run = math.hypot(x1 - x0, y1 - y0)
         rise = float(self.world.height(x1, y1)) - float(self.world.height(x0, y0))
-        return rise > self._climb_tan * math.hypot(x1 - x0, y1 - y0)
+        allowed = self._climb_tan * run
+        if rise <= allowed:
+            return False
+        # Steeper than the climb limit: an edge the wheels climb when it is no higher than max_step_m and the
+        # ground on both sides of it is within the climb limit along the move; otherwise a slope too steep.
+        gx, gy = self.world.gradient(np.array([x0, x1]), np.array([y0, y1]))
+        grades = (gx * (x1 - x0) + gy * (y1 - y0)) / run
+        return bool(grades.max() > self._climb_tan) or rise > max(allowed, self.params.max_step_m)
 
     def step(self, state: RobotState, v_cmd: float, w_cmd: float, dt: float) -> tuple[RobotState, bool]:
         """Advance dt seconds under a command (clipped, acceleration-limited); also return whether it was blocked.
@@ -55,6 +64,7 @@ class Jackal:
         Blocked (the wheels turn, the robot does not move) when the next position is off the map, inside a
         trunk's clearance or when the step climbs steeper than the climb limit (its grade along the direction
         of travel: a robot may cross a steep slope along its contour, not up it); it can still turn in place.
+        An edge between two surfaces within the climb limit (a mud box's side) is climbed up to max_step_m.
         """
         p = self.params
         v_cmd, w_cmd = self.clip(v_cmd, w_cmd)
