@@ -3,7 +3,7 @@
     .venv/bin/python scripts/table1_mud_check.py [--mode VG] [--trials 15] [--plane 0.01] [--set PATH=VALUE]
     .venv/bin/python scripts/table1_mud_check.py --compare-masks     # our mud against the heightmap's
 
-Our world shows a mud patch where the parametric terrain is at most `mud.surface_height_m` (0.10 m) above 0.
+Our world shows a mud patch where the parametric terrain is at most the patch's top (`top_m`) above 0.
 The hills are a fit to the Gazebo heightmap with a mean error of 0.047 m, so for a low mud surface which part
 of a patch shows is decided by the fit's error: around patch 7, next to the paper's
 start, the fit is flat (0.00-0.01 m) where the heightmap is raised (0.02-0.03 m) and raised (0.05-0.30 m, hill
@@ -56,7 +56,7 @@ class HeightmapMudWorld(World):
         xf, yf = x.ravel(), y.ravel()
         result = np.zeros(xf.shape, dtype=bool)
         inside = np.flatnonzero(np.isfinite(xf) & np.isfinite(yf))
-        inside = inside[self._in_patch(xf[inside], yf[inside])]
+        inside = inside[self.in_patch(xf[inside], yf[inside])]
         result[inside] = original_height(self._hm, self, xf[inside], yf[inside]) <= self._plane
         return result.reshape(x.shape)
 
@@ -66,7 +66,7 @@ def compare_masks(base: World, heightmap_m: np.ndarray, scenario: str, planes: l
     """Print, per surface height (m), the mud our fit shows and the heightmap shows: areas, IoU, start distance."""
     x0, x1, y0, y1 = base.bounds
     xs, ys = np.meshgrid(np.arange(x0, x1, cell_m), np.arange(y0, y1, cell_m))
-    inside = base._in_patch(xs.ravel(), ys.ravel()).reshape(xs.shape)
+    inside = base.in_patch(xs, ys)
     fit, original = base.height(xs, ys), original_height(heightmap_m, base, xs, ys)
     start = base.scenario(scenario).start
     sx, sy = start.x_m, start.y_m

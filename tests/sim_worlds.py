@@ -38,3 +38,12 @@ def ring(center: Sequence[float], radius_m: float, count: int) -> list[tuple[flo
     """`count` trunk centres evenly on a circle (m): a pen the robot cannot leave when they stand close enough."""
     return [(center[0] + radius_m * math.cos(2 * math.pi * k / count),
              center[1] + radius_m * math.sin(2 * math.pi * k / count)) for k in range(count)]
+
+
+def with_mud_tops(world: World, top_m: float) -> World:
+    """The world with every mud patch's top at top_m (m above 0), untilted: the mud reaching up the ground's
+    slopes to that height, where the shipped world's millimetre tops lie within the mesh's error of flat ground."""
+    data = world.spec.model_dump(mode="json")
+    for patch in data["mud"]["patches"]:
+        patch.update(top_m=top_m, roll_rad=0.0, pitch_rad=0.0)
+    return world_from_dict(data, source=f"{world.path}, mud tops at {top_m} m")

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 import torch
+from sim_worlds import with_mud_tops
 
 from core.config import Config, with_changes
 from core.pipeline import Pipeline
 from core.sgp import SGPR
 from core.sim.simulator import Simulator
-from core.sim.world import World
 
 STEEP = 5          # the steep hill south of the paper's start: north edge at about (10.9, -11.3)
 
@@ -72,7 +72,7 @@ def test_vg_marks_mud_lnps_non_navigable_and_g_does_not(world, sim):
 def test_vg_marks_mud_non_navigable_with_grass_beyond(world, sim):
     # North of mud patch 6, facing south: 2 m of grass, then the mud, grass again where the ground rises above the
     # mud's surface. That needs a low surface (0.05 m): at the default 0.10 the mud reaches up the rise to 8 m.
-    low = World(world.spec.model_copy(update={"mud": world.spec.mud.model_copy(update={"surface_height_m": 0.05})}))
+    low = with_mud_tops(world, 0.05)
     vg, _, ahead = _mud_ahead(low, Simulator(low, Config(), scene=sim.scene), (12.916, -1.317, -math.pi / 2))
     assert ahead.sum() >= 5
     assert not vg.navigable[ahead].any()

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from sim_worlds import with_mud_tops
 
 from core.config import Config, with_changes
 from core.sim.sensors import UNLABELLED
@@ -17,8 +18,15 @@ FACING_MUD = (12.916, -2.317, -math.pi / 2)       # 6 m north of mud patch 6's c
 
 
 @pytest.fixture(scope="module")
-def sim(world, sim_config):
-    return Simulator(world, sim_config, start=FACING_MUD)
+def mud_world(world):
+    """The shipped world with its mud tops at 0.10 m: mud over the patches' flat ground, edges where the labels
+    are checked (its own tops lie millimetres above the fitted ground, within the mesh's error of it)."""
+    return with_mud_tops(world, 0.10)
+
+
+@pytest.fixture(scope="module")
+def sim(mud_world, sim_config):
+    return Simulator(mud_world, sim_config, start=FACING_MUD)
 
 
 def _pixel(frame, point_world):
@@ -57,9 +65,10 @@ def test_lidar_ranges_on_flat_ground(world, sim_config):
     assert np.std(spread) == pytest.approx(sim_config.sim.lidar_range_noise_m, rel=0.1)
 
 
-def test_label_image_agrees_with_the_mud_layer_at_hand_checked_points(world, sim_config):
+def test_label_image_agrees_with_the_mud_layer_at_hand_checked_points(mud_world, sim, sim_config):
     # Robot at (4, -9) facing east, toward mud patch 6 (centre (12.916, -8.317), yaw 0.8108, 8 x 10 m).
-    frame = Simulator(world, sim_config, start=(4.0, -9.0, 0.0)).reset(0)
+    world = mud_world
+    frame = Simulator(world, sim_config, scene=sim.scene, start=(4.0, -9.0, 0.0)).reset(0)
     names = frame.class_names
     # In the patch's frame, (along, across) = (cos y dx + sin y dy, -sin y dx + cos y dy) with half sizes 4, 5:
     checks = [((6.0, -9.0), "grass"),    # (-5.26, 4.54): 1.26 m past the patch's short side, 2 m ahead
@@ -77,7 +86,8 @@ def test_label_image_agrees_with_the_mud_layer_at_hand_checked_points(world, sim
     assert frame.labels[0, 160] == UNLABELLED
 
 
-def test_every_labelled_ground_pixel_matches_the_layer(world, sim):
+def test_every_labelled_ground_pixel_matches_the_layer(mud_world, sim):
+    world = mud_world
     frame = sim.reset(0)
     points = apply(frame.pose @ frame.T_base_camera, frame.camera_points.reshape(-1, 3).astype(float))
     labels = frame.labels.reshape(-1)

@@ -9,11 +9,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from sim_worlds import flat_world, with_mud_tops
 
 from core.errors import ConfigError
+from core.sim.simulator import check_pose
 from core.sim.world import DEFAULT_WORLD, load_world, world_from_dict
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "worlds" / "grass_mud"
+REFERENCE = SHARED / "gazebo" / "reference_worlds.json"
+LAUNCH_WORLD = DEFAULT_WORLD.with_name("grass_mud_launch.yaml")
+needs_reference = pytest.mark.skipif(not REFERENCE.is_file(), reason="the reference's world facts are kept outside "
+                                                                     "the project (../shared/worlds)")
 
 
 def test_height_at_hand_derived_points(world):
@@ -46,22 +52,27 @@ def test_gradient_matches_finite_differences(world):
 
 
 def test_mud_layer_at_hand_checked_points(world):
-    patch = world.spec.mud.patches[6]               # 8 x 10 m at (12.916, -8.317), yaw 0.8108
+    patch = world.spec.mud.patches[6]               # 8 x 10 m at (12.916, -8.317), yaw 0.8108, top 6.4 mm
     cx, cy = patch.center_m
     c, s = math.cos(patch.yaw_rad), math.sin(patch.yaw_rad)
-    assert world.in_mud(cx, cy)
+    assert patch.top_m == 0.0064 and world.height(cx, cy) > 0.02  # the fitted ground there is above the box's top:
+    assert not world.in_mud(cx, cy)                                # grass shows
+    raised = with_mud_tops(world, 0.10)                             # tops at 0.10 m: mud over the patch
+    assert raised.in_mud(cx, cy)
     # 3.9 m along the patch's x axis is inside (half size 4), 4.1 m is outside; 4.9 / 5.1 m along its y axis.
-    assert world.in_mud(cx + 3.9 * c, cy + 3.9 * s) and not world.in_mud(cx + 4.1 * c, cy + 4.1 * s)
-    assert world.in_mud(cx - 4.9 * s, cy + 4.9 * c) and not world.in_mud(cx - 5.1 * s, cy + 5.1 * c)
-    assert not world.in_mud(15.0, -4.0)             # the paper's start is on grass
+    assert raised.in_mud(cx + 3.9 * c, cy + 3.9 * s) and not raised.in_mud(cx + 4.1 * c, cy + 4.1 * s)
+    assert raised.in_mud(cx - 4.9 * s, cy + 4.9 * c) and not raised.in_mud(cx - 5.1 * s, cy + 5.1 * c)
+    assert not world.in_mud(15.0, -4.0) and not raised.in_mud(15.0, -4.0)    # the paper's start is on grass
     rng = np.random.default_rng(1)
     x, y = rng.uniform(-33, 33, 20000), rng.uniform(-33, 33, 20000)
-    exact = world._in_patch(x, y) & (world.height(x, y) <= world.spec.mud.surface_height_m)
+    exact = world.height(x, y) <= world._top_over(x, y)             # under the top of a patch holding it
     assert np.array_equal(world.in_mud(x, y), exact)                  # the lookup raster is exact
+    launch = load_world(LAUNCH_WORLD)                                 # overlapping patches, tilted tops
+    assert np.array_equal(launch.in_mud(x, y), launch.height(x, y) <= launch._top_over(x, y))
     # Patch 6's far corner reaches onto the foot of the hill east of it: there the hill's grass shows, not mud.
     on_hill = cx + 3.5 * c + 4.5 * s, cy + 3.5 * s - 4.5 * c
-    assert world._in_patch(*map(np.asarray, on_hill)) and world.height(*on_hill) > 0.5
-    assert not world.in_mud(*on_hill)
+    assert world.in_patch(*on_hill) and world.height(*on_hill) > 0.5
+    assert not raised.in_mud(*on_hill)
     corners = world.mud_corners()[6]
     assert np.allclose(corners.mean(0), (cx, cy))
 
@@ -144,3 +155,91 @@ def test_formula_against_the_reference_heightmap(world):
     steep_ref = np.hypot(*np.gradient(grey / 255 * 2.0, 65 / 64)) > math.tan(math.radians(15))
     steep_ours = world.slope_deg(x, y) > 15
     assert (steep_ref == steep_ours).mean() > 0.9
+
+
+def _one_patch_world(**patch):
+    """The flat test world with one 8 x 10 m patch at (1, 2) (its fields overridden by `patch`)."""
+    data = flat_world().spec.model_dump(mode="json")
+    data["mud"]["patches"] = [{"center_m": [1.0, 2.0], "yaw_rad": 0.0, "size_m": [8.0, 10.0], **patch}]
+    return world_from_dict(data, source="test:patch")
+
+
+@pytest.mark.parametrize(("tilt", "along"), [({"pitch_rad": 0.05}, (1.0, 0.0)),
+                                             ({"pitch_rad": 0.05, "yaw_rad": math.pi / 2}, (0.0, 1.0)),
+                                             ({"roll_rad": -0.05}, (0.0, 1.0))])
+def test_a_tilted_patch_is_mud_where_its_top_lies_above_the_ground(tilt, along):
+    # Pitch p (roll -p) sends the top's normal to (sin p, 0, cos p) (or (0, sin p, cos p)), turned by the yaw:
+    # the top falls by tan(p) a metre along `along`, so on flat ground (0 m) a top 0.1 m up at the centre
+    # meets it 0.1 / tan(0.05) = 2.0 m from the centre: mud before that, grass beyond.
+    world = _one_patch_world(top_m=0.1, **tilt)
+    d = np.array([-3.9, -1.0, 0.0, 1.9, 2.1, 3.9])
+    x, y = 1.0 + along[0] * d, 2.0 + along[1] * d
+    assert list(world.in_mud(x, y)) == [True, True, True, True, False, False]
+    heights = world.mud_corner_heights()[0]
+    corners = world.mud_corners()[0]
+    offsets = (corners - (1.0, 2.0)) @ np.array(along)
+    assert np.allclose(heights, 0.1 - math.tan(0.05) * offsets)
+
+
+def test_per_patch_tops_and_per_trunk_sizes():
+    assert list(_one_patch_world(top_m=-0.01).in_mud([1.0, 0.0], [2.0, 0.0])) == [False, False]   # top under ground
+    assert bool(_one_patch_world().in_mud(1.0, 2.0))                 # no top_m: the layer's surface_height_m
+    data = flat_world(trunks=[(0.0, 5.0), (0.0, -5.0)]).spec.model_dump(mode="json")
+    data["trees"]["trunks"][1].update(radius_m=0.3, height_m=1.19)
+    world = world_from_dict(data)
+    assert list(world.trunk_radii) == [world.spec.trees.radius_m, 0.3]
+    assert list(world.trunk_heights) == [world.spec.trees.height_m, 1.19]
+    assert world.trunk_clearance(0.0, 3.0) == pytest.approx(2.0 - world.spec.trees.radius_m)
+    assert world.trunk_clearance(0.0, -3.0) == pytest.approx(2.0 - 0.3)
+
+
+@pytest.mark.parametrize(("where", "value", "message"), [
+    ("patch", {"roll_rad": 2.0}, "mud.patches.0.roll_rad = 2.0: Input should be less than 1.57"),
+    ("patch", {"pitch_rad": -1.6}, "mud.patches.0.pitch_rad = -1.6"),
+    ("patch", {"top_m": "high"}, "mud.patches.0.top_m = 'high'"),
+    ("patch", {"size_m": [0.0, 10.0]}, "mud.patches.0.size_m.0 = 0.0: Input should be greater than 0"),
+    ("patch", {"tilt_rad": 0.1}, "mud.patches.0.tilt_rad: unknown field"),
+    ("trunk", {"radius_m": -1}, "trees.trunks.0.radius_m = -1"),
+    ("trunk", {"height_m": 0}, "trees.trunks.0.height_m = 0"),
+])
+def test_bad_patch_or_trunk_keys_are_named(where, value, message):
+    data = flat_world(mud=[(0.0, 0.0, 2.0, 2.0)], trunks=[(5.0, 5.0)]).spec.model_dump(mode="json")
+    (data["mud"]["patches"] if where == "patch" else data["trees"]["trunks"])[0].update(value)
+    with pytest.raises(ConfigError, match="test:bad") as info:
+        world_from_dict(data, source="test:bad")
+    assert message in str(info.value)
+
+
+def test_the_launch_world_file():
+    world = load_world(LAUNCH_WORLD)
+    assert len(world.spec.mud.patches) == 10 and len(world.trunk_centers) == 21 + 16
+    assert sorted(set(zip(world.trunk_radii, world.trunk_heights, strict=True))) == [(0.3, 1.19), (0.35, 5.0)]
+    assert int((world.trunk_radii == 0.3).sum()) == 16
+    goal = world.scenario("paper_hsg").goal
+    assert bool(world.in_mud(goal.x_m, goal.y_m))                  # in this layout the goal lies in a mud box
+    start = world.scenario("paper_hsg").start
+    check_pose(world, start.x_m, start.y_m, "start")               # the paper's start is clear of every trunk
+
+
+@needs_reference
+@pytest.mark.parametrize(("path", "layout"), [(DEFAULT_WORLD, "mud12"), (LAUNCH_WORLD, "launch_world")])
+def test_shipped_mud_tops_are_the_reference_boxes(path, layout):
+    boxes = json.loads(REFERENCE.read_text())["layouts"][layout]["mud_box"]
+    patches = load_world(path).spec.mud.patches
+    assert len(patches) == len(boxes)
+    for patch, box in zip(patches, boxes, strict=True):
+        x, y, _, roll, pitch, yaw = box["pose"]
+        assert patch.center_m == pytest.approx((x, y), abs=5e-4) and patch.yaw_rad == pytest.approx(yaw, abs=5e-5)
+        assert (patch.roll_rad, patch.pitch_rad) == pytest.approx((roll, pitch), abs=1e-6)
+        assert patch.top_m == pytest.approx(box["top_above_heightmap_zero_m"], abs=3e-4)   # 1 / cos(tilt): 0.2 mm
+
+
+@needs_reference
+def test_the_shipped_worlds_are_what_make_worlds_writes():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_worlds", DEFAULT_WORLD.parents[1] / "make_worlds.py")
+    make_worlds = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_worlds)
+    texts = make_worlds.render(json.loads(REFERENCE.read_text()), DEFAULT_WORLD.read_text())
+    assert texts == {DEFAULT_WORLD: DEFAULT_WORLD.read_text(), LAUNCH_WORLD: LAUNCH_WORLD.read_text()}

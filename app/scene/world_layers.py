@@ -40,20 +40,21 @@ class WorldLayer:
         self.node = scene.add_frame("/world/sim", show_axes=False)
         scene.add_mesh_trimesh("/world/sim/terrain", terrain_mesh(world, high_slope_deg=high_slope_deg),
                                cast_shadow=False, receive_shadow=False)
-        corners = world.mud_corners()
-        z = world.spec.mud.surface_height_m + 0.02
-        vertices = np.concatenate([np.column_stack([quad, np.full(4, z)]) for quad in corners]).astype(np.float32)
+        corners, tops = world.mud_corners(), world.mud_corner_heights() + 0.02
+        vertices = np.concatenate([np.column_stack([quad, z]) for quad, z in zip(corners, tops, strict=True)])
+        vertices = vertices.astype(np.float32)
         faces = np.concatenate([np.array([[0, 1, 2], [0, 2, 3]]) + 4 * i for i in range(len(corners))])
         scene.add_mesh_simple("/world/sim/mud", vertices, faces.astype(np.uint32), color=MUD_RGB, side="double",
                               cast_shadow=False, receive_shadow=False)
-        radius = world.spec.trees.radius_m
-        trunk = trimesh.creation.cylinder(radius=radius, height=4.0)
-        positions = np.column_stack([world.trunk_centers, world.trunk_base_z + 2.0]).astype(np.float32)
+        trunk = trimesh.creation.cylinder(radius=1.0, height=1.0)       # scaled to each trunk's radius and height
+        positions = np.column_stack([world.trunk_centers, world.trunk_base_z + world.trunk_heights / 2])
+        scales = np.column_stack([world.trunk_radii, world.trunk_radii, world.trunk_heights]).astype(np.float32)
         count = len(positions)
         scene.add_batched_meshes_simple("/world/sim/trunks", np.asarray(trunk.vertices, np.float32),
                                         np.asarray(trunk.faces, np.uint32),
                                         batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)),
-                                        batched_positions=positions, batched_colors=(90, 60, 40), cast_shadow=False,
+                                        batched_positions=positions.astype(np.float32), batched_scales=scales,
+                                        batched_colors=(90, 60, 40), cast_shadow=False,
                                         receive_shadow=False)
         self.trajectory = None
         self.start = scene.add_icosphere("/world/sim/start", radius=0.3, color=(40, 40, 220), cast_shadow=False)

@@ -145,15 +145,16 @@ def apron_mesh(terrain: Mesh, bounds: tuple[float, float, float, float], reach_m
 
 
 def trunk_mesh(world: World, segments: int = 16, embed_m: float = 0.5) -> Mesh:
-    """Every trunk as a closed cylinder from embed_m below its base to its top (m)."""
-    trees = world.spec.trees
+    """Every trunk as a closed cylinder (its radius) from embed_m below its base to its top (m)."""
     if len(world.trunk_centers) == 0:
         return Mesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32))
     angle = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
-    ring = np.stack([np.cos(angle), np.sin(angle)], axis=-1) * trees.radius_m            # [S, 2]
+    unit = np.stack([np.cos(angle), np.sin(angle)], axis=-1)                              # [S, 2]
     vertices, triangles = [], []
-    for (cx, cy), base in zip(world.trunk_centers, world.trunk_base_z, strict=True):
-        z0, z1 = base - embed_m, base + trees.height_m
+    for (cx, cy), base, radius, height in zip(world.trunk_centers, world.trunk_base_z, world.trunk_radii,
+                                              world.trunk_heights, strict=True):
+        ring = unit * radius
+        z0, z1 = base - embed_m, base + height
         offset = sum(len(v) for v in vertices)
         bottom = np.column_stack([ring + (cx, cy), np.full(segments, z0)])
         top = np.column_stack([ring + (cx, cy), np.full(segments, z1)])

@@ -78,8 +78,8 @@ def write_map(world: World, results: Sequence[TrialResult], path: str | os.PathL
     fig, ax = plt.subplots(figsize=(8, 8), dpi=120)
     ax.imshow(shade, origin="lower", extent=(x0, x1, y0, y1), interpolation="bilinear")
     ax.contour(gx, gy, world.slope_deg(gx, gy), levels=[15.0], colors="#7a0000", linewidths=0.6)
-    for cx, cy in world.trunk_centers:
-        ax.add_patch(plt.Circle((cx, cy), world.spec.trees.radius_m, color="#3b2a1a"))
+    for (cx, cy), radius in zip(world.trunk_centers, world.trunk_radii, strict=True):
+        ax.add_patch(plt.Circle((cx, cy), radius, color="#3b2a1a"))
     seen: dict[str, int] = {}
     for result in results:
         label = None if result.row in seen else result.row

@@ -47,7 +47,7 @@ def check_pose(world: World, x: float, y: float, what: str) -> None:
         i = int(np.argmin(np.hypot(*(world.trunk_centers - (x, y)).T)))
         cx, cy = world.trunk_centers[i]
         raise ConfigError(f"{what} ({x:.2f}, {y:.2f}) is inside tree {i} at ({cx:.2f}, {cy:.2f}): keep at least "
-                          f"{world.spec.trees.radius_m + r:.2f} m from its centre")
+                          f"{world.trunk_radii[i] + r:.2f} m from its centre")
 
 
 def check_goal(world: World, x: float, y: float) -> None:

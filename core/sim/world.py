@@ -14,12 +14,14 @@ where:
     H_k the hill height, w_k the width of its edge, h_max the plateau height (2 m).
 
 The slope is atan(|grad h|), from the analytic gradient (zero where the clip is active). Mud patches are
-flat rectangles lying on the flat ground (visual only: geometrically the ground is unchanged there); where a
-hill rises inside a rectangle above the patch surface, its grass shows. Trunks are upright cylinders.
+rectangles each with the plane of its top (a Gazebo mud box's: height and tilt), a class layer only:
+geometrically the ground is unchanged; where the ground rises above a patch's top, its grass shows. Trunks
+are upright cylinders, each with its radius and height.
 """
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -28,15 +30,26 @@ import numpy as np
 import yaml
 
 from ..errors import ConfigError
-from .world_spec import ScenarioSpec, WorldSpec, parse_world_spec
+from .world_spec import MudPatchSpec, ScenarioSpec, WorldSpec, parse_world_spec
 
 DEFAULT_WORLD = Path(__file__).resolve().parents[2] / "samples" / "worlds" / "grass_mud.yaml"
 
-_MUD_CELL_M = 0.25          # cell of the mud lookup raster (exact test on patch edges only)
+_MUD_CELL_M = 0.25          # cell of the mud lookup raster (exact test on patch edges and overlaps only)
 
 
 def _rotations(yaw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.cos(yaw), np.sin(yaw)
+
+
+def _top_slopes(patches: list[MudPatchSpec]) -> np.ndarray:
+    """(P, 2) (dz/dx, dz/dy) of each patch's top plane: -(n_x, n_y) / n_z for n = Rz(yaw) Ry(pitch) Rx(roll) e_z."""
+    slopes = np.zeros((len(patches), 2))
+    for i, p in enumerate(patches):
+        cr, sr, cp, sp = math.cos(p.roll_rad), math.sin(p.roll_rad), math.cos(p.pitch_rad), math.sin(p.pitch_rad)
+        bx, by = cr * sp, -sr                                   # Ry(pitch) Rx(roll) e_z, before the yaw
+        cy, sy = math.cos(p.yaw_rad), math.sin(p.yaw_rad)
+        slopes[i] = -(cy * bx - sy * by) / (cr * cp), -(sy * bx + cy * by) / (cr * cp)
+    return slopes
 
 
 class World:
@@ -56,9 +69,14 @@ class World:
         self._mc = np.array([p.center_m for p in patches], dtype=float).reshape(-1, 2)
         self._mcos, self._msin = _rotations(np.array([p.yaw_rad for p in patches], dtype=float))
         self._mhalf = np.array([p.size_m for p in patches], dtype=float).reshape(-1, 2) / 2.0
+        self._mtop = np.array(spec.mud.tops_m(), dtype=float)
+        self._mslope = _top_slopes(patches)
         self._mud_raster: np.ndarray | None = None
-        self.trunk_centers = np.array([t.center_m for t in spec.trees.trunks], dtype=float).reshape(-1, 2)
-        self.trunk_base_z = np.array([t.base_z_m for t in spec.trees.trunks], dtype=float)
+        trunks = spec.trees.trunks
+        self.trunk_centers = np.array([t.center_m for t in trunks], dtype=float).reshape(-1, 2)
+        self.trunk_base_z = np.array([t.base_z_m for t in trunks], dtype=float)
+        self.trunk_radii = np.array(spec.trees.radii_m(), dtype=float)
+        self.trunk_heights = np.array(spec.trees.heights_m(), dtype=float)
 
     # -- terrain -----------------------------------------------------------------------------------------
     @property
@@ -107,19 +125,29 @@ class World:
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
     # -- class layers and obstacles ------------------------------------------------------------------------
-    def _in_patch(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """True where world (x, y) (m) lies inside a mud rectangle (boundary included), any matching shapes."""
-        xf, yf = np.ravel(x), np.ravel(y)
-        dx = xf - self._mc[:, 0, None]                                   # [P, N], patch-major: long inner loops
-        dy = yf - self._mc[:, 1, None]
+    def _plane(self, k: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Height (m) of patch k's top plane at world (x, y) (m), matching shapes."""
+        return self._mtop[k] + self._mslope[k, 0] * (x - self._mc[k, 0]) + self._mslope[k, 1] * (y - self._mc[k, 1])
+
+    def _top_over(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The highest top (m) of the mud patches holding each world (x, y) (m; boundary included), -inf where
+        none does; flat arrays."""
+        dx = x - self._mc[:, 0, None]                                    # [P, N], patch-major: long inner loops
+        dy = y - self._mc[:, 1, None]
         along = self._mcos[:, None] * dx + self._msin[:, None] * dy
         across = -self._msin[:, None] * dx + self._mcos[:, None] * dy
         inside = (np.abs(along) <= self._mhalf[:, 0, None]) & (np.abs(across) <= self._mhalf[:, 1, None])
-        return inside.any(0).reshape(np.shape(x))
+        top = self._mtop[:, None] + self._mslope[:, 0, None] * dx + self._mslope[:, 1, None] * dy
+        return np.where(inside, top, -np.inf).max(0)
+
+    def in_patch(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """True where world (x, y) (m) lies inside a mud rectangle (boundary included), whatever the ground."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        return np.isfinite(self._top_over(x.ravel(), y.ravel())).reshape(x.shape)
 
     def _mud_cells(self) -> np.ndarray:
-        """Per _MUD_CELL_M cell of the map: 0 clear of patches, 1 wholly inside one, 2 on a patch edge; in a
-        border of 2s one cell wide (off the map: the exact test)."""
+        """Per _MUD_CELL_M cell of the map: k >= 0 wholly inside patch k and clear of the others, -1 clear of
+        every patch, -2 otherwise (an edge or an overlap: the exact test); in a border of -2 one cell wide."""
         if self._mud_raster is None:
             x0, x1, y0, y1 = self.bounds
             cx = x0 + (np.arange(int(np.ceil((x1 - x0) / _MUD_CELL_M))) + 0.5) * _MUD_CELL_M
@@ -132,38 +160,47 @@ class World:
             outside = np.hypot(np.maximum(along, 0), np.maximum(across, 0))
             distance = np.where(outside > 0, outside, np.maximum(along, across))
             half_diagonal = _MUD_CELL_M / np.sqrt(2)
-            cells = np.full(gx.shape, 2, dtype=np.uint8)
-            cells[(distance > half_diagonal).all(-1)] = 0
-            cells[(distance < -half_diagonal).any(-1)] = 1
-            self._mud_raster = np.pad(cells, 1, constant_values=2)
+            inside, clear = distance < -half_diagonal, distance > half_diagonal       # [rows, cols, P]
+            cells = np.full(gx.shape, -2, dtype=np.int16)
+            cells[clear.all(-1)] = -1
+            single = (inside.sum(-1) == 1) & (inside | clear).all(-1)
+            cells[single] = np.argmax(inside, -1)[single]
+            self._mud_raster = np.pad(cells, 1, constant_values=-2)
         return self._mud_raster
 
     def _mud_states(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """The `_mud_cells` state (0, 1, 2) of the cell holding each world (x, y) (m); 2 off the map (exact test)."""
+        """The `_mud_cells` state of the cell holding each world (x, y) (m); -2 off the map (the exact test)."""
         raster = self._mud_cells()
         rows, cols = raster.shape
         x0, _, y0, _ = self.bounds
-        # floor, then clamped onto the border (fmax/fmin also send NaN there): off the map reads 2.
+        # floor, then clamped onto the border (fmax/fmin also send NaN there): off the map reads -2.
         col = np.fmin(np.fmax(np.floor((x - x0) / _MUD_CELL_M), -1.0), cols - 2.0).astype(np.intp)
         row = np.fmin(np.fmax(np.floor((y - y0) / _MUD_CELL_M), -1.0), rows - 2.0).astype(np.intp)
         return np.take(raster, (row + 1) * cols + (col + 1))
 
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is mud: inside a patch (boundary included) and not higher
-        than the patches' surface (where a hill rises inside a patch, its grass shows). `z`, the ground's
+        than that patch's top there (where a hill rises inside a patch, its grass shows). `z`, the ground's
         height at the points when the caller knows it (a ray's hit), saves evaluating the formula."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        result = np.zeros(x.shape, dtype=bool)
         if len(self._mc) == 0:
-            return np.zeros(x.shape, dtype=bool)
-        state = self._mud_states(x, y)
-        result = np.asarray(state == 1)
-        edge = np.flatnonzero(np.asarray(state == 2))
-        result.flat[edge] = self._in_patch(x.flat[edge], y.flat[edge])
-        if z is None:
-            result[result] = self.height(x[result], y[result]) <= self.spec.mud.surface_height_m
-        else:
-            result &= np.broadcast_to(z, x.shape) <= self.spec.mud.surface_height_m
+            return result
+        state = np.asarray(self._mud_states(x, y))
+        top = np.full(x.shape, -np.inf)
+        one = state >= 0
+        top[one] = self._plane(state[one], x[one], y[one])
+        exact = state == -2
+        top[exact] = self._top_over(x[exact], y[exact])
+        candidate = np.isfinite(top)
+        ground = self.height(x[candidate], y[candidate]) if z is None else np.broadcast_to(z, x.shape)[candidate]
+        result[candidate] = ground <= top[candidate]
         return result
+
+    def mud_corner_heights(self) -> np.ndarray:
+        """(P, 4) height (m) of each patch's top at its `mud_corners`."""
+        corners = self.mud_corners()
+        return self._plane(np.arange(len(corners))[:, None], corners[..., 0], corners[..., 1])
 
     def mud_corners(self) -> np.ndarray:
         """(P, 4, 2) corners of every mud patch in world x, y (m), counter-clockwise."""
@@ -179,7 +216,7 @@ class World:
         if len(self.trunk_centers) == 0:
             return np.full(np.broadcast(x, y).shape, np.inf)
         d = np.hypot(x[..., None] - self.trunk_centers[:, 0], y[..., None] - self.trunk_centers[:, 1])
-        return d.min(-1) - self.spec.trees.radius_m
+        return (d - self.trunk_radii).min(-1)
 
     def scene_meshes(self, **terrain: float) -> tuple[Any, Any]:
         """(ground, blocking solids) as `core.sim.mesh.Mesh`es for ray casting; `terrain_mesh`'s options."""

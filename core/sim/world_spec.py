@@ -6,7 +6,8 @@ every wrong key (`trees.radius_m = -1: ...`, `terrain.hills: missing field`). Un
 
 from __future__ import annotations
 
-from typing import Any
+import math
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -14,6 +15,8 @@ from ..config import Config, with_changes
 from ..errors import ConfigError
 
 Pair = tuple[float, float]
+Positive = Annotated[float, Field(gt=0.0)]
+_RIGHT_ANGLE = math.pi / 2      # a patch's top tilts less than this (its height over x, y divides by cos)
 
 
 class _Spec(BaseModel):
@@ -41,36 +44,60 @@ class TerrainSpec(_Spec):
 
 
 class MudPatchSpec(_Spec):
-    """A flat mud rectangle lying on the terrain."""
+    """A mud rectangle (a Gazebo mud box seen from above) and the plane of its top.
+
+    The top is the plane through (center_m, top_m) whose upward normal is R e_z, R = Rz(yaw) Ry(pitch) Rx(roll)
+    (Gazebo's order): its height at (x, y) is top_m - (n_x (x - cx) + n_y (y - cy)) / n_z. The patch covers the
+    rectangle size_m seen from above (a box tilted by angle t covers cos(t) of it: 2 cm less at 0.07 rad).
+    """
 
     center_m: Pair
     yaw_rad: float
-    size_m: tuple[float, float] = Field(description="(along the yawed x axis, along the yawed y axis).")
+    size_m: tuple[Positive, Positive] = Field(description="(along the yawed x axis, along the yawed y axis).")
+    top_m: float | None = Field(None, description="Height of the top above the 0 m ground at center_m; "
+                                                  "default the mud layer's surface_height_m.")
+    roll_rad: float = Field(0.0, gt=-_RIGHT_ANGLE, lt=_RIGHT_ANGLE, description="The top's roll (about x).")
+    pitch_rad: float = Field(0.0, gt=-_RIGHT_ANGLE, lt=_RIGHT_ANGLE, description="The top's pitch (about y).")
 
 
 class MudSpec(_Spec):
-    """The mud class layer: flat patches at surface_height_m; a hill rising above that inside a patch shows grass."""
+    """The mud class layer: patches whose tops lie at their top_m; where the ground rises above a patch's top
+    (a hill inside the rectangle) its grass shows."""
 
     class_name: str
-    surface_height_m: float = Field(0.10, description="Height of the flat patches above the 0 m ground "
-                                                         "(the top of a Gazebo mud_box at z = 0).")
+    surface_height_m: float = Field(0.10, description="Top height of the patches that give no top_m, above the "
+                                                         "0 m ground (the top of a Gazebo mud_box at z = 0).")
     patches: list[MudPatchSpec]
+
+    def tops_m(self) -> list[float]:
+        """Each patch's top height at its centre (m): its own top_m, else surface_height_m."""
+        return [self.surface_height_m if p.top_m is None else p.top_m for p in self.patches]
 
 
 class TrunkSpec(_Spec):
-    """One tree trunk standing at base_z_m."""
+    """One upright cylinder standing at base_z_m: a tree trunk, or another post (a barrel) with its own size."""
 
     center_m: Pair
     base_z_m: float = 0.0
+    radius_m: Positive | None = Field(None, description="Its radius; default the trees' radius_m.")
+    height_m: Positive | None = Field(None, description="Its height; default the trees' height_m.")
 
 
 class TreesSpec(_Spec):
-    """Oak trees as upright trunk cylinders."""
+    """Oak trees (and other posts) as upright trunk cylinders."""
 
     class_name: str
     radius_m: float = Field(gt=0.0)
     height_m: float = Field(gt=0.0)
     trunks: list[TrunkSpec]
+
+    def radii_m(self) -> list[float]:
+        """Each trunk's radius (m): its own radius_m, else the trees'."""
+        return [self.radius_m if t.radius_m is None else t.radius_m for t in self.trunks]
+
+    def heights_m(self) -> list[float]:
+        """Each trunk's height (m): its own height_m, else the trees'."""
+        return [self.height_m if t.height_m is None else t.height_m for t in self.trunks]
 
 
 class RobotSpec(_Spec):

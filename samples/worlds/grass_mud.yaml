@@ -1,9 +1,10 @@
 # The grass-mud world of the paper's simulation (IROS 2024, Table I), in the workbench's world format.
 # Facts carried over from the reconstruction of the paper's Gazebo world (shared worlds/grass_mud/world.json):
-# six plateau hills, seven 8 x 10 m mud patches (visual only), oak trunks, the Jackal's mounts, the paper's
+# six plateau hills, seven 8 x 10 m mud patches (a class layer), oak trunks, the Jackal's mounts, the paper's
 # start and goal; and, per scenario, the settings the paper documents for its simulation (applied over the
-# config's reference defaults, shown in every report). Units: metres, radians. Read and validated by
-# core/sim/world.py (unknown keys are errors).
+# config's reference defaults, shown in every report). The patches' tops and tilts are the boxes' of
+# postoffice_with_mud12.world, written by samples/make_worlds.py. Units: metres, radians. Read and validated
+# by core/sim/world_spec.py (unknown keys are errors).
 name: grass_mud
 source: "reconstructed from the Gazebo world of the paper's grass-mud simulation (heightmap terrain, 7 mud patches of 8 x 10 m, oak trees)"
 terrain:
@@ -23,21 +24,19 @@ terrain:
     - {center_m: [27.44, -10.09], semi_axes_m: [7.58, 8.21], yaw_rad: -5.528, height_m: 2.341, edge_width_m: 1.142}
     - {center_m: [10.89, -19.39], semi_axes_m: [7.36, 8.08], yaw_rad: 0.081, height_m: 1.992, edge_width_m: 0.648}
 mud:
-  # Flat rectangles lying on the flat ground: a class layer only, geometrically the ground is unchanged.
-  # size_m is (along the patch's yawed x axis, along its y axis). Where a hill rises inside a rectangle above
-  # surface_height_m, its grass shows. 8 x 10 m is the size of Gazebo's mud_box model (a box 8 x 10 x 0.2 m
-  # centred on its pose), so its top lies 0.1 m above its pose; the world file gives no pose height, so
-  # 0.10 assumes the Gazebo default z = 0 (docs/table1.md, "Third look").
+  # Written by samples/make_worlds.py from reference_worlds.json (layouts.mud12): one patch per
+  # mud_box (8 x 10 x 0.2 m) at its saved pose; top_m is its top plane's height at center_m above the
+  # heightmap's zero (our 0 m), tilted by roll_rad and pitch_rad where the box is. A class layer only:
+  # mud shows where the ground is not above the top (the terrain itself is the hills' formula).
   class_name: mud
-  surface_height_m: 0.10
   patches:
-    - {center_m: [-7.39, -8.264], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
-    - {center_m: [-0.691, -7.088], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
-    - {center_m: [-3.804, 1.077], yaw_rad: 2.5461, size_m: [8.0, 10.0]}
-    - {center_m: [-4.841, -0.507], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
-    - {center_m: [-13.076, 10.38], yaw_rad: 2.0376, size_m: [8.0, 10.0]}
-    - {center_m: [-2.554, -1.138], yaw_rad: 0.1341, size_m: [8.0, 10.0]}
-    - {center_m: [12.916, -8.317], yaw_rad: 0.8108, size_m: [8.0, 10.0]}
+    - {center_m: [-7.39, -8.264], yaw_rad: 0.8108, size_m: [8.0, 10.0], top_m: 0.0052}   # mud_box
+    - {center_m: [-0.691, -7.088], yaw_rad: 0.8108, size_m: [8.0, 10.0], top_m: 0.0064}   # mud_box_clone
+    - {center_m: [-3.804, 1.077], yaw_rad: 2.5461, size_m: [8.0, 10.0], top_m: 0.0235, roll_rad: -0.003744, pitch_rad: -0.023004}   # mud_box_clone_0
+    - {center_m: [-4.841, -0.507], yaw_rad: 0.8108, size_m: [8.0, 10.0], top_m: 0.0014}   # mud_box_clone_0_clone
+    - {center_m: [-13.076, 10.38], yaw_rad: 2.0376, size_m: [8.0, 10.0], top_m: 0.0355, roll_rad: -0.010035, pitch_rad: -0.002014}   # mud_box_clone_0_clone_0
+    - {center_m: [-2.554, -1.138], yaw_rad: 0.1341, size_m: [8.0, 10.0], top_m: 0.2655, roll_rad: 0.029581, pitch_rad: -0.066563}   # mud_box_clone_0_clone_clone
+    - {center_m: [12.916, -8.317], yaw_rad: 0.8108, size_m: [8.0, 10.0], top_m: 0.0064}   # mud_box_clone_2
 trees:
   # Oak trees approximated by upright trunk cylinders standing on base_z_m.
   class_name: tree

@@ -21,6 +21,7 @@ from ..mesh import Mesh
 from ..world import DEFAULT_WORLD, World, load_world
 from ..world_spec import GazeboSourceSpec, WorldSpec
 from .importer import ImportedWorld, Solid, import_world
+from .sdf import pose_matrix
 
 _ABOVE_M = 1.0             # the downward rays for ground tops start this far above the highest solid (float32)
 _TOP_TOL_M = 1e-3          # a hit this close to a ground solid's top is on it
@@ -35,13 +36,24 @@ def _footprint(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _patch(solid: Solid) -> dict:
-    """A mud patch of our world format for a ground solid: its footprint's oriented rectangle."""
-    yaw = solid.pose[5]
+    """A mud patch of our world format for a ground solid: its footprint's oriented rectangle and its top (a
+    box's top face plane; another shape's highest point, untilted)."""
+    x, y, z, _, _, yaw = solid.pose
     c, s = np.cos(yaw), np.sin(yaw)
-    local = (solid.vertices[:, :2] - solid.pose[:2]) @ np.array([[c, -s], [s, c]])
+    local = (solid.vertices[:, :2] - (x, y)) @ np.array([[c, -s], [s, c]])
     lo, hi = local.min(0), local.max(0)
-    centre = np.array(solid.pose[:2]) + np.array([[c, -s], [s, c]]) @ ((lo + hi) / 2)
-    return {"center_m": [float(v) for v in centre], "yaw_rad": float(yaw), "size_m": [float(v) for v in hi - lo]}
+    centre = np.array((x, y)) + np.array([[c, -s], [s, c]]) @ ((lo + hi) / 2)
+    top, tilt = float(solid.vertices[:, 2].max()), {}
+    if solid.shape == "box":
+        axes = pose_matrix(solid.pose)[:3, :3]
+        k = int(np.argmax(np.abs(axes[2])))
+        normal = axes[:, k] * np.sign(axes[2, k])                               # the face looking up
+        face = np.array((x, y, z)) + normal * solid.size[k] / 2                 # its centre
+        top = float(face[2] - normal[:2] @ (centre - face[:2]) / normal[2])
+        bx, by, bz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ normal   # in the yawed frame
+        tilt = {"roll_rad": float(-np.arcsin(by)), "pitch_rad": float(np.arctan2(bx, bz))}
+    return {"center_m": [float(v) for v in centre], "yaw_rad": float(yaw), "size_m": [float(v) for v in hi - lo],
+            "top_m": top, **tilt}
 
 
 def _spec(imported: ImportedWorld, base: World, source: GazeboSourceSpec) -> WorldSpec:
@@ -82,6 +94,9 @@ class GazeboWorld(World):
                                 for n, d in hulls]).reshape(-1, edges, 3)
         self.trunk_centers = np.array([s.vertices[:, :2].mean(0) for s in self._blocking]).reshape(-1, 2)
         self.trunk_base_z = np.array([s.vertices[:, 2].min() for s in self._blocking], dtype=float)
+        self.trunk_radii = np.array([np.linalg.norm(s.vertices[:, :2] - c, axis=1).max()    # for maps, messages
+                                     for s, c in zip(self._blocking, self.trunk_centers, strict=True)], dtype=float)
+        self.trunk_heights = np.array([np.ptp(s.vertices[:, 2]) for s in self._blocking], dtype=float)
 
     # -- ground --------------------------------------------------------------------------------------------
     def _tops(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
