@@ -266,13 +266,45 @@ def test_bad_world_files_are_one_line_errors_naming_the_file(tmp_path, body, mes
     assert message in str(info.value) and "\n" not in str(info.value)
 
 
-def test_cli_bad_world_exits_2_without_traceback(tmp_path, capsys, monkeypatch):
+HEIGHTMAP = ("<model name='t'><link name='l'><collision name='c'><geometry><heightmap><uri>{uri}</uri></heightmap>"
+             "</geometry></collision></link></model>")
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    ("<model name='x'>", "bad.world: not valid XML"),
+    (HEIGHTMAP.format(uri="none.png"), "bad.world: model 't' <heightmap><uri> none.png is not found"),
+    (HEIGHTMAP.format(uri="notes.png"), "bad.world: cannot read heightmap image"),
+    (GROUND + "<model name='odd'><link name='l'><collision name='c'><geometry><capsule/></geometry></collision>"
+     "</link></model>", "bad.world: model 'odd' collision 'l/c': unknown geometry <capsule>"),
+])
+def test_cli_bad_world_exits_2_with_one_line_naming_file_and_element(tmp_path, capsys, monkeypatch, body, message):
     monkeypatch.setattr(cli, "COMMANDS", ("sim",))
+    (tmp_path / "notes.png").write_text("not an image")
     path = tmp_path / "bad.world"
-    path.write_text("<sdf><world>")
+    path.write_text(f"<sdf version='1.6'><world name='w'>{body}</world></sdf>")
     assert cli.main(["sim", "--world", str(path), "--describe"]) == 2
     err = capsys.readouterr().err
-    assert "bad.world: not valid XML" in err and "Traceback" not in err
+    (line,) = err.splitlines()
+    assert line.startswith("vgnav sim: error: ") and message in line and "Traceback" not in err
+
+
+def test_cli_models_it_cannot_build_are_one_warning_line_each(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "COMMANDS", ("sim",))
+    (tmp_path / "junk.stl").write_bytes(b"solid junk\n\x00\xff not a mesh\nendsolid")
+    junk = ("<model name='rock'><link name='l'><collision name='c'><geometry><mesh><uri>junk.stl</uri></mesh>"
+            "</geometry></collision></link></model>")
+    path = _world(tmp_path, GROUND + junk + _include("model://nowhere", "ghost", "1 1 0 0 0 0")
+                  + _box("crate", "1 1 1", "4 4 0.5 0 0 0"))
+    assert cli.main(["sim", "--world", str(path), "--describe", "--json"]) == 0
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert len(lines) == 2 and "Traceback" not in captured.err
+    assert all(line.startswith(f"vgnav sim: warning: {path}: model ") for line in lines)
+    assert "'rock' left out" in lines[0] and "junk.stl" in lines[0] and "collision 'l/c'" in lines[0]
+    assert "'ghost' left out: <include> model://nowhere found nowhere" in lines[1]
+    data = json.loads(captured.out)
+    assert [o["name"] for o in data["objects"]] == ["crate"]
+    assert [s["name"] for s in data["skipped"]] == ["rock", "ghost"]
 
 
 def test_cli_describe_passes_model_path_and_stand_ins(tmp_path, capsys, monkeypatch):

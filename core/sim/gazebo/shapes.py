@@ -137,7 +137,8 @@ def load_mesh(path: Path, scale: tuple[float, float, float], where: str) -> trim
             "its reader is not installed"
         raise ConfigError(f"{where}: mesh {path}: {what} (pip install 'vgnav-workbench[collada]' for .dae)") from None
     except Exception as exc:   # trimesh raises many types for a bad file: report it as the user's file
-        raise ConfigError(f"{where}: mesh {path} will not load ({type(exc).__name__}: {exc})") from None
+        why = " ".join(str(exc).split())                            # one line, whatever the reader said
+        raise ConfigError(f"{where}: mesh {path} will not load ({type(exc).__name__}: {why})") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ConfigError(f"{where}: mesh {path} holds no triangles")
     return mesh.apply_scale(np.asarray(scale, dtype=float))
