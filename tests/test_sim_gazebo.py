@@ -87,6 +87,30 @@ def test_downward_ray_and_robot_ground_on_a_pitched_box(tmp_path):
     assert not bool(world.in_mud(3.0, 0.3)) and float(world.height(3.0, 0.3)) == 0.0
 
 
+def test_camera_hits_on_box_tops_are_mud_by_the_patch_planes_as_by_downward_rays(tmp_path):
+    # A tilted box overlapping a flat one, and a grass box: with a hit's height the patches' top planes decide
+    # (no rays cast); the robot's query casts a ray down. Both agree away from the tops' edges (3 cm: from above
+    # a tilted box also shows its side, a sliver 0.2 sin(0.08) = 1.6 cm wide, that rays find and planes do not).
+    body = (GROUND + _box("mud_box", "4 4 0.2", "0 0 0.05 0.05 -0.08 0.4") + _box("mud_box_2", "3 3 0.2", "2 1 0 0 0 0")
+            + _box("crate", "1 1 0.5", "-1 -1 0.25 0 0 0", "Gazebo/Grey"))
+    world = load_gazebo_world(_world(tmp_path, body))
+    assert world.spec.mud.patches[0].pitch_rad == pytest.approx(-0.08, abs=1e-9)
+    x, y = np.meshgrid(np.linspace(-4, 5, 181), np.linspace(-4, 4, 161))
+    x, y = x.ravel(), y.ravel()
+    ground = world.height(x, y)
+    by_planes = world.in_mud(x, y, ground)
+    top, mud, _ = world._tops(x, y)
+    by_rays = mud & (ground <= top + 1e-3)
+    edge = np.zeros(x.shape, dtype=bool)
+    for dx, dy in ((0.03, 0), (-0.03, 0), (0, 0.03), (0, -0.03)):                # a top's edge: its height jumps
+        t, m, _ = world._tops(x + dx, y + dy)
+        edge |= (m != mud) | ~np.isclose(t, top, atol=0.01)
+    assert by_rays.sum() > 1000 and edge.mean() < 0.05
+    assert np.array_equal(by_planes[~edge], by_rays[~edge])
+    assert world.in_mud(-1.0, -1.0, float(world.height(-1.0, -1.0)))
+    assert not world.in_mud(-1.0, -1.0, 0.5)                          # a hit above the box's top (the crate's)
+
+
 def test_lidar_ray_hits_a_cylinder_at_the_expected_range(tmp_path):
     cylinder = ("<model name='post'><static>1</static><pose>5 0 1 0 0 0</pose><link name='l'><collision name='c'>"
                 "<geometry><cylinder><radius>0.5</radius><length>2</length></cylinder></geometry></collision>"

@@ -35,22 +35,31 @@ def _footprint(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
     return equations[:, :2], equations[:, 2]
 
 
+def _up_axis(solid: Solid) -> tuple[int, np.ndarray]:
+    """(k, n) of a box solid: its axis k whose face looks up, and that face's upward unit normal n."""
+    axes = pose_matrix(solid.pose)[:3, :3]
+    k = int(np.argmax(np.abs(axes[2])))
+    return k, axes[:, k] * np.sign(axes[2, k])
+
+
 def _patch(solid: Solid) -> dict:
-    """A mud patch of our world format for a ground solid: its footprint's oriented rectangle and its top (a
-    box's top face plane; another shape's highest point, untilted)."""
+    """A mud patch of our world format for a ground solid: the oriented rectangle around its top face seen from
+    above (within 2 mm of the face for the reference's tilts) and that face's plane; for another shape, the
+    rectangle around its footprint and its highest point, untilted."""
     x, y, z, _, _, yaw = solid.pose
     c, s = np.cos(yaw), np.sin(yaw)
-    local = (solid.vertices[:, :2] - (x, y)) @ np.array([[c, -s], [s, c]])
-    lo, hi = local.min(0), local.max(0)
-    centre = np.array((x, y)) + np.array([[c, -s], [s, c]]) @ ((lo + hi) / 2)
-    top, tilt = float(solid.vertices[:, 2].max()), {}
+    rotate = np.array([[c, -s], [s, c]])
+    corners, top, tilt = solid.vertices, float(solid.vertices[:, 2].max()), {}
     if solid.shape == "box":
-        axes = pose_matrix(solid.pose)[:3, :3]
-        k = int(np.argmax(np.abs(axes[2])))
-        normal = axes[:, k] * np.sign(axes[2, k])                               # the face looking up
-        face = np.array((x, y, z)) + normal * solid.size[k] / 2                 # its centre
+        _, normal = _up_axis(solid)
+        corners = solid.vertices[(solid.vertices - (x, y, z)) @ normal > 0]     # the top face's four
+    local = (corners[:, :2] - (x, y)) @ rotate
+    lo, hi = local.min(0), local.max(0)
+    centre = np.array((x, y)) + rotate @ ((lo + hi) / 2)
+    if solid.shape == "box":
+        face = corners.mean(0)                                                  # the top face's centre
         top = float(face[2] - normal[:2] @ (centre - face[:2]) / normal[2])
-        bx, by, bz = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ normal   # in the yawed frame
+        (bx, by), bz = rotate.T @ normal[:2], normal[2]                         # in the yawed frame
         tilt = {"roll_rad": float(-np.arcsin(by)), "pitch_rad": float(np.arctan2(bx, bz))}
     return {"center_m": [float(v) for v in centre], "yaw_rad": float(yaw), "size_m": [float(v) for v in hi - lo],
             "top_m": top, **tilt}
@@ -84,6 +93,8 @@ class GazeboWorld(World):
             self._scene.add_triangles(o3d.core.Tensor(solid.vertices.astype(np.float32)),
                                       o3d.core.Tensor(solid.triangles.astype(np.uint32)))
         self._ground_mud = np.array([s.cls == "mud" for s in self._ground] + [False])   # last: no hit
+        # Every mud solid an upright box (its own z face on top): the spec's patches are their tops exactly.
+        self._mud_boxes = all(s.shape == "box" and _up_axis(s)[0] == 2 for s in self._ground if s.cls == "mud")
         boxes = [np.concatenate([s.vertices[:, :2].min(0), s.vertices[:, :2].max(0)]) for s in self._ground]
         self._ground_boxes = np.array(boxes).reshape(-1, 4)                            # [G, 4] x0 y0 x1 y1
         self._top = float(max([self.grid.z.max()] + [s.vertices[:, 2].max() for s in imported.solids])) + _ABOVE_M
@@ -139,7 +150,10 @@ class GazeboWorld(World):
 
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is a mud solid's top (not the terrain rising through it);
-        `z`, the ground's height where the caller knows it (a ray's hit), saves evaluating the terrain."""
+        `z`, the ground's height where the caller knows it (a ray's hit), saves evaluating the terrain, and
+        where every mud solid is an upright box, casting rays: the patches' top planes decide."""
+        if z is not None and self._mud_boxes:
+            return super().in_mud(x, y, np.asarray(z, dtype=float) - _TOP_TOL_M)
         top, mud, _ = self._tops(x, y)
         ground = self.grid.height(x, y) if z is None else np.asarray(z, dtype=float)
         return mud & (ground <= top + _TOP_TOL_M)
