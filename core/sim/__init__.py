@@ -11,6 +11,7 @@
     print(format_table(summarize(results), world))
 """
 
+from . import gazebo  # noqa: F401  (registers the SDF world format with world.py's load_world)
 from .loop import ClosedLoop, Step
 from .simulator import Simulator
 from .table import claims, format_table, summarize

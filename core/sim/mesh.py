@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import singledispatch
 
 import numpy as np
 import open3d as o3d
@@ -185,11 +186,18 @@ class WorldScene:
         return {key: value.numpy() for key, value in result.items()}
 
 
+@singledispatch
+def scene_meshes(world: World, **terrain: float) -> tuple[Mesh, Mesh]:
+    """(ground, blocking solids) of a world for ray casting: its terrain mesh (`terrain_mesh`'s options) and its
+    trunks; a kind of World with meshes of its own registers them (core/sim/gazebo)."""
+    return terrain_mesh(world, **terrain), trunk_mesh(world)
+
+
 def build_scene(world: World, *, max_cell_m: float, min_cell_m: float, slope_tol_deg: float,
                 nthreads: int = 0) -> WorldScene:
     """The ray-casting scene of the world: adaptive terrain mesh (see `terrain_mesh`) with its apron, trunks."""
     scene = o3d.t.geometry.RaycastingScene(nthreads=nthreads)
-    terrain, trunks = world.scene_meshes(max_cell_m=max_cell_m, min_cell_m=min_cell_m, slope_tol_deg=slope_tol_deg)
+    terrain, trunks = scene_meshes(world, max_cell_m=max_cell_m, min_cell_m=min_cell_m, slope_tol_deg=slope_tol_deg)
     apron = apron_mesh(terrain, world.bounds)
     ground = Mesh(np.concatenate([terrain.vertices, apron.vertices]),
                   np.concatenate([terrain.triangles, apron.triangles + len(terrain.vertices)]))

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -218,11 +220,6 @@ class World:
         d = np.hypot(x[..., None] - self.trunk_centers[:, 0], y[..., None] - self.trunk_centers[:, 1])
         return (d - self.trunk_radii).min(-1)
 
-    def scene_meshes(self, **terrain: float) -> tuple[Any, Any]:
-        """(ground, blocking solids) as `core.sim.mesh.Mesh`es for ray casting; `terrain_mesh`'s options."""
-        from .mesh import terrain_mesh, trunk_mesh  # mesh.py imports this module
-        return terrain_mesh(self, **terrain), trunk_mesh(self)
-
     def inside(self, x: np.ndarray | float, y: np.ndarray | float, margin_m: float = 0.0) -> np.ndarray:
         """True where world points lie on the map, at least margin_m from its edge."""
         x0, x1, y0, y1 = self.bounds
@@ -252,23 +249,47 @@ class World:
         return self.spec.scenarios[name]
 
 
+@dataclass(frozen=True)
+class WorldFormat:
+    """A world file format besides ours, registered by its package (core/sim/gazebo: SDF): `load(path,
+    model_path=, stand_ins=, warn=)` reads a file, `rebuild(spec, path=)` makes the World of a spec it wrote."""
+
+    load: Callable[..., World]
+    rebuild: Callable[..., World]
+
+
+_FORMATS: dict[str, WorldFormat] = {}          # file suffix -> its format
+
+
+def register_format(suffixes: tuple[str, ...], world_format: WorldFormat) -> None:
+    """Let `load_world` read files with these suffixes (".world") and `world_from_dict` rebuild their specs."""
+    for suffix in suffixes:
+        _FORMATS[suffix.lower()] = world_format
+
+
+def _format(path: str | os.PathLike[str]) -> WorldFormat | None:
+    return _FORMATS.get(Path(path).suffix.lower())
+
+
 def world_from_dict(data: Any, *, source: str = "world") -> World:
     """Validate a world mapping into a World; ConfigError naming every wrong field otherwise."""
     spec = parse_world_spec(data, source=source)
     if spec.gazebo is not None:
-        from .gazebo.world import rebuild  # the package imports this module
-        return rebuild(spec, path=source)
+        world_format = _format(spec.gazebo.world_file)
+        if world_format is None:
+            raise ConfigError(f"{source}: gazebo.world_file {spec.gazebo.world_file!r} is no known world format")
+        return world_format.rebuild(spec, path=source)
     return World(spec, path=source)
 
 
 def load_world(path: str | os.PathLike[str] | None = None, *, model_path: tuple[str, ...] = (),
                stand_ins: str | os.PathLike[str] | None = None, warn: Any = None) -> World:
-    """Read a world file: YAML or JSON in our format (default: the shipped grass-mud world), or a Gazebo SDF
-    world (.world, .sdf; see core/sim/gazebo: model_path, stand_ins, warn(line) per model left out)."""
+    """Read a world file: YAML or JSON in our format (default: the shipped grass-mud world), or one of a
+    registered format (core/sim/gazebo: .world, .sdf; model_path, stand_ins, warn(line) per model left out)."""
     path = Path(DEFAULT_WORLD if path is None else path)
-    if path.suffix.lower() in (".world", ".sdf"):
-        from .gazebo.world import load_gazebo_world
-        return load_gazebo_world(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
+    world_format = _format(path)
+    if world_format is not None:
+        return world_format.load(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
     try:
         text = path.read_text()
     except OSError as exc:

@@ -17,8 +17,8 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import ConvexHull
 
-from ..mesh import Mesh
-from ..world import DEFAULT_WORLD, World, load_world
+from ..mesh import Mesh, scene_meshes
+from ..world import DEFAULT_WORLD, World, WorldFormat, load_world, register_format
 from ..world_spec import GazeboSourceSpec, WorldSpec
 from .importer import ImportedWorld, Solid, import_world
 from .sdf import pose_matrix
@@ -169,11 +169,14 @@ class GazeboWorld(World):
         d = x[..., None, None] * h[..., 0] + y[..., None, None] * h[..., 1] + h[..., 2]     # [..., K, E]
         return d.max(-1).min(-1)
 
-    def scene_meshes(self, **terrain: float) -> tuple[Mesh, Mesh]:
-        """(ground: the terrain grid's triangles and the ground solids, blocking solids) as meshes (m)."""
-        vertices, triangles = self.grid.mesh()
-        return _merge([(vertices, triangles), *((s.vertices, s.triangles) for s in self._ground)]), \
-            _merge([(s.vertices, s.triangles) for s in self._blocking])
+
+
+@scene_meshes.register
+def _gazebo_meshes(world: GazeboWorld, **terrain: float) -> tuple[Mesh, Mesh]:
+    """(ground: the terrain grid's triangles and the ground solids, blocking solids) as meshes (m)."""
+    vertices, triangles = world.grid.mesh()
+    return _merge([(vertices, triangles), *((s.vertices, s.triangles) for s in world._ground)]), \
+        _merge([(s.vertices, s.triangles) for s in world._blocking])
 
 
 def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> Mesh:
@@ -201,3 +204,6 @@ def rebuild(spec: WorldSpec, *, path: str = "") -> GazeboWorld:
     source = spec.gazebo
     imported = import_world(source.world_file, model_path=tuple(source.model_path), stand_ins=source.stand_ins)
     return GazeboWorld(spec, imported, path=path)
+
+
+register_format((".world", ".sdf"), WorldFormat(load=load_gazebo_world, rebuild=rebuild))
