@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import singledispatch
 
 import numpy as np
 import open3d as o3d
@@ -145,15 +146,16 @@ def apron_mesh(terrain: Mesh, bounds: tuple[float, float, float, float], reach_m
 
 
 def trunk_mesh(world: World, segments: int = 16, embed_m: float = 0.5) -> Mesh:
-    """Every trunk as a closed cylinder from embed_m below its base to its top (m)."""
-    trees = world.spec.trees
+    """Every trunk as a closed cylinder (its radius) from embed_m below its base to its top (m)."""
     if len(world.trunk_centers) == 0:
         return Mesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32))
     angle = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
-    ring = np.stack([np.cos(angle), np.sin(angle)], axis=-1) * trees.radius_m            # [S, 2]
+    unit = np.stack([np.cos(angle), np.sin(angle)], axis=-1)                              # [S, 2]
     vertices, triangles = [], []
-    for (cx, cy), base in zip(world.trunk_centers, world.trunk_base_z, strict=True):
-        z0, z1 = base - embed_m, base + trees.height_m
+    for (cx, cy), base, radius, height in zip(world.trunk_centers, world.trunk_base_z, world.trunk_radii,
+                                              world.trunk_heights, strict=True):
+        ring = unit * radius
+        z0, z1 = base - embed_m, base + height
         offset = sum(len(v) for v in vertices)
         bottom = np.column_stack([ring + (cx, cy), np.full(segments, z0)])
         top = np.column_stack([ring + (cx, cy), np.full(segments, z1)])
@@ -184,11 +186,18 @@ class WorldScene:
         return {key: value.numpy() for key, value in result.items()}
 
 
+@singledispatch
+def scene_meshes(world: World, **terrain: float) -> tuple[Mesh, Mesh]:
+    """(ground, blocking solids) of a world for ray casting: its terrain mesh (`terrain_mesh`'s options) and its
+    trunks; a kind of World with meshes of its own registers them (core/sim/gazebo)."""
+    return terrain_mesh(world, **terrain), trunk_mesh(world)
+
+
 def build_scene(world: World, *, max_cell_m: float, min_cell_m: float, slope_tol_deg: float,
                 nthreads: int = 0) -> WorldScene:
     """The ray-casting scene of the world: adaptive terrain mesh (see `terrain_mesh`) with its apron, trunks."""
     scene = o3d.t.geometry.RaycastingScene(nthreads=nthreads)
-    terrain, trunks = world.scene_meshes(max_cell_m=max_cell_m, min_cell_m=min_cell_m, slope_tol_deg=slope_tol_deg)
+    terrain, trunks = scene_meshes(world, max_cell_m=max_cell_m, min_cell_m=min_cell_m, slope_tol_deg=slope_tol_deg)
     apron = apron_mesh(terrain, world.bounds)
     ground = Mesh(np.concatenate([terrain.vertices, apron.vertices]),
                   np.concatenate([terrain.triangles, apron.triangles + len(terrain.vertices)]))

@@ -17,9 +17,11 @@ import numpy as np
 import open3d as o3d
 from scipy.spatial import ConvexHull
 
-from ..mesh import Mesh
-from ..world import DEFAULT_WORLD, GazeboSourceSpec, World, WorldSpec, load_world
+from ..mesh import Mesh, scene_meshes
+from ..world import DEFAULT_WORLD, World, WorldFormat, load_world, register_format
+from ..world_spec import GazeboSourceSpec, WorldSpec
 from .importer import ImportedWorld, Solid, import_world
+from .sdf import pose_matrix
 
 _ABOVE_M = 1.0             # the downward rays for ground tops start this far above the highest solid (float32)
 _TOP_TOL_M = 1e-3          # a hit this close to a ground solid's top is on it
@@ -33,14 +35,34 @@ def _footprint(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
     return equations[:, :2], equations[:, 2]
 
 
+def _up_axis(solid: Solid) -> tuple[int, np.ndarray]:
+    """(k, n) of a box solid: its axis k whose face looks up, and that face's upward unit normal n."""
+    axes = pose_matrix(solid.pose)[:3, :3]
+    k = int(np.argmax(np.abs(axes[2])))
+    return k, axes[:, k] * np.sign(axes[2, k])
+
+
 def _patch(solid: Solid) -> dict:
-    """A mud patch of our world format for a ground solid: its footprint's oriented rectangle."""
-    yaw = solid.pose[5]
+    """A mud patch of our world format for a ground solid: the oriented rectangle around its top face seen from
+    above (within 2 mm of the face for the reference's tilts) and that face's plane; for another shape, the
+    rectangle around its footprint and its highest point, untilted."""
+    x, y, z, _, _, yaw = solid.pose
     c, s = np.cos(yaw), np.sin(yaw)
-    local = (solid.vertices[:, :2] - solid.pose[:2]) @ np.array([[c, -s], [s, c]])
+    rotate = np.array([[c, -s], [s, c]])
+    corners, top, tilt = solid.vertices, float(solid.vertices[:, 2].max()), {}
+    if solid.shape == "box":
+        _, normal = _up_axis(solid)
+        corners = solid.vertices[(solid.vertices - (x, y, z)) @ normal > 0]     # the top face's four
+    local = (corners[:, :2] - (x, y)) @ rotate
     lo, hi = local.min(0), local.max(0)
-    centre = np.array(solid.pose[:2]) + np.array([[c, -s], [s, c]]) @ ((lo + hi) / 2)
-    return {"center_m": [float(v) for v in centre], "yaw_rad": float(yaw), "size_m": [float(v) for v in hi - lo]}
+    centre = np.array((x, y)) + rotate @ ((lo + hi) / 2)
+    if solid.shape == "box":
+        face = corners.mean(0)                                                  # the top face's centre
+        top = float(face[2] - normal[:2] @ (centre - face[:2]) / normal[2])
+        (bx, by), bz = rotate.T @ normal[:2], normal[2]                         # in the yawed frame
+        tilt = {"roll_rad": float(-np.arcsin(by)), "pitch_rad": float(np.arctan2(bx, bz))}
+    return {"center_m": [float(v) for v in centre], "yaw_rad": float(yaw), "size_m": [float(v) for v in hi - lo],
+            "top_m": top, **tilt}
 
 
 def _spec(imported: ImportedWorld, base: World, source: GazeboSourceSpec) -> WorldSpec:
@@ -71,6 +93,8 @@ class GazeboWorld(World):
             self._scene.add_triangles(o3d.core.Tensor(solid.vertices.astype(np.float32)),
                                       o3d.core.Tensor(solid.triangles.astype(np.uint32)))
         self._ground_mud = np.array([s.cls == "mud" for s in self._ground] + [False])   # last: no hit
+        # Every mud solid an upright box (its own z face on top): the spec's patches are their tops exactly.
+        self._mud_boxes = all(s.shape == "box" and _up_axis(s)[0] == 2 for s in self._ground if s.cls == "mud")
         boxes = [np.concatenate([s.vertices[:, :2].min(0), s.vertices[:, :2].max(0)]) for s in self._ground]
         self._ground_boxes = np.array(boxes).reshape(-1, 4)                            # [G, 4] x0 y0 x1 y1
         self._top = float(max([self.grid.z.max()] + [s.vertices[:, 2].max() for s in imported.solids])) + _ABOVE_M
@@ -81,6 +105,9 @@ class GazeboWorld(World):
                                 for n, d in hulls]).reshape(-1, edges, 3)
         self.trunk_centers = np.array([s.vertices[:, :2].mean(0) for s in self._blocking]).reshape(-1, 2)
         self.trunk_base_z = np.array([s.vertices[:, 2].min() for s in self._blocking], dtype=float)
+        self.trunk_radii = np.array([np.linalg.norm(s.vertices[:, :2] - c, axis=1).max()    # for maps, messages
+                                     for s, c in zip(self._blocking, self.trunk_centers, strict=True)], dtype=float)
+        self.trunk_heights = np.array([np.ptp(s.vertices[:, 2]) for s in self._blocking], dtype=float)
 
     # -- ground --------------------------------------------------------------------------------------------
     def _tops(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -123,7 +150,10 @@ class GazeboWorld(World):
 
     def in_mud(self, x: np.ndarray | float, y: np.ndarray | float, z: np.ndarray | None = None) -> np.ndarray:
         """True where the ground at world (x, y) (m) is a mud solid's top (not the terrain rising through it);
-        `z`, the ground's height where the caller knows it (a ray's hit), saves evaluating the terrain."""
+        `z`, the ground's height where the caller knows it (a ray's hit), saves evaluating the terrain, and
+        where every mud solid is an upright box, casting rays: the patches' top planes decide."""
+        if z is not None and self._mud_boxes:
+            return super().in_mud(x, y, np.asarray(z, dtype=float) - _TOP_TOL_M)
         top, mud, _ = self._tops(x, y)
         ground = self.grid.height(x, y) if z is None else np.asarray(z, dtype=float)
         return mud & (ground <= top + _TOP_TOL_M)
@@ -139,11 +169,14 @@ class GazeboWorld(World):
         d = x[..., None, None] * h[..., 0] + y[..., None, None] * h[..., 1] + h[..., 2]     # [..., K, E]
         return d.max(-1).min(-1)
 
-    def scene_meshes(self, **terrain: float) -> tuple[Mesh, Mesh]:
-        """(ground: the terrain grid's triangles and the ground solids, blocking solids) as meshes (m)."""
-        vertices, triangles = self.grid.mesh()
-        return _merge([(vertices, triangles), *((s.vertices, s.triangles) for s in self._ground)]), \
-            _merge([(s.vertices, s.triangles) for s in self._blocking])
+
+
+@scene_meshes.register
+def _gazebo_meshes(world: GazeboWorld, **terrain: float) -> tuple[Mesh, Mesh]:
+    """(ground: the terrain grid's triangles and the ground solids, blocking solids) as meshes (m)."""
+    vertices, triangles = world.grid.mesh()
+    return _merge([(vertices, triangles), *((s.vertices, s.triangles) for s in world._ground)]), \
+        _merge([(s.vertices, s.triangles) for s in world._blocking])
 
 
 def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> Mesh:
@@ -171,3 +204,6 @@ def rebuild(spec: WorldSpec, *, path: str = "") -> GazeboWorld:
     source = spec.gazebo
     imported = import_world(source.world_file, model_path=tuple(source.model_path), stand_ins=source.stand_ins)
     return GazeboWorld(spec, imported, path=path)
+
+
+register_format((".world", ".sdf"), WorldFormat(load=load_gazebo_world, rebuild=rebuild))
