@@ -84,3 +84,37 @@ def test_record_writes_frames_and_a_ros2_bag(vgnav, capsys, tmp_path):
     assert (frames[1].labels == bag[1].labels).all()
     assert "recorded 5 frames" in capsys.readouterr().err
     assert vgnav(["sim", "--mode", "G", "--trials", "1", "--record", str(record)]) == 2   # not empty: refused
+
+
+def _world_with_sensors(tmp_path, profile: str):
+    import yaml
+
+    from core.sim.world import DEFAULT_WORLD
+
+    data = yaml.safe_load(DEFAULT_WORLD.read_text())
+    data["scenarios"]["paper_hsg"]["sensors"] = profile
+    path = tmp_path / "world.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_scenario_runs_with_its_own_sensor_profile_unless_sensors_is_given(vgnav, capsys, tmp_path):
+    world = _world_with_sensors(tmp_path, "reference_gazebo")
+    base = ["sim", "--world", str(world), "--mode", "G", "--trials", "1", "--json", "--out", str(tmp_path / "o"),
+            "--set", "sim.time_limit_s=1", "--set", "sim.terrain_min_cell_m=0.25",
+            "--set", "sim.terrain_slope_tol_deg=3"]
+    assert vgnav(base) == 0
+    settings = json.loads(capsys.readouterr().out)["summary"]["G-Nav"]["settings"]
+    assert settings["sim.lidar_max_range_m"] == 6.0 and settings["sim.camera_width_px"] == 640
+    assert settings["planner.k_nav"] == 0.7                      # the scenario's own setting, over its profile
+    report = json.loads((tmp_path / "o" / "report.json").read_text())["scenario_settings"]["paper_hsg"]
+    assert {r["path"]: r["source"] for r in report}["sim.lidar_max_range_m"] == "sensor profile reference_gazebo"
+    assert vgnav([*base, "--sensors", "ours"]) == 0              # asked for: replaces the scenario's profile
+    assert json.loads(capsys.readouterr().out)["summary"]["G-Nav"]["settings"] == {"planner.k_nav": 0.7}
+
+
+def test_an_unknown_scenario_sensor_profile_exits_2(vgnav, capsys, tmp_path):
+    assert vgnav(["sim", "--world", str(_world_with_sensors(tmp_path, "kinect")), "--describe"]) == 2
+    err = capsys.readouterr().err
+    assert "scenarios.paper_hsg.sensors = 'kinect': unknown sensor profile (known: ours, reference_gazebo)" in err
+    assert "Traceback" not in err

@@ -10,6 +10,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from core.sim.profiles import SENSOR_PROFILES
+
 
 def _floats(count: int, what: str):
     def parse(text: str) -> tuple[float, ...]:
@@ -77,9 +79,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--stand-ins", metavar="FILE",
                         help="YAML of primitive stand-ins for models or meshes that cannot be found, and of object "
                              "classes, tried before the shipped samples/worlds/gazebo_stand_ins.yaml")
-    parser.add_argument("--sensors", default="ours", choices=("ours", "reference_gazebo"),
+    parser.add_argument("--sensors", choices=tuple(SENSOR_PROFILES),
                         help="sensor profile: ours (the config's) or reference_gazebo (the reference's simulated "
-                             "VLP-16 to 6 m and 640 x 480, 87 x 58 deg camera to 8 m); --config/--set still win")
+                             "VLP-16 to 6 m and 640 x 480, 87 x 58 deg camera to 8 m); default: each scenario's "
+                             "own (`sensors:` in the world file, else ours); --config/--set still win")
     parser.add_argument("--describe", action="store_true",
                         help="print what the world holds (terrain, objects with class, shape, pose and size, models "
                              "left out and why) and exit; with --json as one JSON object")
@@ -148,11 +151,13 @@ def run(args: argparse.Namespace) -> int:
     from core.sim.world import load_world
 
     config = load_config(args.config) if args.config else Config()
-    profile = {k: v for k, v in sensor_profile(args.sensors).items() if k not in diff_from_defaults(config)}
+    profile = {k: v for k, v in sensor_profile(args.sensors or "ours").items() if k not in diff_from_defaults(config)}
     config = with_changes(config, profile) if profile else config
     if args.set:
         config = with_changes(config, dict(args.set))
     user_paths = set(diff_from_defaults(config)) | {path for path, _ in args.set}   # these beat scenario settings
+    if args.sensors:   # the profile asked for replaces the scenario's whole
+        user_paths |= {path for changes in SENSOR_PROFILES.values() for path in changes}
     changes = {f"sim.{k}": v for k, v in (("trials", args.trials), ("seed", args.seed), ("workers", args.workers))
                if v is not None}
     config = with_changes(config, changes) if changes else config

@@ -46,8 +46,10 @@ def _settings_used(results: Sequence[TrialResult], world: World) -> dict[str, li
     for result in results:
         if result.scenario in used or not result.settings:
             continue
-        sources = {s.path: s.source for s in world.scenario(result.scenario).settings}
-        used[result.scenario] = [{"path": path, "value": value, "source": sources.get(path, "")}
+        spec = world.scenario(result.scenario)
+        sources = {s.path: s.source for s in spec.settings}
+        used[result.scenario] = [{"path": path, "value": value,
+                                  "source": sources.get(path, f"sensor profile {spec.sensors}")}
                                  for path, value in result.settings.items()]
     return used
 

@@ -30,6 +30,7 @@ from ..modes import mode_named
 from ..threads import WAIT_POLICY_ENV, usable_cores
 from .loop import ClosedLoop, Outcome, Step
 from .mesh import WorldScene
+from .profiles import sensor_profile
 from .simulator import Simulator, check_goal, check_pose, scene_for
 from .world import World, world_from_dict
 
@@ -111,8 +112,11 @@ def row_label(mode: str, scenario: str, custom: bool) -> str:
 
 
 def scenario_settings(world: World, scenario: str, keep: Collection[str] = ()) -> tuple[tuple[str, Any], ...]:
-    """The scenario's documented settings as (path, value), without those whose path is in `keep`."""
-    return tuple((s.path, s.value) for s in world.scenario(scenario).settings if s.path not in keep)
+    """The scenario's sensor profile and, over it, its documented settings, as (path, value), without those
+    whose path is in `keep`."""
+    spec = world.scenario(scenario)
+    pairs = {**sensor_profile(spec.sensors), **{s.path: s.value for s in spec.settings}}
+    return tuple((path, value) for path, value in pairs.items() if path not in keep)
 
 
 def trial_specs(world: World, *, mode: str, scenario: str, trials: int, seed: int,

@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ..config import Config, with_changes
 from ..errors import ConfigError
+from .profiles import SENSOR_PROFILES
 
 Pair = tuple[float, float]
 Positive = Annotated[float, Field(gt=0.0)]
@@ -139,6 +140,8 @@ class ScenarioSpec(_Spec):
     settings: list[SettingSpec] = Field(
         default_factory=list, description="Applied over the user's config in this scenario's trials (not over "
                                           "parameters the user set), and shown in the report.")
+    sensors: str = Field("ours", description="The sensor profile its trials run with (core/sim/profiles.py), "
+                                             "beneath its settings; `vgnav sim --sensors` overrides it.")
 
 
 class PaperTableSpec(_Spec):
@@ -194,6 +197,9 @@ def parse_world_spec(data: Any, *, source: str = "world") -> WorldSpec:
     except ValidationError as exc:
         raise ConfigError(f"{source}: {_describe(exc)}") from None
     for name, scenario in spec.scenarios.items():
+        if scenario.sensors not in SENSOR_PROFILES:
+            raise ConfigError(f"{source}: scenarios.{name}.sensors = {scenario.sensors!r}: unknown sensor profile "
+                              f"(known: {', '.join(SENSOR_PROFILES)})")
         for setting in scenario.settings:
             try:
                 with_changes(Config(), {setting.path: setting.value})
