@@ -13,7 +13,6 @@ offered here: a cluster address from the network is not something the server dia
 
 from __future__ import annotations
 
-import logging
 import re
 import threading
 from dataclasses import dataclass, field
@@ -30,10 +29,10 @@ from core.config import merge
 from core.threads import usable_cores
 
 from ..source_paths import confine_source
+from ..tune_jobs import BackgroundStudy
 from .context import Api
 from .errors import ApiError, FieldError
 
-log = logging.getLogger(__name__)
 NAME = r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,99}$"
 DB_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,99}\.(db|sqlite|sqlite3)$")
 RUNNING_HEADER = "X-Tune-Running"
@@ -83,21 +82,13 @@ class TuneOut(BaseModel):
 
 
 @dataclass
-class _Running:
-    run: Any                                  # core.tune.StudyRun
-    cancel: threading.Event
-    thread: threading.Thread | None = None
-    error: str | None = None
-
-
-@dataclass
 class TuneService:
     """The server's studies: where their storage may be, the one running now."""
 
     folder: Path
     configured: str | None = None
     lock: threading.Lock = field(default_factory=threading.Lock)
-    running: dict[str, _Running] = field(default_factory=dict)
+    running: dict[str, BackgroundStudy] = field(default_factory=dict)
 
     def storage(self, given: str | None) -> str:
         """The storage URL a request may use (ApiError 422 for any other)."""
@@ -113,11 +104,11 @@ class TuneService:
         self.folder.mkdir(parents=True, exist_ok=True)
         return f"sqlite:///{self.folder.absolute() / name}"
 
-    def active(self, name: str) -> _Running | None:
+    def active(self, name: str) -> BackgroundStudy | None:
         """The running study of that name, if it is running."""
         with self.lock:
             entry = self.running.get(name)
-        return entry if entry is not None and entry.thread is not None and entry.thread.is_alive() else None
+        return entry if entry is not None and entry.alive() else None
 
 
 def _start(api: Api, service: TuneService, body: TuneStart) -> tuple[str, dict[str, Any]]:
@@ -135,24 +126,12 @@ def _start(api: Api, service: TuneService, body: TuneStart) -> tuple[str, dict[s
     world = load_world(world_path)
     storage = service.storage(body.storage)
     with service.lock:
-        busy = [name for name, entry in service.running.items() if entry.thread and entry.thread.is_alive()]
+        busy = [name for name, entry in service.running.items() if entry.alive()]
         if busy:
             raise ApiError(409, f"study {busy[0]!r} is running: cancel it first (DELETE /api/tune/{busy[0]})")
         study_run = StudyRun(definition, world, storage=storage, budget=body.budget, name=body.study)
         workers = min(body.workers or usable_cores(), usable_cores())
-        entry = _Running(run=study_run, cancel=threading.Event())
-        executor = LocalPool(workers)
-
-        def work() -> None:
-            try:
-                study_run.run(executor, cancel=entry.cancel)
-            except Exception as exc:           # the study stops; GET still reads what it stored
-                entry.error = f"{type(exc).__name__}: {exc}"
-                log.error("tune study %s failed", study_run.name, exc_info=exc)
-
-        entry.thread = threading.Thread(target=work, name=f"vgnav-tune-{study_run.name}", daemon=True)
-        service.running[study_run.name] = entry
-        entry.thread.start()
+        service.running[study_run.name] = BackgroundStudy(study_run, LocalPool(workers)).start()
     return study_run.name, study_report(study_run.study, storage)
 
 
@@ -200,6 +179,5 @@ def add_routes(app: FastAPI, api: Api, service: TuneService) -> None:
         if entry is None:
             raise ApiError(409, f"study {study!r} is not running", [FieldError(field="study",
                                                                                message=f"{study!r} is not running")])
-        entry.cancel.set()
-        await run_in_threadpool(entry.thread.join, 60)        # type: ignore[union-attr]
+        await run_in_threadpool(entry.stop, 60)
         return _answer(await run_in_threadpool(_read, service, study, None), service.active(study) is not None)
