@@ -35,6 +35,7 @@ from .layers import LayersPanel
 from .params import ParamControls
 from .presets import PresetsPanel, add_history
 from .status import StatusPanel
+from .tune import TunePanel
 
 __all__ = ["Panels"]
 
@@ -82,6 +83,9 @@ class Panels:
         with self.tools_tab, gui.add_folder("Presets and files", expand_by_default=False):
             self.presets = PresetsPanel(gui, session, preset_dir=None if state_dir is None else state_dir / "presets",
                                         on_error=self.show_error)
+        with self.tabs.add_tab("Tune"):
+            self.tune = TunePanel(gui, session, folder=None if state_dir is None else state_dir / "tune",
+                                  on_error=self.show_error)
 
     def _build_params(self, gui: viser.GuiApi) -> None:
         for titles, expand in param_folders():
@@ -160,3 +164,4 @@ class Panels:
         self.frames.pause()
         self.compare.close()
         self.fit.close()
+        self.tune.close()

@@ -1,0 +1,248 @@
+"""The Tune tab: search config parameters against closed-loop sim trials (core/tune) from the session's config.
+
+Pick parameters (ranges prefilled from the config model's own), a scenario, mode, budget, seeds, sampler and
+workers; Start runs the study in a background thread (app/tune_jobs.py, as the REST routes do) on local processes,
+Stop cancels it. Progress (configurations done / budget, best so far, trials/min), a plot of success by
+configuration and against each searched parameter, and the best configurations update as each one finishes;
+Load applies the picked configuration's values to the session (its diff against the current config shown first).
+Studies live in STATE_DIR/tune/tune.db; the same definition again resumes its study.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import viser
+
+from core.errors import VGNavError
+from core.sim.trials import MODES
+from core.sim.world import World, load_world
+from core.threads import usable_cores
+from core.tune import (
+    SAMPLERS,
+    LocalPool,
+    Progress,
+    StudyDefinition,
+    StudyRun,
+    default_storage,
+    parse_space,
+    study_report,
+)
+
+from ..session import Session
+from ..tune_jobs import BackgroundStudy
+from .tune_view import (
+    best_rows,
+    default_choices,
+    default_range,
+    diff_markdown,
+    is_range,
+    objective_figure,
+    param_text,
+    progress_text,
+    row_label,
+    tunable_params,
+)
+
+DEFAULT_PARAM = "planner.k_nav"
+DEFAULT_SCENARIO = "paper_hsg"
+
+
+class TunePanel:
+    """The controls, progress, plots and best list of one study at a time over `session`."""
+
+    def __init__(self, gui: viser.GuiApi, session: Session, *, folder: Path | None,
+                 world_path: str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
+        self.session, self._on_error = session, on_error
+        self.world_path = "" if world_path is None else str(world_path)
+        self.world: World = load_world(world_path)
+        self.storage = default_storage(folder if folder is not None else tempfile.mkdtemp(prefix="vgnav-tune-"))
+        self.specs = tunable_params(session.config)
+        self.space: list[str] = []
+        self.job: BackgroundStudy | None = None
+        self.report: dict[str, Any] | None = None
+        self._best: dict[str, dict[str, Any]] = {}       # best-list label: report row
+        self._rate = 0.0                                 # trials/min at the last configuration done
+        self._lock = threading.Lock()
+        with gui.add_folder("Search space", expand_by_default=True):
+            self._build_space(gui)
+        with gui.add_folder("Study", expand_by_default=True):
+            self._build_study(gui)
+        with gui.add_folder("Results", expand_by_default=True):
+            self.plot = gui.add_plotly(objective_figure({"configurations": []}, []), aspect=2.5)
+            self.best = gui.add_dropdown("Best", ("(none yet)",), hint="The best configurations, best first.")
+            self.diff = gui.add_markdown("")
+            self.load = gui.add_button("Load into session", disabled=True,
+                                       hint="Apply this configuration's values to the session's config.")
+        self.best.on_update(lambda _: self._show_diff())
+        self.load.on_click(lambda _: self.load_selected())
+        self._pick(self.param.value)
+
+    # ------------------------------------------------------------------ building
+    def _build_space(self, gui: viser.GuiApi) -> None:
+        paths = sorted(self.specs)
+        self.param = gui.add_dropdown("Parameter", paths, initial_value=DEFAULT_PARAM if DEFAULT_PARAM in paths
+                                      else paths[0], hint="A parameter of the config model to search.")
+        self.low = gui.add_number("Low", 0.0, hint="Lower end of the range (inside the parameter's own).")
+        self.high = gui.add_number("High", 1.0, hint="Upper end of the range (inside the parameter's own).")
+        self.log = gui.add_checkbox("Log scale", False, hint="Sample the range on a log scale (low > 0).")
+        self.choices = gui.add_text("Values", "", hint="Values to try, comma separated (a list parameter).")
+        self.add = gui.add_button("Add to space")
+        self.clear = gui.add_button("Clear space")
+        self.space_text = gui.add_markdown("")
+        self.param.on_update(lambda _: self._pick(self.param.value))
+        self.add.on_click(lambda _: self._add())
+        self.clear.on_click(lambda _: self._set_space([]))
+        self._set_space([])
+
+    def _build_study(self, gui: viser.GuiApi) -> None:
+        scenarios = sorted(self.world.spec.scenarios) or [DEFAULT_SCENARIO]
+        mode = self.session.config.planner.mode
+        first = DEFAULT_SCENARIO if DEFAULT_SCENARIO in scenarios else scenarios[0]
+        self.scenario = gui.add_dropdown("Scenario", scenarios, initial_value=first,
+                                         hint=f"A start/goal of the world {self.world.spec.name}.")
+        self.mode = gui.add_dropdown("Mode", MODES, initial_value=mode if mode in MODES else "VG")
+        self.budget = gui.add_number("Budget", 20, min=1, step=1, hint="Configurations to run in all.")
+        self.seeds = gui.add_number("Seeds", 3, min=1, step=1, hint="Sim trials per configuration.")
+        self.sampler = gui.add_dropdown("Sampler", SAMPLERS, initial_value="tpe",
+                                        hint="grid needs a list of values for every parameter.")
+        self.workers = gui.add_number("Workers", max(1, min(2, usable_cores())), min=1, max=usable_cores(), step=1,
+                                      hint="Local processes running configurations at once.")
+        self.start = gui.add_button("Start", hint="Run the study from the session's current config.")
+        self.stop = gui.add_button("Stop", disabled=True, hint="Cancel the study (finished configurations stay).")
+        self.progress = gui.add_markdown("*No study run yet.*")
+        self.start.on_click(lambda _: self.start_study())
+        self.stop.on_click(lambda _: self.stop_study(wait_s=0.0))
+
+    # ------------------------------------------------------------------ search space
+    def _pick(self, path: str) -> None:
+        spec = self.specs[path]
+        ranged = is_range(spec)
+        self.low.visible = self.high.visible = self.log.visible = ranged
+        self.choices.visible = not ranged
+        if ranged:
+            low, high = default_range(spec)
+            self.low.step = self.high.step = 1 if spec.annotation is int else (spec.step or (high - low) / 100)
+            self.low.value, self.high.value, self.log.value = low, high, False
+        else:
+            self.choices.value = default_choices(spec)
+
+    def pick_text(self) -> str:
+        """The --param text of the parameter picked now."""
+        spec = self.specs[self.param.value]
+        if not is_range(spec):
+            return f"{spec.path}={self.choices.value}"
+        return param_text(spec.path, low=float(self.low.value), high=float(self.high.value), log=self.log.value,
+                          integer=spec.annotation is int)
+
+    def _add(self) -> None:
+        text = self.pick_text()
+        kept = [t for t in self.space if t.partition("=")[0] != self.param.value]
+        try:
+            parse_space([*kept, text])
+        except VGNavError as exc:
+            self._error(str(exc))
+            return
+        self._set_space([*kept, text])
+
+    def _set_space(self, texts: list[str]) -> None:
+        self.space = texts
+        self.space_text.content = ("Searched: " + ", ".join(f"`{t}`" for t in texts)) if texts else \
+            "*Nothing added: Start searches the parameter picked above.*"
+
+    # ------------------------------------------------------------------ the study
+    def start_study(self) -> None:
+        """Start a study of the space (or the picked parameter) from the session's config, in the background."""
+        with self._lock:
+            if self.job is not None and self.job.alive():
+                self._error("a study is running: stop it first")
+                return
+            try:
+                definition = StudyDefinition(
+                    scenarios=(self.scenario.value,), mode=self.mode.value,
+                    space=parse_space(self.space or [self.pick_text()]), seeds=int(self.seeds.value),
+                    config=self.session.config, sampler=self.sampler.value, world=self.world_path)
+                run = StudyRun(definition, self.world, storage=self.storage, budget=int(self.budget.value))
+                executor = LocalPool(int(self.workers.value))
+            except VGNavError as exc:
+                self._error(str(exc))
+                return
+            self.report = study_report(run.study, run.storage_url)
+            self.progress.content = progress_text("running", run.name, run.finished(), run.budget,
+                                                  self.report["best"], 0.0)
+            self.job = BackgroundStudy(run, executor, progress=self._progressed, on_end=self._ended).start()
+            self.start.disabled, self.stop.disabled = True, False
+
+    def stop_study(self, wait_s: float = 60.0) -> None:
+        """Cancel the running study; wait up to `wait_s` s for it to end (0: return at once)."""
+        if self.job is not None:
+            self.job.stop(wait_s)
+
+    def running(self) -> bool:
+        """Whether a study is running."""
+        return self.job is not None and self.job.alive()
+
+    def _progressed(self, progress: Progress) -> None:
+        run = self.job.run if self.job is not None else None
+        if run is None:
+            return
+        self._show_report(study_report(run.study, run.storage_url))
+        self.progress.content = progress_text("running", run.name, progress.done, progress.budget, progress.best,
+                                              progress.trials_per_min)
+        self._rate = progress.trials_per_min
+
+    def _ended(self, job: BackgroundStudy) -> None:
+        run = job.run
+        report = study_report(run.study, run.storage_url)
+        self._show_report(report)
+        state = "failed" if job.error else "stopped" if job.cancel.is_set() else "finished"
+        text = progress_text(state, run.name, run.finished(), run.budget, report["best"], self._rate)
+        notes = [*run.notes, *([job.error] if job.error else [])]
+        self.progress.content = text + "".join(f"\n\n{note}" for note in notes)
+        self.start.disabled, self.stop.disabled = False, True
+
+    # ------------------------------------------------------------------ results
+    def _show_report(self, report: dict[str, Any]) -> None:
+        self.report = report
+        paths = [d.path for d in self.job.run.definition.space] if self.job is not None else []
+        self.plot.figure = objective_figure(report, paths)
+        rows = best_rows(report)
+        self._best = {row_label(row): row for row in rows}
+        if rows:
+            self.best.options = tuple(self._best)
+            self.best.value = row_label(rows[0])
+        self.load.disabled = not rows
+        self._show_diff()
+
+    def selected(self) -> dict[str, Any] | None:
+        """The configuration picked in the best list (a report row), if any."""
+        return self._best.get(self.best.value)
+
+    def _show_diff(self) -> None:
+        row = self.selected()
+        self.diff.content = "" if row is None else diff_markdown(self.session.config, row["params"])
+
+    def load_selected(self) -> None:
+        """Apply the picked configuration's values to the session."""
+        row = self.selected()
+        if row is None:
+            return
+        try:
+            self.session.update(dict(row["params"]))
+        except VGNavError as exc:
+            self._error(str(exc))
+            return
+        self.diff.content = f"Loaded #{row['number']} into the session."
+
+    def _error(self, message: str) -> None:
+        self.progress.content = f"**Refused:** {message}"
+        if self._on_error is not None:
+            self._on_error(message)
+
+    def close(self) -> None:
+        """Cancel a running study and wait for it."""
+        self.stop_study()

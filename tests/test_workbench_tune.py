@@ -1,0 +1,121 @@
+"""The workbench's Tune tab in-process: parameters from the config model with their own ranges, a tiny study
+started from the GUI run to completion in the background (progress, plot, best list), Load changing the session
+by exactly the configuration's values, Stop cancelling a running study, bad input refused in the progress text."""
+
+from __future__ import annotations
+
+import pytest
+from tune_support import QUICK_SETS, tiny_world_file
+from waiting import until
+
+from app.panels.tune import TunePanel
+from app.panels.tune_view import default_range, tunable_params
+from app.session import Session
+from app.viser_shim import emulate_client_update
+from app.workbench import start_workbench
+from core.config import Config, flatten, iter_params
+
+
+@pytest.fixture(scope="module")
+def bench(frame, tmp_path_factory):
+    """A workbench with its own Tune tab, and a second Tune panel over a tiny flat world (quick trials)."""
+    state = tmp_path_factory.mktemp("state")
+    session = Session([frame], source_name="test", state_dir=state)
+    handle = start_workbench(session, port=0)
+    session.wait(timeout=120)
+    session.wait(session.update(QUICK_SETS), timeout=120)
+    world = tiny_world_file(tmp_path_factory.mktemp("world"))
+    with handle.workbench.panels.tabs.add_tab("Tune (tiny world)"):
+        panel = TunePanel(handle.server.gui, session, folder=state / "tune-test", world_path=world)
+    yield handle, session, panel
+    panel.close()
+    handle.stop()
+    session.close()
+
+
+def _set(control, value) -> None:
+    emulate_client_update(control, value)
+
+
+def _configure(panel: TunePanel, *, budget: int, low: float, high: float) -> None:
+    _set(panel.param, "planner.k_nav")
+    _set(panel.low, low)
+    _set(panel.high, high)
+    _set(panel.add, True)
+    for control, value in ((panel.scenario, "ahead"), (panel.mode, "G"), (panel.budget, budget), (panel.seeds, 1),
+                           (panel.sampler, "random"), (panel.workers, 1)):
+        _set(control, value)
+
+
+def test_the_tab_offers_the_models_numeric_and_choice_parameters_with_their_ranges(bench) -> None:
+    handle, session, _ = bench
+    tab = handle.workbench.panels.tune
+    specs = {spec.path: spec for spec in iter_params(Config())}
+    offered = set(tab.param.options)
+    assert "planner.k_nav" in offered and "planner.mode" not in offered and "version" not in offered
+    assert offered == set(tunable_params(session.config))
+    assert all(specs[p].annotation in (int, float, bool) or specs[p].choices for p in offered)
+    _set(tab.param, "planner.k_nav")
+    spec = specs["planner.k_nav"]
+    low, high = float(tab.low.value), float(tab.high.value)
+    assert (low, high) == default_range(spec) and low < high
+    assert (spec.ge is None or low >= spec.ge) and (spec.le is None or high <= spec.le)
+    assert tab.mode.value == session.config.planner.mode
+
+
+def test_a_tiny_study_runs_to_its_budget_and_its_best_loads_into_the_session(bench) -> None:
+    _, session, panel = bench
+    _configure(panel, budget=2, low=0.55, high=0.9)
+    assert panel.space == ["planner.k_nav=0.55:0.9"]
+    _set(panel.start, True)
+    assert panel.running() or "finished" in panel.progress.content     # the click returned while it runs
+    until(lambda: not panel.running() and "finished" in panel.progress.content, 300, poll_s=0.1)
+    text = panel.progress.content
+    assert "2 / 2 configurations" in text and "trials/min" in text and "best #" in text, text
+    assert len(panel.report["configurations"]) == 2
+    assert all(c["state"] == "complete" for c in panel.report["configurations"])
+    assert len(panel.plot.figure.data) == 3          # success, best so far, success against k_nav
+    assert sorted(panel.plot.figure.data[2].x) == sorted(c["params"]["planner.k_nav"]
+                                                         for c in panel.report["configurations"])
+    row = panel.selected()
+    assert row is not None and row["number"] == panel.report["best"]["number"]
+    assert len(panel.best.options) == 2 and panel.best.value == panel.best.options[0]
+    k_nav = row["params"]["planner.k_nav"]
+    assert 0.55 <= k_nav <= 0.9 and "planner.k_nav" in panel.diff.content
+    before = flatten(session.config.model_dump(mode="json"))
+    _set(panel.load, True)
+    after = flatten(session.config.model_dump(mode="json"))
+    assert {p: v for p, v in after.items() if before[p] != v} == {"planner.k_nav": k_nav}
+    assert f"Loaded #{row['number']}" in panel.diff.content
+
+
+def test_stop_cancels_a_running_study(bench) -> None:
+    _, _, panel = bench
+    _configure(panel, budget=40, low=0.5, high=0.95)
+    _set(panel.start, True)
+    assert panel.running() and not panel.stop.disabled
+    _set(panel.start, True)                                # a second start while it runs is refused
+    assert "a study is running" in panel.progress.content
+    until(lambda: panel.report and panel.report["configurations"], 300, poll_s=0.1)
+    _set(panel.stop, True)
+    until(lambda: not panel.running(), 120, poll_s=0.1)
+    text = panel.progress.content
+    assert "stopped" in text and "/ 40 configurations" in text, text
+    done = [c for c in panel.report["configurations"] if c["state"] == "complete"]
+    assert len(done) < 40 and "running" not in {c["state"] for c in panel.report["configurations"]}
+    assert not panel.start.disabled and panel.stop.disabled
+
+
+def test_bad_input_is_refused_in_the_progress_text(bench) -> None:
+    _, _, panel = bench
+    _set(panel.clear, True)
+    _set(panel.param, "planner.k_nav")
+    _set(panel.low, 0.0)
+    _set(panel.high, 5.0)
+    _set(panel.add, True)
+    assert panel.space == [] and "outside the parameter's range" in panel.progress.content
+    _set(panel.low, 0.6)
+    _set(panel.high, 0.8)
+    _set(panel.budget, 0)
+    _set(panel.start, True)
+    assert not panel.running() and "--budget must be at least 1" in panel.progress.content
