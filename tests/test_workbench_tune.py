@@ -27,6 +27,7 @@ def bench(frame, tmp_path_factory):
     world = tiny_world_file(tmp_path_factory.mktemp("world"))
     with handle.workbench.panels.tabs.add_tab("Tune (tiny world)"):
         panel = TunePanel(handle.server.gui, session, folder=state / "tune-test", world_path=world)
+    assert panel.wait_ready(120) and handle.workbench.panels.tune.wait_ready(120)
     yield handle, session, panel
     panel.close()
     handle.stop()
@@ -61,6 +62,7 @@ def test_the_tab_offers_the_models_numeric_and_choice_parameters_with_their_rang
     assert (low, high) == default_range(spec) and low < high
     assert (spec.ge is None or low >= spec.ge) and (spec.le is None or high <= spec.le)
     assert tab.mode.value == session.config.planner.mode
+    assert tab.scenario.value == "paper_hsg" and not tab.start.disabled
 
 
 def test_a_tiny_study_runs_to_its_budget_and_its_best_loads_into_the_session(bench) -> None:

@@ -59,7 +59,10 @@ class TunePanel:
                  world_path: str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
         self.session, self._on_error = session, on_error
         self.world_path = "" if world_path is None else str(world_path)
-        self.world: World = load_world(world_path)
+        self.world: World | None = None              # loaded in the background (about 2 s), as plotly is
+        self.plot: viser.GuiPlotlyHandle | None = None
+        self._gui = gui
+        self._ready = threading.Event()
         self.storage = default_storage(folder if folder is not None else tempfile.mkdtemp(prefix="vgnav-tune-"))
         self.specs = tunable_params(session.config)
         self.space: list[str] = []
@@ -72,8 +75,7 @@ class TunePanel:
             self._build_space(gui)
         with gui.add_folder("Study", expand_by_default=True):
             self._build_study(gui)
-        with gui.add_folder("Results", expand_by_default=True):
-            self.plot = gui.add_plotly(objective_figure({"configurations": []}, []), aspect=2.5)
+        with gui.add_folder("Results", expand_by_default=True) as self._results:
             self.best = gui.add_dropdown("Best", ("(none yet)",), hint="The best configurations, best first.")
             self.diff = gui.add_markdown("")
             self.load = gui.add_button("Load into session", disabled=True,
@@ -81,6 +83,29 @@ class TunePanel:
         self.best.on_update(lambda _: self._show_diff())
         self.load.on_click(lambda _: self.load_selected())
         self._pick(self.param.value)
+        threading.Thread(target=self._load, args=(world_path,), name="vgnav-tune-load", daemon=True).start()
+
+    def _load(self, world_path: str | Path | None) -> None:
+        """Load the world and plotly off the GUI's start; then offer the world's scenarios, the plot and Start."""
+        try:
+            world = load_world(world_path)
+        except VGNavError as exc:
+            self._error(f"world: {exc}")
+            return
+        scenarios = sorted(world.spec.scenarios) or [DEFAULT_SCENARIO]
+        self.scenario.options = tuple(scenarios)
+        self.scenario.value = DEFAULT_SCENARIO if DEFAULT_SCENARIO in scenarios else scenarios[0]
+        self.scenario.hint = f"A start/goal of the world {world.spec.name}."
+        figure = objective_figure({"configurations": []}, [])
+        with self._results:
+            self.plot = self._gui.add_plotly(figure, aspect=2.5, order=self.best.order - 0.5)
+        self.world = world
+        self.start.disabled = False
+        self._ready.set()
+
+    def wait_ready(self, timeout_s: float = 60.0) -> bool:
+        """Block until the world and plot are loaded and Start is offered (tests)."""
+        return self._ready.wait(timeout_s)
 
     # ------------------------------------------------------------------ building
     def _build_space(self, gui: viser.GuiApi) -> None:
@@ -100,11 +125,8 @@ class TunePanel:
         self._set_space([])
 
     def _build_study(self, gui: viser.GuiApi) -> None:
-        scenarios = sorted(self.world.spec.scenarios) or [DEFAULT_SCENARIO]
         mode = self.session.config.planner.mode
-        first = DEFAULT_SCENARIO if DEFAULT_SCENARIO in scenarios else scenarios[0]
-        self.scenario = gui.add_dropdown("Scenario", scenarios, initial_value=first,
-                                         hint=f"A start/goal of the world {self.world.spec.name}.")
+        self.scenario = gui.add_dropdown("Scenario", (DEFAULT_SCENARIO,), hint="A start/goal of the world.")
         self.mode = gui.add_dropdown("Mode", MODES, initial_value=mode if mode in MODES else "VG")
         self.budget = gui.add_number("Budget", 20, min=1, step=1, hint="Configurations to run in all.")
         self.seeds = gui.add_number("Seeds", 3, min=1, step=1, hint="Sim trials per configuration.")
@@ -112,7 +134,7 @@ class TunePanel:
                                         hint="grid needs a list of values for every parameter.")
         self.workers = gui.add_number("Workers", max(1, min(2, usable_cores())), min=1, max=usable_cores(), step=1,
                                       hint="Local processes running configurations at once.")
-        self.start = gui.add_button("Start", hint="Run the study from the session's current config.")
+        self.start = gui.add_button("Start", disabled=True, hint="Run the study from the session's current config.")
         self.stop = gui.add_button("Stop", disabled=True, hint="Cancel the study (finished configurations stay).")
         self.progress = gui.add_markdown("*No study run yet.*")
         self.start.on_click(lambda _: self.start_study())
@@ -160,6 +182,9 @@ class TunePanel:
         with self._lock:
             if self.job is not None and self.job.alive():
                 self._error("a study is running: stop it first")
+                return
+            if self.world is None:
+                self._error("the world is still loading")
                 return
             try:
                 definition = StudyDefinition(
@@ -209,7 +234,8 @@ class TunePanel:
     def _show_report(self, report: dict[str, Any]) -> None:
         self.report = report
         paths = [d.path for d in self.job.run.definition.space] if self.job is not None else []
-        self.plot.figure = objective_figure(report, paths)
+        if self.plot is not None:
+            self.plot.figure = objective_figure(report, paths)
         rows = best_rows(report)
         self._best = {row_label(row): row for row in rows}
         if rows:
