@@ -60,6 +60,7 @@ def test_the_tab_offers_the_models_numeric_and_choice_parameters_with_their_rang
     spec = specs["planner.k_nav"]
     low, high = float(tab.low.value), float(tab.high.value)
     assert (low, high) == default_range(spec) and low < high
+    assert tab.low.precision >= 2 and tab.low.step < high - low          # 0.5 shows as 0.5, not 1
     assert (spec.ge is None or low >= spec.ge) and (spec.le is None or high <= spec.le)
     assert tab.mode.value == session.config.planner.mode
     assert tab.scenario.value == "paper_hsg" and not tab.start.disabled

@@ -40,6 +40,7 @@ from .tune_view import (
     default_choices,
     default_range,
     diff_markdown,
+    digits,
     is_range,
     objective_figure,
     param_text,
@@ -148,7 +149,9 @@ class TunePanel:
         self.choices.visible = not ranged
         if ranged:
             low, high = default_range(spec)
-            self.low.step = self.high.step = 1 if spec.annotation is int else (spec.step or (high - low) / 100)
+            step = 1 if spec.annotation is int else (spec.step or (high - low) / 100)
+            self.low.step = self.high.step = step
+            self.low.precision = self.high.precision = digits(low, high, step)
             self.low.value, self.high.value, self.log.value = low, high, False
         else:
             self.choices.value = default_choices(spec)

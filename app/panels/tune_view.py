@@ -4,6 +4,7 @@ of a pick, the progress line, the best configurations, a configuration's diff an
 from __future__ import annotations
 
 import math
+from decimal import Decimal
 from typing import Any
 
 from core.config import Config, ParamSpec, flatten, iter_params
@@ -41,6 +42,12 @@ def default_range(spec: ParamSpec) -> tuple[float, float]:
             spec.upper_open and high == spec.le)
         return float(low), float(max(high, low + 1))
     return low + step * spec.lower_open, high - step * spec.upper_open
+
+
+def digits(*values: float) -> int:
+    """Decimal digits that show every one of `values` (to 6 significant digits), 0 to 8: a number input's precision."""
+    places = [-int(Decimal(f"{v:.6g}").normalize().as_tuple().exponent) for v in values]
+    return max(0, min(8, max(places, default=0)))
 
 
 def default_choices(spec: ParamSpec) -> str:
