@@ -99,7 +99,8 @@ class TunePanel:
         self.scenario.hint = f"A start/goal of the world {world.spec.name}."
         figure = objective_figure({"configurations": []}, [])
         with self._results:
-            self.plot = self._gui.add_plotly(figure, aspect=2.5, order=self.best.order - 0.5)
+            # viser 1.1.1 draws the plot aspect x its width high (its doc says width/height)
+            self.plot = self._gui.add_plotly(figure, aspect=0.75, order=self.best.order - 0.5)
         self.world = world
         self.start.disabled = False
         self._ready.set()

@@ -125,5 +125,5 @@ def objective_figure(report: dict[str, Any], paths: list[str]) -> Any:
         values = [row["params"].get(path) for row in rows]
         fig.add_trace(go.Scatter(x=values, y=success, mode="markers", name=path, showlegend=False), row=1, col=col)
     fig.update_yaxes(range=[-0.05, 1.05], title_text="success rate", row=1, col=1)
-    fig.update_layout(height=260, margin={"l": 40, "r": 10, "t": 30, "b": 30}, showlegend=False)
+    fig.update_layout(margin={"l": 40, "r": 10, "t": 30, "b": 30}, showlegend=False)
     return fig
