@@ -25,6 +25,22 @@ for name in names:
     except Exception as exc:   # report every module that fails, not only the first
         failed.append(f"{name}: {type(exc).__name__}: {exc}")
 print(f"plain install: {len(names)} modules of core/ and app/ imported from {core.__path__[0]}, {len(failed)} failed")
+# Imports inside functions (plotly for the Tune tab's plot, ...) run only when used: every third-party module any
+# of them names must be installed too, except the optional extras', which say how to install them.
+import ast, importlib.util, pathlib
+EXTRAS = {"ray", "collada"}     # [ray], [collada]
+lazy = set()
+for pkg in (core, app):
+    for path in pathlib.Path(pkg.__path__[0]).rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                lazy |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                lazy.add(node.module.split(".")[0])
+missing = sorted(name for name in lazy - EXTRAS - set(sys.stdlib_module_names) if importlib.util.find_spec(name) is None)
+print(f"plain install: {len(lazy)} top-level modules named by imports, {len(missing)} not installed {missing}")
+if missing:
+    failed.append(f"imported somewhere but not installed: {', '.join(missing)}")
 if failed:
     print("\n".join(failed), file=sys.stderr)
     sys.exit(1)
