@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import socket
+import sys
 import threading
 
 import pytest
@@ -222,9 +223,12 @@ def test_best_config_is_the_base_with_the_best_values_and_the_mode(tiny, tmp_pat
 # -- Ray, through a stand-in module --------------------------------------------------------------------------------
 def test_the_ray_adapter_runs_the_same_function_on_the_cluster(tiny, tmp_path, monkeypatch) -> None:
     ray = fake_ray(cpus=3)
-    monkeypatch.setitem(__import__("sys").modules, "ray", ray)
-    executor = RayExecutor("ray://head:10001", fn=fake_trials)
-    assert executor.slots == 3 and ray.calls[:2] == [("init", "ray://head:10001"), ("decorate", {"num_cpus": 1})]
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    head = socket.create_server(("127.0.0.1", 0))                 # the address answers, as a cluster's head does
+    address = f"ray://127.0.0.1:{head.getsockname()[1]}"
+    executor = RayExecutor(address, fn=fake_trials)
+    head.close()
+    assert executor.slots == 3 and ray.calls[:2] == [("init", address), ("decorate", {"num_cpus": 1})]
     d = definition(["planner.k_nav=0.5,0.7,0.9"], sampler="grid")
     on_ray = StudyRun(d, tiny, storage=f"sqlite:///{tmp_path / 'a.db'}", budget=3).run(executor)
     inline = StudyRun(d, tiny, storage=f"sqlite:///{tmp_path / 'b.db'}", budget=3).run(InlineExecutor())
@@ -237,10 +241,20 @@ def test_the_ray_adapter_runs_the_same_function_on_the_cluster(tiny, tmp_path, m
 
 
 def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch) -> None:
-    monkeypatch.setitem(__import__("sys").modules, "ray", fake_ray(refuse="could not connect to 10.0.0.9:6379"))
-    with pytest.raises(ExecutorError, match="cannot reach the Ray cluster at '10.0.0.9:6379': could not connect"):
-        RayExecutor("10.0.0.9:6379")
-    monkeypatch.setitem(__import__("sys").modules, "ray", None)          # import ray raises ImportError
+    monkeypatch.setitem(sys.modules, "ray", fake_ray(refuse="token authentication is enabled"))
+    with socket.socket() as closed:                       # a port nothing listens on: bound, never listening
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        with pytest.raises(ExecutorError, match=f"at '127.0.0.1:{port}': nothing answers at 127.0.0.1:{port} "):
+            RayExecutor(f"127.0.0.1:{port}")
+    assert ("init", f"127.0.0.1:{port}") not in sys.modules["ray"].calls     # refused before Ray's long retries
+    with socket.create_server(("127.0.0.1", 0)) as listening:    # something answers: Ray's own words are kept
+        port = listening.getsockname()[1]
+        with pytest.raises(ExecutorError, match=f"at 'ray://127.0.0.1:{port}': token authentication is enabled"):
+            RayExecutor(f"ray://127.0.0.1:{port}")
+    with pytest.raises(ExecutorError, match="at 'auto': token authentication is enabled"):
+        RayExecutor("auto")
+    monkeypatch.setitem(sys.modules, "ray", None)          # import ray raises ImportError
     with pytest.raises(ExecutorError, match=r'pip install "vgnav-workbench\[ray\]"'):
         RayExecutor("auto")
 

@@ -14,7 +14,9 @@ threads each one computes with.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
+import socket
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -127,8 +129,11 @@ class RayExecutor:
 
     def __init__(self, address: str, *, workers: int | None = None, fn: JobFunction = evaluate_configuration) -> None:
         ray = import_ray()
+        why = unanswered(address)         # before ray.init, which retries a dead address for minutes
+        if why is not None:
+            raise ExecutorError(f"cannot reach the Ray cluster at {address!r}: {why}")
         try:
-            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
+            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False, logging_level=logging.WARNING)
         except Exception as exc:          # ConnectionError, RuntimeError, ValueError: Ray's own words say which
             raise ExecutorError(f"cannot reach the Ray cluster at {address!r}: {exc}") from None
         self._ray = ray
@@ -162,6 +167,20 @@ class RayExecutor:
             for ref in refs:
                 self._ray.cancel(ref, force=True)
         self._threads.shutdown(wait=True, cancel_futures=cancel)
+
+
+def unanswered(address: str, timeout_s: float = 2.0) -> str | None:
+    """Why nothing answers at a Ray address 'HOST:PORT' or 'ray://HOST:PORT' (None: something listens, or 'auto').
+
+    Ray itself retries such an address for minutes, or names something else (its token check runs first)."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return None
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        return f"nothing answers at {host}:{port} ({exc.strerror or type(exc).__name__})"
+    return None
 
 
 def make_executor(*, workers: int | None = None, ray_address: str | None = None,
