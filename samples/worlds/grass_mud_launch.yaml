@@ -111,6 +111,10 @@ scenarios:
       # k_nav > 0.5 in the simulation: the paper's Fig. 5 caption; its real-robot Fig. 6 caption says K_nav = 0.5, and
       # the reference's vg_nav.yaml carries "k_nav: 0.5 #0.7" (0.5 the real-robot value, 0.7 the other one).
       - {path: planner.k_nav, value: 0.7, source: "paper Fig. 5 caption (k_nav > 0.5 in simulation); reference vg_nav.yaml 'k_nav: 0.5 #0.7'"}
+  mud_lobe:
+    start: {x_m: -11.0, y_m: -7.0, yaw_rad: -0.5880026}
+    goal: {x_m: 1.0, y_m: -15.0, yaw_rad: -0.5880026}
+    note: "a 14.4 m drive of our own, facing the goal, with mud on its straight line: 4.6 m of it in this world (the south-west lobe of the central mud, grass round its tip), 7.4 m in postoffice_with_mud12.world, 9.4 m in the launch layout; no documented settings (reference defaults)"
 paper_table_1:
   trials_per_method: 15
   columns: [path_m, avg_vmax_mps, avoid_mud, avoid_slope]
