@@ -96,6 +96,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="save the frames of the first trial to DIR/frames (our .npz) and DIR/bag (ROS 2)")
     parser.add_argument("--record-every", type=_count, default=5, metavar="K",
                         help="record every K-th planning frame (default: 5, i.e. 1 Hz at 5 Hz planning)")
+    parser.add_argument("--trace", type=int, metavar="I",
+                        help="rerun trial I (0-based) of the one --mode alone, exactly as in the full run, and print "
+                             "why it entered mud: per mud entry the last --trace-last plans (pose, selected LNP, "
+                             "strip score, cost, the mud on the ground along its direction) and a verdict; with "
+                             "--json every plan's record, the entries and verdicts")
+    parser.add_argument("--trace-last", type=_count, default=5, metavar="K",
+                        help="plans shown before each mud entry (default: 5)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -121,6 +128,20 @@ def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any
     print(f"vgnav sim: recorded {len(frames)} frames of {spec.row} #{spec.index} to {folder}/frames and "
           f"{folder}/bag", file=sys.stderr)
     return result
+
+
+def _trace(args: argparse.Namespace, specs: list[Any], world: Any, config: Any) -> int:
+    from core.sim.trace import format_trace, pick_spec, trace_trial
+
+    spec = pick_spec(specs, args.trace)
+    print(f"vgnav sim: tracing {spec.row} #{spec.index} (seed {spec.seed})", file=sys.stderr, flush=True)
+    trace = trace_trial(spec, world, config)
+    if args.json:
+        json.dump(trace.to_dict(), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(format_trace(trace, last=args.trace_last))
+    return 0
 
 
 def _describe(world: Any, *, as_json: bool) -> int:
@@ -168,6 +189,8 @@ def run(args: argparse.Namespace) -> int:
     specs = trial_specs(world, mode=args.mode, scenario=args.scenario, trials=config.sim.trials,
                         seed=config.sim.seed, start=args.start, goal=args.goal,
                         settings=not args.no_scenario_settings, keep=user_paths)
+    if args.trace is not None:
+        return _trace(args, specs, world, config)
     started = time.perf_counter()
     print(f"vgnav sim: {len(specs)} trials ({', '.join(dict.fromkeys(s.row for s in specs))}) on "
           f"{config.sim.workers} worker(s)", file=sys.stderr, flush=True)

@@ -19,13 +19,14 @@ import math
 import os
 from collections.abc import Callable, Collection, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..config import Config, config_from_dict, with_changes
 from ..errors import ConfigError
 from ..frame import Frame
+from ..lnp import Selection
 from ..modes import mode_named
 from ..threads import WAIT_POLICY_ENV, usable_cores
 from .loop import ClosedLoop, Outcome, Step
@@ -33,6 +34,9 @@ from .mesh import WorldScene
 from .profiles import sensor_profile
 from .simulator import Simulator, check_goal, check_pose, scene_for
 from .world import World, world_from_dict
+
+if TYPE_CHECKING:
+    from ..result import FrameResult
 
 # The rows of the paper's Table I: (label, mode, scenario).
 TABLE_ROWS: tuple[tuple[str, str, str], ...] = (
@@ -168,8 +172,10 @@ def jittered_start(world: World, spec: TrialSpec, config: Config) -> tuple[float
 
 
 def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene | None = None, *,
-              on_frame: Callable[[int, Frame], None] | None = None) -> TrialResult:
-    """Run one closed-loop trial of the engine in mode spec.mode; on_frame(i, frame) sees every planning frame."""
+              on_frame: Callable[[int, Frame], None] | None = None,
+              on_result: Callable[[int, FrameResult], None] | None = None) -> TrialResult:
+    """Run one closed-loop trial of the engine in mode spec.mode; on_frame(i, frame) sees every planning frame,
+    on_result(i, result) the engine's whole result of every plan."""
     from ..pipeline import Pipeline
 
     cfg = mode_config(with_changes(config, dict(spec.settings)) if spec.settings else config, spec.mode)
@@ -177,7 +183,14 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
     sim = Simulator(world, cfg, scenario=spec.scenario, start=start, goal=spec.goal, scene=scene)
     sim.reset((spec.seed, spec.index), start=start)
     pipeline = Pipeline(cfg)
-    loop = ClosedLoop(sim, lambda frame: pipeline.run(frame).selected, cfg,
+
+    def plan(frame: Frame) -> Selection | None:
+        result = pipeline.run(frame)
+        if on_result is not None:
+            on_result(loop.plans, result)
+        return result.selected
+
+    loop = ClosedLoop(sim, plan, cfg,
                       camera=mode_named(spec.mode).needs_camera or on_frame is not None)
     engine_ms: list[float] = []
     render_ms: list[float] = []
@@ -241,22 +254,15 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
     as many ray-casting threads when sim.raycast_threads is 0: oversubscribed OpenMP threads on a busy
     machine are many times slower than one thread each.
     """
-    import torch
-
-    threads = config.engine.threads or max(1, usable_cores() // workers)
+    threads = trial_thread_count(config, workers)
     results: list[TrialResult | None] = [None] * len(specs)
     if workers <= 1:
-        before = torch.get_num_threads()
-        torch.set_num_threads(threads)
-        cfg = config if config.sim.raycast_threads else with_changes(config, {"sim.raycast_threads": threads})
-        try:
+        with trial_threads(config) as cfg:
             scene = scene_for(world, cfg)
             for i, spec in enumerate(specs):
                 results[i] = run_trial(spec, world, cfg, scene)
                 if progress:
                     progress(results[i], i + 1, len(specs))
-        finally:
-            torch.set_num_threads(before)
         return results  # type: ignore[return-value]
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -272,6 +278,26 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
             if progress:
                 progress(results[futures[future]], done, len(specs))
     return results  # type: ignore[return-value]
+
+
+def trial_thread_count(config: Config, workers: int) -> int:
+    """Torch threads of each of `workers` trial processes: engine.threads, or (0) the cores shared out."""
+    return config.engine.threads or max(1, usable_cores() // workers)
+
+
+@contextlib.contextmanager
+def trial_threads(config: Config, workers: int = 1) -> Iterator[Config]:
+    """While inside: torch computes with the threads a trial of a `workers`-process run has; yields the config
+    with as many ray-casting threads when sim.raycast_threads is 0 (as run_trials runs each trial)."""
+    import torch
+
+    threads = trial_thread_count(config, workers)
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield config if config.sim.raycast_threads else with_changes(config, {"sim.raycast_threads": threads})
+    finally:
+        torch.set_num_threads(before)
 
 
 @contextlib.contextmanager
