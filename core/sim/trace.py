@@ -34,7 +34,7 @@ VERDICTS = {
     "geometric": "G-Nav: a geometric LNP, no visual test",
     "outside_fov": "selected LNP outside the camera FoV (outside-FoV cost won)",
     "non_navigable": "no navigable LNP: a non-navigable in-FoV LNP (cost 1) won",
-    "unseen_near": "mud nearer than the camera's nearest seen ground",
+    "unseen_near": "mud nearer than the camera's nearest seen ground",   # and none seen farther in the strip
     "strip_passed": "strip test passed a strip with mud",
     "off_line": "the selected line is mud-free to its LNP; the robot entered mud off it",
 }
@@ -54,6 +54,7 @@ class Chosen:
     navigable: bool
     nav_score: float | None         # strip score (rows) or N-SGP mean (point test); None outside the FoV
     threshold: float | None         # what the score was judged against
+    rows: int | None                # N-SGP grid rows a strip score counts out of (None: point test or none)
     cost: float
     c_g: float | None
     term_dst: float | None
@@ -178,7 +179,7 @@ def _chosen(result: FrameResult) -> Chosen | None:
     angles = dict(azimuth_deg=math.degrees(sel.azimuth), elevation_deg=math.degrees(sel.elevation),
                   range_m=sel.rho, distance_m=distance, cost=sel.cost)
     if sel.kind == "goal" or lnps is None or sel.index is None:
-        return Chosen("goal", "", **angles, in_fov=False, navigable=True, nav_score=None, threshold=None,
+        return Chosen("goal", "", **angles, in_fov=False, navigable=True, nav_score=None, threshold=None, rows=None,
                       c_g=None, term_dst=None, term_dir=None, term_elv=None, best_in_fov_cost=None)
     i = sel.index
     usable = lnps.in_fov & lnps.navigable
@@ -188,6 +189,7 @@ def _chosen(result: FrameResult) -> Chosen | None:
                   nav_score=None if math.isnan(score) else score,
                   threshold=None if lnps.kind == "G" else
                   cfg.visual.nav_threshold if point else cfg.visual.nav_rows_threshold,
+                  rows=None if point or result.n_grid is None else int(result.n_grid.mean.shape[0]),
                   c_g=float(lnps.c_g[i]), term_dst=float(lnps.term_dst[i]), term_dir=float(lnps.term_dir[i]),
                   term_elv=float(lnps.term_elv[i]),
                   best_in_fov_cost=float(lnps.cost[usable].min()) if usable.any() else None)
@@ -257,24 +259,34 @@ def verdict(plan: PlanRecord | None, entry_xy: Sequence[float]) -> tuple[str, st
         return "outside_fov", (f"{VERDICTS['outside_fov']}: a = {c.azimuth_deg:.1f} deg, cost {c.cost:.3f} vs "
                                f"{rival}; mud on its line {mud_text}")
     if not c.navigable:
-        return "non_navigable", f"{VERDICTS['non_navigable']}: score {_score(c)}"
+        return "non_navigable", f"{VERDICTS['non_navigable']}: score {_score_of(c)}"
     if not on_line:
         off = _off_line_m(plan, entry_xy)
         return "off_line", (f"{VERDICTS['off_line']} ({off:.2f} m beside it, the line {c.distance_m:.1f} m long, "
-                            f"score {_score(c)})")
-    first = on_line[0][0]
-    if plan.camera_from_m is None or first < plan.camera_from_m:
+                            f"score {_score_of(c)})")
+    if plan.camera_mud_m is None and (plan.camera_from_m is None or on_line[0][0] < plan.camera_from_m):
         seen = "none" if plan.camera_from_m is None else f"{plan.camera_from_m:.1f} m"
-        return "unseen_near", (f"{VERDICTS['unseen_near']} ({seen}): mud {mud_text}, score {_score(c)}")
+        return "unseen_near", (f"{VERDICTS['unseen_near']} ({seen}) and no mud seen in the strip: mud "
+                               f"{mud_text}, score {_score_of(c)}")
     camera = "camera saw no mud there" if plan.camera_mud_m is None else \
         f"camera saw mud {plan.camera_mud_m[0]:.1f}-{plan.camera_mud_m[1]:.1f} m"
-    return "strip_passed", f"{VERDICTS['strip_passed']} {mud_text} (score {_score(c)}; {camera})"
+    return "strip_passed", f"{VERDICTS['strip_passed']} {mud_text} (score {_score_of(c)}; {camera})"
+
+
+def _flags(c: Chosen) -> str:
+    if c.kind == "goal":
+        return " -   - "
+    return f"{'in ' if c.in_fov else 'out'} {'yes' if c.navigable else 'no ':>3}"
 
 
 def _score(c: Chosen) -> str:
     if c.nav_score is None or c.threshold is None:
         return "none"
     return f"{c.nav_score:.1f} {'>' if c.nav_score > c.threshold else '<='} {c.threshold:.1f}"
+
+
+def _score_of(c: Chosen) -> str:
+    return _score(c) + ("" if c.rows is None or c.nav_score is None else f" of {c.rows} rows")
 
 
 def _off_line_m(plan: PlanRecord, entry_xy: Sequence[float]) -> float:
@@ -317,6 +329,6 @@ def format_plan(plan: PlanRecord) -> str:
     if plan.camera_mud_m is not None:
         seen += f" mud {plan.camera_mud_m[0]:.1f}-{plan.camera_mud_m[1]:.1f}"
     return head + (f"{c.lnp_kind or c.kind:<4} {c.azimuth_deg:5.1f} {c.elevation_deg:6.1f} {c.range_m:4.1f} "
-                   f"{'in ' if c.in_fov else 'out'} {'yes' if c.navigable else 'no ':>3} {_score(c):<11} "
+                   f"{_flags(c)} {_score(c):<11} "
                    f"{c.cost:6.3f}  {plan.in_fov_navigable:3d}/{plan.in_fov_blocked:3d}/{plan.outside_fov:3d} | "
                    f"{mud:<22} {seen}")
