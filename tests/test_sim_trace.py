@@ -12,7 +12,7 @@ import yaml
 from sim_worlds import flat_world, quick_config
 
 import app.cli as cli
-from core.sim.trace import VERDICTS, format_trace, trace_trial
+from core.sim.trace import VERDICTS, Chosen, PlanRecord, format_trace, trace_trial, verdict
 from core.sim.trials import run_trials, trial_specs
 
 MUD = (-1.0, 0.0, 2.0, 4.0)      # centre x, y, size along x, y (m): x -2 .. 0, y -2 .. 2, across the route
@@ -100,3 +100,26 @@ def test_the_cli_trace_prints_every_plan_as_json(vgnav, capsys, tmp_path, muddy)
     data = json.loads(capsys.readouterr().out)
     assert data["spec"]["row"] == "G-Nav:ahead" and len(data["plans"]) == data["result"]["plans"] == 5
     assert data["entries"] == [] and data["plans"][0]["mud_along_m"][0][0] > 3.0
+
+
+def _record(*, in_fov=True, navigable=True, along=((1.0, 3.0),), camera=(0.9, 7.5), camera_mud=(1.0, 3.0),
+            kind="VG") -> PlanRecord:
+    chosen = Chosen("lnp", kind, azimuth_deg=0.0, elevation_deg=4.1, range_m=5.0, distance_m=5.0, in_fov=in_fov,
+                    navigable=navigable, nav_score=18.0 if in_fov else None, threshold=16.5, rows=30, cost=0.2,
+                    c_g=0.4, term_dst=0.5, term_dir=0.0, term_elv=1.0, best_in_fov_cost=0.3)
+    return PlanRecord(0, 0.0, 0.0, 0.0, 0.0, False, chosen, 5, 6, 40, (0.0, 0.0), 0.0, 10.0, list(along), *camera,
+                      camera_mud)
+
+
+@pytest.mark.parametrize(("record", "category", "figures"), [
+    (_record(in_fov=False), "outside_fov", "cost 0.200 vs best navigable in-FoV LNP cost 0.300"),
+    (_record(navigable=False), "non_navigable", "score 18.0 > 16.5 of 30 rows"),
+    (_record(), "strip_passed", "mud 1.0-3.0 m (score 18.0 > 16.5 of 30 rows; camera saw mud 1.0-3.0 m)"),
+    (_record(along=((0.3, 2.0),), camera_mud=None), "unseen_near", "(0.9 m) and no mud seen in the strip"),
+    (_record(along=((0.3, 2.0),)), "strip_passed", "camera saw mud 1.0-3.0 m"),     # seen farther: not unseen
+    (_record(along=((6.0, 8.0),)), "off_line", "(1.00 m beside it"),                # mud only past the LNP
+    (_record(kind="G"), "geometric", "mud on the line 1.0-3.0 m"),
+])
+def test_each_verdict_follows_from_its_record(record, category, figures):
+    got, line = verdict(record, (2.0, 1.0))
+    assert got == category and line.startswith(VERDICTS[category]) and figures in line
