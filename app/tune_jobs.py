@@ -3,7 +3,7 @@
     job = BackgroundStudy(study_run, LocalPool(2), progress=print).start()
     job.alive()        # still running
     job.stop()         # cancel: configurations in flight end (a later run of the same study runs them again)
-    job.error          # 'Type: message' when the study stopped on an exception, else None
+    job.error          # 'Type: message' (core.tune.error_text) when the study stopped on an exception, else None
 
 The thread is a daemon: a server that exits does not wait for a study; the study's storage keeps what finished.
 """
@@ -14,6 +14,8 @@ import logging
 import threading
 from collections.abc import Callable
 from typing import Any
+
+from core.tune import error_text
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +50,7 @@ class BackgroundStudy:
         try:
             self.run.run(self.executor, progress=self._progress, cancel=self.cancel)
         except Exception as exc:           # the study stops; its storage still holds what it finished
-            self.error = f"{type(exc).__name__}: {exc}"
+            self.error = error_text(exc)
             log.error("tune study %s failed", self.run.name, exc_info=exc)
         finally:
             if self._on_end is not None:

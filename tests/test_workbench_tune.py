@@ -11,9 +11,11 @@ from waiting import until
 from app.panels.tune import TunePanel
 from app.panels.tune_view import default_range, tunable_params
 from app.session import Session
+from app.tune_jobs import BackgroundStudy
 from app.viser_shim import emulate_client_update
 from app.workbench import start_workbench
 from core.config import Config, flatten, iter_params
+from core.tune import error_text
 
 
 @pytest.fixture(scope="module")
@@ -122,3 +124,18 @@ def test_bad_input_is_refused_in_the_progress_text(bench) -> None:
     _set(panel.budget, 0)
     _set(panel.start, True)
     assert not panel.running() and "--budget must be at least 1" in panel.progress.content
+
+
+def test_a_study_that_raises_ends_with_the_studys_own_one_line_error_text() -> None:
+    class Raising:
+        name = "raising"
+
+        def run(self, executor, *, progress, cancel) -> None:
+            raise ValueError("storage gone\nat the end")
+
+    ended = []
+    job = BackgroundStudy(Raising(), executor=None, on_end=ended.append).start()
+    job.thread.join(10)
+    assert job.error == error_text(ValueError("storage gone\nat the end")) == "ValueError: storage gone at the end"
+    assert ended == [job]
+

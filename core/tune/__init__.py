@@ -18,11 +18,21 @@ from .objectives import OBJECTIVES, Metrics, TrialOutcome, metrics, rank_key, sc
 from .report import errors, study_report
 from .space import Dimension, SpaceError, parse_param, parse_space
 from .storage import StudyError, open_storage, shown_url
-from .study import SAMPLERS, Progress, StudyDefinition, StudyRun, best_config, default_storage, load_study
+from .study import (
+    SAMPLERS,
+    Progress,
+    StudyDefinition,
+    StudyRun,
+    best_config,
+    default_storage,
+    error_text,
+    load_study,
+)
 
 __all__ = [
     "OBJECTIVES", "RAY_INSTALL", "SAMPLERS", "ConfigJob", "Dimension", "Executor", "ExecutorError", "LocalPool",
     "Metrics", "Progress", "RayExecutor", "SpaceError", "StudyDefinition", "StudyError", "StudyRun", "TrialOutcome",
-    "best_config", "default_storage", "errors", "evaluate_configuration", "import_ray", "load_study", "make_executor",
-    "metrics", "open_storage", "parse_param", "parse_space", "rank_key", "score", "shown_url", "study_report",
+    "best_config", "default_storage", "error_text", "errors", "evaluate_configuration", "import_ray", "load_study",
+    "make_executor", "metrics", "open_storage", "parse_param", "parse_space", "rank_key", "score", "shown_url",
+    "study_report",
 ]

@@ -118,7 +118,8 @@ class Progress:
     trials_per_min: float                # sim trials of this run per minute of wall time
 
 
-def _error_text(exc: BaseException) -> str:
+def error_text(exc: BaseException) -> str:
+    """An exception as one line 'Type: message', at most 500 characters (its start and its end kept)."""
     text = f"{type(exc).__name__}: {exc}".strip().replace("\n", " ")
     return text if len(text) <= 500 else f"{text[:200]} ... {text[-295:]}"     # the reason is often at the end
 
@@ -267,7 +268,7 @@ class StudyRun:
             outcomes = future.result()
             m = metrics(outcomes)
         except Exception as exc:                # a crashed configuration is recorded as failed; the study goes on
-            error = _error_text(exc)
+            error = error_text(exc)
             trial.set_user_attr("error", error)
             self.study.tell(trial, state=TrialState.FAIL)
             return None, error
