@@ -4,11 +4,14 @@ by exactly the configuration's values, Stop cancelling a running study, bad inpu
 
 from __future__ import annotations
 
+import tempfile
+from pathlib import Path
+
 import pytest
 from tune_support import QUICK_SETS, tiny_world_file
 from waiting import until
 
-from app.panels.tune import TunePanel
+from app.panels.tune import NO_STORAGE, TunePanel
 from app.panels.tune_view import default_range, tunable_params
 from app.session import Session
 from app.tune_jobs import BackgroundStudy
@@ -139,3 +142,15 @@ def test_a_study_that_raises_ends_with_the_studys_own_one_line_error_text() -> N
     assert job.error == error_text(ValueError("storage gone\nat the end")) == "ValueError: storage gone at the end"
     assert ended == [job]
 
+
+def test_without_a_state_dir_the_tab_stores_nothing_and_says_why(bench, tmp_path) -> None:
+    handle, session, _ = bench
+    before = set(Path(tempfile.gettempdir()).glob("vgnav-tune-*"))
+    with handle.workbench.panels.tabs.add_tab("Tune (no state dir)"):
+        panel = TunePanel(handle.server.gui, session, folder=None, world_path=tiny_world_file(tmp_path))
+    assert panel.wait_ready(120)
+    assert panel.storage is None and panel.start.disabled and panel.progress.content == NO_STORAGE
+    panel.start_study()
+    assert not panel.running() and panel.job is None
+    assert panel.progress.content == f"**Refused:** {NO_STORAGE}" and "no state directory" in NO_STORAGE
+    assert set(Path(tempfile.gettempdir()).glob("vgnav-tune-*")) == before

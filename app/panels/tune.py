@@ -5,12 +5,12 @@ workers; Start runs the study in a background thread (app/tune_jobs.py, as the R
 Stop cancels it. Progress (configurations done / budget, best so far, trials/min), a plot of success by
 configuration and against each searched parameter, and the best configurations update as each one finishes;
 Load applies the picked configuration's values to the session (its diff against the current config shown first).
-Studies live in STATE_DIR/tune/tune.db; the same definition again resumes its study.
+Studies live in STATE_DIR/tune/tune.db; the same definition again resumes its study. A workbench without a state
+dir stores no studies (as it keeps no presets): the tab says so and offers no Start.
 """
 
 from __future__ import annotations
 
-import tempfile
 import threading
 from collections.abc import Callable
 from pathlib import Path
@@ -51,6 +51,8 @@ from .tune_view import (
 
 DEFAULT_PARAM = "planner.k_nav"
 DEFAULT_SCENARIO = "paper_hsg"
+NO_STORAGE = ("Studies cannot be stored: this workbench has no state directory (`vgnav serve` keeps one, "
+              "`--state-dir` says where).")
 
 
 class TunePanel:
@@ -64,7 +66,7 @@ class TunePanel:
         self.plot: viser.GuiPlotlyHandle | None = None
         self._gui = gui
         self._ready = threading.Event()
-        self.storage = default_storage(folder if folder is not None else tempfile.mkdtemp(prefix="vgnav-tune-"))
+        self.storage = None if folder is None else default_storage(folder)      # None: no state dir, no studies
         self.specs = tunable_params(session.config)
         self.space: list[str] = []
         self.job: BackgroundStudy | None = None
@@ -102,7 +104,9 @@ class TunePanel:
             # viser 1.1.1 draws the plot aspect x its width high (its doc says width/height)
             self.plot = self._gui.add_plotly(figure, aspect=0.75, order=self.best.order - 0.5)
         self.world = world
-        self.start.disabled = False
+        if self.storage is None:
+            self.progress.content = NO_STORAGE
+        self.start.disabled = self.storage is None
         self._ready.set()
 
     def wait_ready(self, timeout_s: float = 60.0) -> bool:
@@ -186,6 +190,9 @@ class TunePanel:
         with self._lock:
             if self.job is not None and self.job.alive():
                 self._error("a study is running: stop it first")
+                return
+            if self.storage is None:
+                self._error(NO_STORAGE)
                 return
             if self.world is None:
                 self._error("the world is still loading")
