@@ -4,6 +4,7 @@ by exactly the configuration's values, Stop cancelling a running study, bad inpu
 
 from __future__ import annotations
 
+import argparse
 import tempfile
 from pathlib import Path
 
@@ -11,14 +12,15 @@ import pytest
 from tune_support import QUICK_SETS, tiny_world_file
 from waiting import until
 
+from app.commands.serve_cmd import build_session
 from app.panels.tune import NO_STORAGE, TunePanel
 from app.panels.tune_view import default_range, tunable_params
 from app.session import Session
 from app.tune_jobs import BackgroundStudy
 from app.viser_shim import emulate_client_update
 from app.workbench import start_workbench
-from core.config import Config, flatten, iter_params
-from core.tune import error_text
+from core.config import Config, flatten, iter_params, save_config, with_changes
+from core.tune import error_text, load_study
 
 
 @pytest.fixture(scope="module")
@@ -31,10 +33,27 @@ def bench(frame, tmp_path_factory):
     session.wait(session.update(QUICK_SETS), timeout=120)
     world = tiny_world_file(tmp_path_factory.mktemp("world"))
     with handle.workbench.panels.tabs.add_tab("Tune (tiny world)"):
-        panel = TunePanel(handle.server.gui, session, folder=state / "tune-test", world_path=world)
+        panel = TunePanel(handle.server.gui, session, folder=state / "tune-test", world=world)
     assert panel.wait_ready(120) and handle.workbench.panels.tune.wait_ready(120)
     yield handle, session, panel
     panel.close()
+    handle.stop()
+    session.close()
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    """`vgnav serve --sim ahead --world tiny.yaml --config quick.yaml`'s session and workbench: its Tune tab."""
+    folder = tmp_path_factory.mktemp("served")
+    world, config = tiny_world_file(folder), folder / "quick.yaml"
+    save_config(with_changes(Config(), QUICK_SETS), config)
+    args = argparse.Namespace(sim="ahead", world=str(world), model_path=[], stand_ins=None, config=str(config),
+                              state_dir=str(folder / "state"), source=None)
+    session, state = build_session(args)
+    handle = start_workbench(session, port=0, state_dir=state)
+    tab = handle.workbench.panels.tune
+    assert tab.wait_ready(120)
+    yield handle, session, tab, world
     handle.stop()
     session.close()
 
@@ -43,12 +62,12 @@ def _set(control, value) -> None:
     emulate_client_update(control, value)
 
 
-def _configure(panel: TunePanel, *, budget: int, low: float, high: float) -> None:
+def _configure(panel: TunePanel, *, budget: int, low: float, high: float, scenario: str = "ahead") -> None:
     _set(panel.param, "planner.k_nav")
     _set(panel.low, low)
     _set(panel.high, high)
     _set(panel.add, True)
-    for control, value in ((panel.scenario, "ahead"), (panel.mode, "G"), (panel.budget, budget), (panel.seeds, 1),
+    for control, value in ((panel.scenario, scenario), (panel.mode, "G"), (panel.budget, budget), (panel.seeds, 1),
                            (panel.sampler, "random"), (panel.workers, 1)):
         _set(control, value)
 
@@ -147,10 +166,24 @@ def test_without_a_state_dir_the_tab_stores_nothing_and_says_why(bench, tmp_path
     handle, session, _ = bench
     before = set(Path(tempfile.gettempdir()).glob("vgnav-tune-*"))
     with handle.workbench.panels.tabs.add_tab("Tune (no state dir)"):
-        panel = TunePanel(handle.server.gui, session, folder=None, world_path=tiny_world_file(tmp_path))
+        panel = TunePanel(handle.server.gui, session, folder=None, world=tiny_world_file(tmp_path))
     assert panel.wait_ready(120)
     assert panel.storage is None and panel.start.disabled and panel.progress.content == NO_STORAGE
     panel.start_study()
     assert not panel.running() and panel.job is None
     assert panel.progress.content == f"**Refused:** {NO_STORAGE}" and "no state directory" in NO_STORAGE
     assert set(Path(tempfile.gettempdir()).glob("vgnav-tune-*")) == before
+
+
+def test_a_study_started_from_the_tab_of_a_served_world_runs_on_that_world(served) -> None:
+    _, _, tab, world = served
+    assert tab.scenario.options == ("ahead",) and tab.world_path == str(world.resolve())   # the tiny world's only one
+    _configure(tab, budget=1, low=0.6, high=0.9)
+    _set(tab.start, True)
+    until(lambda: not tab.running() and "finished" in tab.progress.content, 300, poll_s=0.1)
+    assert "1 / 1 configurations" in tab.progress.content, tab.progress.content
+    run = tab.job.run
+    assert run.world.path == str(world) and run.definition.world == str(world.resolve())
+    study, definition = load_study(tab.storage, run.name)                  # what the storage keeps
+    assert definition.world == str(world.resolve()) and definition.scenarios == ("ahead",)
+    assert [o["scenario"] for o in study.trials[0].user_attrs["outcomes"]] == ["ahead"]

@@ -21,6 +21,7 @@ import viser
 from core.config import Config, iter_params, param_folders
 
 from ..latency import LatencyMeter
+from ..livesim import LiveSource
 from ..scene import WorkbenchScene
 from ..session import Session, Update
 from ..snapshot import SnapshotPanel
@@ -83,9 +84,10 @@ class Panels:
         with self.tools_tab, gui.add_folder("Presets and files", expand_by_default=False):
             self.presets = PresetsPanel(gui, session, preset_dir=None if state_dir is None else state_dir / "presets",
                                         on_error=self.show_error)
-        with self.tabs.add_tab("Tune"):
+        live = session.source if isinstance(session.source, LiveSource) else None
+        with self.tabs.add_tab("Tune"):         # studies run on the served world (vgnav serve --sim S --world FILE)
             self.tune = TunePanel(gui, session, folder=None if state_dir is None else state_dir / "tune",
-                                  on_error=self.show_error)
+                                  world=None if live is None else live.simulator.world, on_error=self.show_error)
 
     def _build_params(self, gui: viser.GuiApi) -> None:
         for titles, expand in param_folders():

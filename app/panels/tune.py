@@ -20,7 +20,7 @@ import viser
 
 from core.errors import VGNavError
 from core.sim.trials import MODES
-from core.sim.world import World, load_world
+from core.sim.world import DEFAULT_WORLD, World, load_world
 from core.threads import usable_cores
 from core.tune import (
     SAMPLERS,
@@ -55,13 +55,22 @@ NO_STORAGE = ("Studies cannot be stored: this workbench has no state directory (
               "`--state-dir` says where).")
 
 
+def world_file(world: World) -> str:
+    """The world file a study of `world` records: '' for the shipped world, else the file's absolute path."""
+    path = Path(world.path).expanduser()
+    if not path.is_file():
+        return world.path
+    return "" if path.resolve() == DEFAULT_WORLD else str(path.resolve())
+
+
 class TunePanel:
     """The controls, progress, plots and best list of one study at a time over `session`."""
 
     def __init__(self, gui: viser.GuiApi, session: Session, *, folder: Path | None,
-                 world_path: str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
+                 world: World | str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
+        """Studies run on `world`: the served one (a World), a world file, or None for the shipped world."""
         self.session, self._on_error = session, on_error
-        self.world_path = "" if world_path is None else str(world_path)
+        self.world_path = ""                         # the world file the studies record ('' the shipped world)
         self.world: World | None = None              # loaded in the background (about 2 s), as plotly is
         self.plot: viser.GuiPlotlyHandle | None = None
         self._gui = gui
@@ -86,15 +95,16 @@ class TunePanel:
         self.best.on_update(lambda _: self._show_diff())
         self.load.on_click(lambda _: self.load_selected())
         self._pick(self.param.value)
-        threading.Thread(target=self._load, args=(world_path,), name="vgnav-tune-load", daemon=True).start()
+        threading.Thread(target=self._load, args=(world,), name="vgnav-tune-load", daemon=True).start()
 
-    def _load(self, world_path: str | Path | None) -> None:
+    def _load(self, given: World | str | Path | None) -> None:
         """Load the world and plotly off the GUI's start; then offer the world's scenarios, the plot and Start."""
         try:
-            world = load_world(world_path)
+            world = given if isinstance(given, World) else load_world(given)
         except VGNavError as exc:
             self._error(f"world: {exc}")
             return
+        self.world_path = world_file(world)
         scenarios = sorted(world.spec.scenarios) or [DEFAULT_SCENARIO]
         self.scenario.options = tuple(scenarios)
         self.scenario.value = DEFAULT_SCENARIO if DEFAULT_SCENARIO in scenarios else scenarios[0]
