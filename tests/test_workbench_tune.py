@@ -8,8 +8,9 @@ import argparse
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
-from tune_support import QUICK_SETS, tiny_world_file
+from tune_support import QUICK_SETS, served_files, tiny_world_file
 from waiting import until
 
 from app.commands.serve_cmd import build_session
@@ -19,8 +20,9 @@ from app.session import Session
 from app.tune_jobs import BackgroundStudy
 from app.viser_shim import emulate_client_update
 from app.workbench import start_workbench
-from core.config import Config, flatten, iter_params, save_config, with_changes
-from core.tune import error_text, load_study
+from core.config import Config, flatten, iter_params, with_changes
+from core.sim.trials import run_trial, trial_specs
+from core.tune import error_text, load_study, trial_outcomes
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +35,8 @@ def bench(frame, tmp_path_factory):
     session.wait(session.update(QUICK_SETS), timeout=120)
     world = tiny_world_file(tmp_path_factory.mktemp("world"))
     with handle.workbench.panels.tabs.add_tab("Tune (tiny world)"):
-        panel = TunePanel(handle.server.gui, session, folder=state / "tune-test", world=world)
+        panel = TunePanel(handle.server.gui, session, scene=handle.server.scene, folder=state / "tune-test",
+                          world=world)
     assert panel.wait_ready(120) and handle.workbench.panels.tune.wait_ready(120)
     yield handle, session, panel
     panel.close()
@@ -45,8 +48,7 @@ def bench(frame, tmp_path_factory):
 def served(tmp_path_factory):
     """`vgnav serve --sim ahead --world tiny.yaml --config quick.yaml`'s session and workbench: its Tune tab."""
     folder = tmp_path_factory.mktemp("served")
-    world, config = tiny_world_file(folder), folder / "quick.yaml"
-    save_config(with_changes(Config(), QUICK_SETS), config)
+    world, config = served_files(folder)
     args = argparse.Namespace(sim="ahead", world=str(world), model_path=[], stand_ins=None, config=str(config),
                               state_dir=str(folder / "state"), source=None)
     session, state = build_session(args)
@@ -166,7 +168,8 @@ def test_without_a_state_dir_the_tab_stores_nothing_and_says_why(bench, tmp_path
     handle, session, _ = bench
     before = set(Path(tempfile.gettempdir()).glob("vgnav-tune-*"))
     with handle.workbench.panels.tabs.add_tab("Tune (no state dir)"):
-        panel = TunePanel(handle.server.gui, session, folder=None, world=tiny_world_file(tmp_path))
+        panel = TunePanel(handle.server.gui, session, scene=handle.server.scene, folder=None,
+                          world=tiny_world_file(tmp_path))
     assert panel.wait_ready(120)
     assert panel.storage is None and panel.start.disabled and panel.progress.content == NO_STORAGE
     panel.start_study()
@@ -187,3 +190,33 @@ def test_a_study_started_from_the_tab_of_a_served_world_runs_on_that_world(serve
     study, definition = load_study(tab.storage, run.name)                  # what the storage keeps
     assert definition.world == str(world.resolve()) and definition.scenarios == ("ahead",)
     assert [o["scenario"] for o in study.trials[0].user_attrs["outcomes"]] == ["ahead"]
+
+
+def test_replay_runs_the_picked_trial_again_as_the_study_ran_it_and_draws_its_path(served) -> None:
+    _, _, tab, _ = served
+    if tab.job is None or not tab.report or not tab.report["configurations"]:
+        _configure(tab, budget=1, low=0.6, high=0.9)
+        _set(tab.start, True)
+    until(lambda: not tab.running() and tab.selected() is not None, 300, poll_s=0.1)
+    row, run = tab.selected(), tab.job.run
+    assert tab.replay.trial.options == ("ahead trial 0: seed (0, 0)",) and not tab.replay.button.disabled
+    _set(tab.replay.button, True)
+    until(lambda: tab.replay.thread is not None and not tab.replay.running(), 300, poll_s=0.1)
+    assert tab.replay.result is not None, tab.replay.text.content
+    spec = trial_specs(run.world, mode="G", scenario="ahead", trials=1, seed=0)[0]   # built here, not by the tab
+    config = with_changes(Config(), {**QUICK_SETS, **row["params"], "planner.mode": "G"})
+    expected = run_trial(spec, run.world, config)
+    replayed = tab.replay.result
+    assert replayed.trajectory.shape == expected.trajectory.shape and len(expected.trajectory) > 10
+    np.testing.assert_allclose(replayed.trajectory, expected.trajectory, atol=1e-9, rtol=0)
+    assert (replayed.outcome, replayed.path_m, replayed.seed) == (expected.outcome, expected.path_m, 0)
+    measured = trial_outcomes(run.study, row["number"])[0]                     # what the study's process measured
+    assert measured["outcome"] == expected.outcome and abs(measured["path_m"] - expected.path_m) < 1e-6
+    assert f"**Replayed** #{row['number']}, ahead trial 0" in tab.replay.text.content
+    assert "(as the study measured)" in tab.replay.text.content, tab.replay.text.content
+    drawn = tab.replay.layer.trajectory.points                                  # (N - 1, 2, 3) segments
+    np.testing.assert_allclose(drawn[:, 0, :2], expected.trajectory[:-1, 1:3], atol=1e-5)
+    assert tab.replay.layer.node.visible
+    _set(tab.replay.shown, False)
+    assert not tab.replay.layer.node.visible
+    _set(tab.replay.shown, True)

@@ -27,6 +27,16 @@ def tiny_world_file(folder: Path) -> Path:
     return path
 
 
+def served_files(folder: Path) -> tuple[Path, Path]:
+    """(world, config) files in `folder` for `vgnav serve --sim ahead --world WORLD --config CONFIG`: the tiny world
+    and the defaults with QUICK_SETS."""
+    from core.config import Config, save_config, with_changes
+
+    config = folder / "quick.yaml"
+    save_config(with_changes(Config(), QUICK_SETS), config)
+    return tiny_world_file(folder), config
+
+
 def quick_set_args() -> list[str]:
     """QUICK_SETS as `--set PATH=VALUE` arguments."""
     return [arg for path, value in QUICK_SETS.items() for arg in ("--set", f"{path}={value}")]

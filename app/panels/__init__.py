@@ -86,7 +86,8 @@ class Panels:
                                         on_error=self.show_error)
         live = session.source if isinstance(session.source, LiveSource) else None
         with self.tabs.add_tab("Tune"):         # studies run on the served world (vgnav serve --sim S --world FILE)
-            self.tune = TunePanel(gui, session, folder=None if state_dir is None else state_dir / "tune",
+            self.tune = TunePanel(gui, session, scene=server.scene,
+                                  folder=None if state_dir is None else state_dir / "tune",
                                   world=None if live is None else live.simulator.world, on_error=self.show_error)
 
     def _build_params(self, gui: viser.GuiApi) -> None:

@@ -4,7 +4,8 @@ Pick parameters (ranges prefilled from the config model's own), a scenario, mode
 workers; Start runs the study in a background thread (app/tune_jobs.py, as the REST routes do) on local processes,
 Stop cancels it. Progress (configurations done / budget, best so far, trials/min), a plot of success by
 configuration and against each searched parameter, and the best configurations update as each one finishes;
-Load applies the picked configuration's values to the session (its diff against the current config shown first).
+Load applies the picked configuration's values to the session (its diff against the current config shown first);
+Replay runs one of its trials again and draws its path in the 3D scene (app/panels/tune_replay.py).
 Studies live in STATE_DIR/tune/tune.db; the same definition again resumes its study. A workbench without a state
 dir stores no studies (as it keeps no presets): the tab says so and offers no Start.
 """
@@ -31,10 +32,12 @@ from core.tune import (
     default_storage,
     parse_space,
     study_report,
+    trial_outcomes,
 )
 
 from ..session import Session
 from ..tune_jobs import BackgroundStudy
+from .tune_replay import ReplayPanel
 from .tune_view import (
     best_rows,
     default_choices,
@@ -66,9 +69,10 @@ def world_file(world: World) -> str:
 class TunePanel:
     """The controls, progress, plots and best list of one study at a time over `session`."""
 
-    def __init__(self, gui: viser.GuiApi, session: Session, *, folder: Path | None,
+    def __init__(self, gui: viser.GuiApi, session: Session, *, scene: viser.SceneApi, folder: Path | None,
                  world: World | str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
-        """Studies run on `world`: the served one (a World), a world file, or None for the shipped world."""
+        """Studies run on `world`: the served one (a World), a world file, or None for the shipped world; replays
+        are drawn in `scene`."""
         self.session, self._on_error = session, on_error
         self.world_path = ""                         # the world file the studies record ('' the shipped world)
         self.world: World | None = None              # loaded in the background (about 2 s), as plotly is
@@ -92,8 +96,10 @@ class TunePanel:
             self.diff = gui.add_markdown("")
             self.load = gui.add_button("Load into session", disabled=True,
                                        hint="Apply this configuration's values to the session's config.")
+            self.replay = ReplayPanel(gui, scene)
         self.best.on_update(lambda _: self._show_diff())
         self.load.on_click(lambda _: self.load_selected())
+        self.replay.button.on_click(lambda _: self.replay_selected())
         self._pick(self.param.value)
         threading.Thread(target=self._load, args=(world,), name="vgnav-tune-load", daemon=True).start()
 
@@ -220,6 +226,7 @@ class TunePanel:
             self.report = study_report(run.study, run.storage_url)
             self.progress.content = progress_text("running", run.name, run.finished(), run.budget,
                                                   self.report["best"], 0.0)
+            self.replay.offer(run.definition, self.world)
             self.job = BackgroundStudy(run, executor, progress=self._progressed, on_end=self._ended).start()
             self.start.disabled, self.stop.disabled = True, False
 
@@ -263,6 +270,7 @@ class TunePanel:
             self.best.options = tuple(self._best)
             self.best.value = row_label(rows[0])
         self.load.disabled = not rows
+        self.replay.enable(bool(rows))
         self._show_diff()
 
     def selected(self) -> dict[str, Any] | None:
@@ -284,6 +292,14 @@ class TunePanel:
             self._error(str(exc))
             return
         self.diff.content = f"Loaded #{row['number']} into the session."
+
+    def replay_selected(self) -> threading.Thread | None:
+        """Replay the picked trial of the picked configuration (ReplayPanel.replay); its thread, or None."""
+        row = self.selected()
+        if row is None or self.job is None:
+            return None
+        return self.replay.replay(row["number"], dict(row["params"]), trial_outcomes(self.job.run.study, row["number"]),
+                                  on_done=lambda: self.replay.enable(self.selected() is not None))
 
     def _error(self, message: str) -> None:
         self.progress.content = f"**Refused:** {message}"

@@ -1,5 +1,6 @@
 """What the Tune tab shows, as plain data: the searchable parameters and their prefilled ranges, the --param text
-of a pick, the progress line, the best configurations, a configuration's diff and the objective plots."""
+of a pick, the progress line, the best configurations, a configuration's diff, the objective plots and a replayed
+trial's outcome."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from decimal import Decimal
 from typing import Any
 
 from core.config import Config, ParamSpec, flatten, iter_params
+from core.sim.trials import TrialResult, TrialSpec
 from core.tune import Metrics, rank_key
 from core.tune.space import NOT_TUNABLE
 
@@ -127,3 +129,24 @@ def objective_figure(report: dict[str, Any], paths: list[str]) -> Any:
     fig.update_yaxes(range=[-0.05, 1.05], title_text="success rate", row=1, col=1)
     fig.update_layout(margin={"l": 40, "r": 10, "t": 30, "b": 30}, showlegend=False)
     return fig
+
+
+def trial_label(spec: TrialSpec) -> str:
+    """One trial of a configuration in one line: scenario, index and its seed (the simulator's (seed, index))."""
+    return f"{spec.scenario} trial {spec.index}: seed ({spec.seed}, {spec.index})"
+
+
+def _outcome_text(outcome: str, path_m: float, mud: bool, high_slope: bool) -> str:
+    return f"{outcome}, path {path_m:.2f} m, mud {'yes' if mud else 'no'}, high slope {'yes' if high_slope else 'no'}"
+
+
+def replay_text(number: int, label: str, result: TrialResult, measured: dict[str, Any] | None) -> str:
+    """What a replayed trial did (outcome after s, path m, mud, slope) beside what the study measured for it."""
+    text = (f"**Replayed** #{number}, {label}: " + _outcome_text(result.outcome, result.path_m, result.mud,
+                                                                  result.high_slope) + f", {result.time_s:.1f} s")
+    if measured is None:
+        return text + " (the study kept no outcome of this trial)"
+    same = (measured["outcome"], measured["mud"], measured["high_slope"]) == (
+        result.outcome, result.mud, result.high_slope) and abs(measured["path_m"] - result.path_m) < 1e-3
+    return text + (" (as the study measured)" if same else " (the study measured: " + _outcome_text(
+        measured["outcome"], measured["path_m"], measured["mud"], measured["high_slope"]) + ")")

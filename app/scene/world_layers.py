@@ -35,29 +35,34 @@ def terrain_mesh(world, *, cell_m: float = TERRAIN_CELL_M, high_slope_deg: float
 class WorldLayer:
     """Terrain, mud, trunks, start, goal and trajectory of a simulated world."""
 
-    def __init__(self, scene: viser.SceneApi, world, *, high_slope_deg: float) -> None:
-        self.scene, self.world = scene, world
-        self.node = scene.add_frame("/world/sim", show_axes=False)
-        scene.add_mesh_trimesh("/world/sim/terrain", terrain_mesh(world, high_slope_deg=high_slope_deg),
+    def __init__(self, scene: viser.SceneApi, world, *, high_slope_deg: float, root: str = "/world/sim") -> None:
+        self.scene, self.world, self.root = scene, world, root
+        self.node = scene.add_frame(root, show_axes=False)
+        scene.add_mesh_trimesh(f"{root}/terrain", terrain_mesh(world, high_slope_deg=high_slope_deg),
                                cast_shadow=False, receive_shadow=False)
         corners, tops = world.mud_corners(), world.mud_corner_heights() + 0.02
+        if len(corners):                                                # a world may have no mud, or no trunks
+            self._add_mud(corners, tops)
+        if len(world.trunk_centers):
+            self._add_trunks(world)
+        self.trajectory = None
+        self.start = scene.add_icosphere(f"{root}/start", radius=0.3, color=(40, 40, 220), cast_shadow=False)
+
+    def _add_mud(self, corners: np.ndarray, tops: np.ndarray) -> None:
         vertices = np.concatenate([np.column_stack([quad, z]) for quad, z in zip(corners, tops, strict=True)])
-        vertices = vertices.astype(np.float32)
         faces = np.concatenate([np.array([[0, 1, 2], [0, 2, 3]]) + 4 * i for i in range(len(corners))])
-        scene.add_mesh_simple("/world/sim/mud", vertices, faces.astype(np.uint32), color=MUD_RGB, side="double",
-                              cast_shadow=False, receive_shadow=False)
+        self.scene.add_mesh_simple(f"{self.root}/mud", vertices.astype(np.float32), faces.astype(np.uint32),
+                                   color=MUD_RGB, side="double", cast_shadow=False, receive_shadow=False)
+
+    def _add_trunks(self, world) -> None:
         trunk = trimesh.creation.cylinder(radius=1.0, height=1.0)       # scaled to each trunk's radius and height
         positions = np.column_stack([world.trunk_centers, world.trunk_base_z + world.trunk_heights / 2])
         scales = np.column_stack([world.trunk_radii, world.trunk_radii, world.trunk_heights]).astype(np.float32)
-        count = len(positions)
-        scene.add_batched_meshes_simple("/world/sim/trunks", np.asarray(trunk.vertices, np.float32),
-                                        np.asarray(trunk.faces, np.uint32),
-                                        batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (count, 1)),
-                                        batched_positions=positions.astype(np.float32), batched_scales=scales,
-                                        batched_colors=(90, 60, 40), cast_shadow=False,
-                                        receive_shadow=False)
-        self.trajectory = None
-        self.start = scene.add_icosphere("/world/sim/start", radius=0.3, color=(40, 40, 220), cast_shadow=False)
+        self.scene.add_batched_meshes_simple(f"{self.root}/trunks", np.asarray(trunk.vertices, np.float32),
+                                             np.asarray(trunk.faces, np.uint32),
+                                             batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(positions), 1)),
+                                             batched_positions=positions.astype(np.float32), batched_scales=scales,
+                                             batched_colors=(90, 60, 40), cast_shadow=False, receive_shadow=False)
 
     def show_start(self, x: float, y: float) -> None:
         """Mark the start (world x, y m)."""
@@ -73,7 +78,7 @@ class WorldLayer:
         points = np.column_stack([xy, z]).astype(np.float32)
         segments = np.stack([points[:-1], points[1:]], axis=1)
         if self.trajectory is None:
-            self.trajectory = self.scene.add_line_segments("/world/sim/trajectory", segments, TRAJECTORY_RGB,
+            self.trajectory = self.scene.add_line_segments(f"{self.root}/trajectory", segments, TRAJECTORY_RGB,
                                                            thickness=0.08)
         else:
             self.trajectory.points = segments

@@ -15,7 +15,7 @@ Optuna is imported inside the functions that use it; core/tune imports nothing o
 from .evaluate import ConfigJob, evaluate_configuration
 from .executors import RAY_INSTALL, Executor, ExecutorError, LocalPool, RayExecutor, import_ray, make_executor
 from .objectives import OBJECTIVES, Metrics, TrialOutcome, metrics, rank_key, score
-from .report import errors, study_report
+from .report import errors, study_report, trial_outcomes
 from .space import Dimension, SpaceError, parse_param, parse_space
 from .storage import StudyError, open_storage, shown_url
 from .study import (
@@ -34,5 +34,5 @@ __all__ = [
     "Metrics", "Progress", "RayExecutor", "SpaceError", "StudyDefinition", "StudyError", "StudyRun", "TrialOutcome",
     "best_config", "default_storage", "error_text", "errors", "evaluate_configuration", "import_ray", "load_study",
     "make_executor", "metrics", "open_storage", "parse_param", "parse_space", "rank_key", "score", "shown_url",
-    "study_report",
+    "study_report", "trial_outcomes",
 ]

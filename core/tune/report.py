@@ -67,3 +67,10 @@ def study_report(study: Any, storage: str) -> dict[str, Any]:
 def errors(study: Any) -> dict[int, str]:
     """{number: error} of the configurations that failed with an error."""
     return {t.number: str(t.user_attrs["error"]) for t in study.get_trials(deepcopy=False) if "error" in t.user_attrs}
+
+
+def trial_outcomes(study: Any, number: int) -> list[dict[str, Any]]:
+    """The trial outcomes configuration `number` keeps (TrialOutcome.to_dict, in its trials' order); [] when it did not
+    complete."""
+    trial = next((t for t in study.get_trials(deepcopy=False) if t.number == number), None)
+    return [] if trial is None else list(trial.user_attrs.get("outcomes", []))

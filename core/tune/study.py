@@ -34,7 +34,7 @@ from typing import Any
 
 from ..config import Config, config_from_dict, diff_from_defaults, with_changes
 from ..errors import VGNavError
-from ..sim.trials import MODES, mode_config, trial_specs
+from ..sim.trials import MODES, TrialSpec, mode_config, trial_specs
 from ..sim.world import World
 from .evaluate import ConfigJob
 from .executors import Executor
@@ -95,6 +95,19 @@ class StudyDefinition:
         blob = json.dumps(self.to_attr(), sort_keys=True).encode()
         return f"{self.mode}-{'+'.join(self.scenarios)}-{hashlib.blake2b(blob, digest_size=4).hexdigest()}"
 
+    def trials(self, world: World) -> tuple[TrialSpec, ...]:
+        """The trials every configuration runs on `world`, in order: each scenario x seed index, seeds (seed, i)."""
+        keep = {dim.path for dim in self.space} | set(diff_from_defaults(self.config))
+        specs: list[TrialSpec] = []
+        for scenario in self.scenarios:
+            specs += trial_specs(world, mode=self.mode, scenario=scenario, trials=self.seeds, seed=self.seed,
+                                 keep=keep)
+        return tuple(specs)
+
+    def config_of(self, params: dict[str, Any]) -> Config:
+        """The config a configuration's trials run with: the searched `params` over the base config, the mode set."""
+        return mode_config(with_changes(self.config, params), self.mode)
+
     def grid_size(self) -> int | None:
         """The number of grid points (None for a sampler other than grid)."""
         if self.sampler != "grid":
@@ -137,7 +150,7 @@ class StudyRun:
         self.name = name or definition.default_name()
         self.storage_url = storage
         self.notes: list[str] = []
-        self._specs = self._trial_specs()
+        self._specs = definition.trials(world)
         grid = definition.grid_size()
         if grid is not None and budget > grid:
             self.notes.append(f"the grid has {grid} configurations: the budget is {grid}, not {budget}")
@@ -158,14 +171,6 @@ class StudyRun:
                                        sampler=self._sampler(len(self.study.get_trials(deepcopy=False))))
         if definition.sampler == "grid" and not self.study.user_attrs.get("grid_enqueued"):
             self._enqueue_grid()
-
-    def _trial_specs(self) -> tuple[Any, ...]:
-        d = self.definition
-        keep = {dim.path for dim in d.space} | set(diff_from_defaults(d.config))
-        specs = []
-        for scenario in d.scenarios:
-            specs += trial_specs(self.world, mode=d.mode, scenario=scenario, trials=d.seeds, seed=d.seed, keep=keep)
-        return tuple(specs)
 
     def _sampler(self, offset: int) -> Any:
         """The sampler, its seed moved on by the trials the study holds (a resumed run does not redraw them).
@@ -215,7 +220,7 @@ class StudyRun:
     def job(self, number: int, params: dict[str, Any], threads: int) -> ConfigJob:
         """The ConfigJob of trial `number` with the searched `params` (ConfigError when they do not fit together);
         it computes with engine.threads threads, or `threads` (the executor's) when that is 0."""
-        config = mode_config(with_changes(self.definition.config, params), self.definition.mode)
+        config = self.definition.config_of(params)
         return ConfigJob(number=number, config=config.model_dump(mode="json"),
                          world=self.world.spec.model_dump(mode="json"), world_path=self.world.path,
                          specs=self._specs, threads=config.engine.threads or threads)
@@ -301,7 +306,7 @@ def best_config(study: Any, definition: StudyDefinition, storage: str) -> Config
     best = study_report(study, storage)["best"]
     if best is None:
         raise StudyError(f"study {study.study_name!r} has no completed configuration yet")
-    return mode_config(with_changes(definition.config, best["params"]), definition.mode)
+    return definition.config_of(best["params"])
 
 
 def default_storage(state_dir: str | os.PathLike[str]) -> str:
