@@ -203,6 +203,7 @@ def test_replay_runs_the_picked_trial_again_as_the_study_ran_it_and_draws_its_pa
     _set(tab.replay.button, True)
     until(lambda: tab.replay.thread is not None and not tab.replay.running(), 300, poll_s=0.1)
     assert tab.replay.result is not None, tab.replay.text.content
+    assert not tab.replay.button.disabled                                     # offered again
     spec = trial_specs(run.world, mode="G", scenario="ahead", trials=1, seed=0)[0]   # built here, not by the tab
     config = with_changes(Config(), {**QUICK_SETS, **row["params"], "planner.mode": "G"})
     expected = run_trial(spec, run.world, config)

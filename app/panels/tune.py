@@ -223,11 +223,13 @@ class TunePanel:
             except VGNavError as exc:
                 self._error(str(exc))
                 return
-            self.report = study_report(run.study, run.storage_url)
+            report = study_report(run.study, run.storage_url)
             self.progress.content = progress_text("running", run.name, run.finished(), run.budget,
-                                                  self.report["best"], 0.0)
+                                                  report["best"], 0.0)
             self.replay.offer(run.definition, self.world)
-            self.job = BackgroundStudy(run, executor, progress=self._progressed, on_end=self._ended).start()
+            self.job = BackgroundStudy(run, executor, progress=self._progressed, on_end=self._ended)
+            self._show_report(report)                # this study's configurations only (a resumed one's so far)
+            self.job.start()
             self.start.disabled, self.stop.disabled = True, False
 
     def stop_study(self, wait_s: float = 60.0) -> None:
@@ -266,9 +268,8 @@ class TunePanel:
             self.plot.figure = objective_figure(report, paths)
         rows = best_rows(report)
         self._best = {row_label(row): row for row in rows}
-        if rows:
-            self.best.options = tuple(self._best)
-            self.best.value = row_label(rows[0])
+        self.best.options = tuple(self._best) or ("(none yet)",)
+        self.best.value = self.best.options[0]
         self.load.disabled = not rows
         self.replay.enable(bool(rows))
         self._show_diff()
@@ -298,8 +299,7 @@ class TunePanel:
         row = self.selected()
         if row is None or self.job is None:
             return None
-        return self.replay.replay(row["number"], dict(row["params"]), trial_outcomes(self.job.run.study, row["number"]),
-                                  on_done=lambda: self.replay.enable(self.selected() is not None))
+        return self.replay.replay(row["number"], dict(row["params"]), trial_outcomes(self.job.run.study, row["number"]))
 
     def _error(self, message: str) -> None:
         self.progress.content = f"**Refused:** {message}"

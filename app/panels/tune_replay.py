@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable
 from typing import Any
 
 import viser
@@ -44,6 +43,9 @@ class ReplayPanel:
         self.text = gui.add_markdown("")
         self.result: TrialResult | None = None          # the last replay's
         self.thread: threading.Thread | None = None
+        self._busy = False                              # a replay runs
+        self._lock = threading.Lock()                   # one replay at a time, whichever click comes first
+        self._picked = False                            # a configuration is picked
         self.layer: WorldLayer | None = None            # the replayed world and path in the scene
         self._study: tuple[StudyDefinition, World] | None = None
         self._specs: dict[str, TrialSpec] = {}          # trial label: spec
@@ -56,40 +58,41 @@ class ReplayPanel:
         self.trial.options = tuple(self._specs)
         self.trial.value = next(iter(self._specs))
 
-    def enable(self, on: bool) -> None:
-        """Offer Replay (a configuration is picked and no replay runs)."""
-        self.button.disabled = not on or self._study is None or self.running()
+    def enable(self, picked: bool) -> None:
+        """Offer Replay when a configuration is `picked` (and a study offered its trials, and no replay runs)."""
+        self._picked = picked
+        self.button.disabled = not picked or self._study is None or self._busy
 
     def running(self) -> bool:
         """Whether a replay runs."""
-        return self.thread is not None and self.thread.is_alive()
+        return self._busy
 
     def spec(self) -> TrialSpec | None:
         """The trial picked now."""
         return self._specs.get(self.trial.value)
 
-    def replay(self, number: int, params: dict[str, Any], measured: list[dict[str, Any]],
-               on_done: Callable[[], None] | None = None) -> threading.Thread | None:
+    def replay(self, number: int, params: dict[str, Any], measured: list[dict[str, Any]]) -> threading.Thread | None:
         """Replay the picked trial of configuration `number` (its searched `params`; `measured`: the outcomes the
         study keeps of its trials) in a background thread; None when none is offered or one runs."""
         spec = self.spec()
-        if self._study is None or spec is None or self.running():
-            return None
+        with self._lock:
+            if self._study is None or spec is None or self._busy:
+                return None
+            self._busy, self.button.disabled = True, True
         definition, world = self._study
         index = list(self._specs.values()).index(spec)
         label = trial_label(spec)
-        self.button.disabled = True
         self.text.content = f"*Replaying #{number}, {label}...*"
         self.thread = threading.Thread(
             target=self._work, name="vgnav-tune-replay", daemon=True,
-            args=(number, label, spec, world, definition.config_of(params),
-                  measured[index] if index < len(measured) else None, on_done))
+            args=(number, label, spec, world, definition, params, measured[index] if index < len(measured) else None))
         self.thread.start()
         return self.thread
 
-    def _work(self, number: int, label: str, spec: TrialSpec, world: World, config: Any,
-              measured: dict[str, Any] | None, on_done: Callable[[], None] | None) -> None:
+    def _work(self, number: int, label: str, spec: TrialSpec, world: World, definition: StudyDefinition,
+              params: dict[str, Any], measured: dict[str, Any] | None) -> None:
         try:
+            config = definition.config_of(params)
             result = run_trial(spec, world, config)
             self._draw(world, result, config.sim.high_slope_deg)
             self.result = result
@@ -100,9 +103,8 @@ class ReplayPanel:
             log.exception("tune replay failed")
             self.text.content = f"**Replay failed:** internal error: {error_text(exc)}"
         finally:
-            self.button.disabled = False
-            if on_done is not None:
-                on_done()
+            self._busy = False
+            self.enable(self._picked)
 
     def _draw(self, world: World, result: TrialResult, high_slope_deg: float) -> None:
         if self.layer is None or self.layer.world is not world:

@@ -108,16 +108,15 @@ def diff_markdown(config: Config, params: dict[str, Any]) -> str:
 
 
 def objective_figure(report: dict[str, Any], paths: list[str]) -> Any:
-    """A plotly figure: success rate by configuration (best so far as a line), then success against each of the
-    first three searched parameters."""
+    """A plotly figure: success rate by configuration number (best so far as a line), then success against each of
+    the first three searched parameters (named under their plots)."""
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
     rows = [row for row in report["configurations"] if row["success_rate"] is not None]
     rows.sort(key=lambda row: row["number"])
     shown = paths[:3]
-    fig = make_subplots(rows=1, cols=1 + len(shown), shared_yaxes=True,
-                        subplot_titles=["by configuration", *shown])
+    fig = make_subplots(rows=1, cols=1 + len(shown), shared_yaxes=True, horizontal_spacing=0.06)
     numbers = [row["number"] for row in rows]
     success = [row["success_rate"] for row in rows]
     best = [max(success[: i + 1]) for i in range(len(success))]
@@ -126,8 +125,12 @@ def objective_figure(report: dict[str, Any], paths: list[str]) -> Any:
     for col, path in enumerate(shown, start=2):
         values = [row["params"].get(path) for row in rows]
         fig.add_trace(go.Scatter(x=values, y=success, mode="markers", name=path, showlegend=False), row=1, col=col)
-    fig.update_yaxes(range=[-0.05, 1.05], title_text="success rate", row=1, col=1)
-    fig.update_layout(margin={"l": 40, "r": 10, "t": 30, "b": 30}, showlegend=False)
+    for col, title in enumerate(["configuration", *shown], start=1):     # under each plot: titles above collide
+        fig.update_xaxes(title_text=title, title_font_size=10, tickfont_size=9, row=1, col=col)
+    fig.update_xaxes(dtick=max(1, math.ceil(len(numbers) / 5)), row=1, col=1)    # whole configuration numbers
+    fig.update_yaxes(range=[-0.05, 1.05], title_text="success rate", title_font_size=10, tickfont_size=9, row=1,
+                     col=1)
+    fig.update_layout(margin={"l": 40, "r": 10, "t": 10, "b": 40}, showlegend=False)
     return fig
 
 
