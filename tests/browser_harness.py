@@ -10,6 +10,7 @@ the steps in between and after (the server's part from its own stamps).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -119,6 +120,19 @@ def write_sources(folder: Path) -> dict[str, Path]:
 def launch(playwright):
     """Headless Debian chromium with software WebGL."""
     return playwright.chromium.launch(executable_path=shutil.which("chromium"), args=CHROMIUM_ARGS)
+
+
+@contextlib.contextmanager
+def chromium():
+    """launch()'s browser in a Playwright session, closed after; the test is skipped without chromium or Playwright."""
+    import pytest
+
+    if shutil.which("chromium") is None:
+        pytest.skip("chromium is not installed")
+    with pytest.importorskip("playwright.sync_api").sync_playwright() as playwright:
+        browser = launch(playwright)
+        yield browser
+        browser.close()
 
 
 class Page:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import importlib.util
 import os
 import re
-import shutil
 import statistics
 from pathlib import Path
 
@@ -33,13 +32,8 @@ def sources(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    if shutil.which("chromium") is None:
-        pytest.skip("chromium is not installed")
-    playwright = pytest.importorskip("playwright.sync_api")
-    with playwright.sync_playwright() as p:
-        browser = bh.launch(p)
+    with bh.chromium() as browser:
         yield browser
-        browser.close()
 
 
 @pytest.fixture(scope="module")
