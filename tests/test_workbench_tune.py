@@ -4,16 +4,25 @@ by exactly the configuration's values, Stop cancelling a running study, bad inpu
 
 from __future__ import annotations
 
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
 import pytest
-from tune_support import QUICK_SETS, tiny_world_file
+from tune_support import QUICK_SETS, served_files, tiny_world_file
 from waiting import until
 
-from app.panels.tune import TunePanel
+from app.commands.serve_cmd import build_session
+from app.panels.tune import NO_STORAGE, TunePanel
 from app.panels.tune_view import default_range, tunable_params
 from app.session import Session
+from app.tune_jobs import BackgroundStudy
 from app.viser_shim import emulate_client_update
 from app.workbench import start_workbench
-from core.config import Config, flatten, iter_params
+from core.config import Config, flatten, iter_params, with_changes
+from core.sim.trials import run_trial, trial_specs
+from core.tune import error_text, load_study, trial_outcomes
 
 
 @pytest.fixture(scope="module")
@@ -26,10 +35,27 @@ def bench(frame, tmp_path_factory):
     session.wait(session.update(QUICK_SETS), timeout=120)
     world = tiny_world_file(tmp_path_factory.mktemp("world"))
     with handle.workbench.panels.tabs.add_tab("Tune (tiny world)"):
-        panel = TunePanel(handle.server.gui, session, folder=state / "tune-test", world_path=world)
+        panel = TunePanel(handle.server.gui, session, scene=handle.server.scene, folder=state / "tune-test",
+                          world=world)
     assert panel.wait_ready(120) and handle.workbench.panels.tune.wait_ready(120)
     yield handle, session, panel
     panel.close()
+    handle.stop()
+    session.close()
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    """`vgnav serve --sim ahead --world tiny.yaml --config quick.yaml`'s session and workbench: its Tune tab."""
+    folder = tmp_path_factory.mktemp("served")
+    world, config = served_files(folder)
+    args = argparse.Namespace(sim="ahead", world=str(world), model_path=[], stand_ins=None, config=str(config),
+                              state_dir=str(folder / "state"), source=None)
+    session, state = build_session(args)
+    handle = start_workbench(session, port=0, state_dir=state)
+    tab = handle.workbench.panels.tune
+    assert tab.wait_ready(120)
+    yield handle, session, tab, world
     handle.stop()
     session.close()
 
@@ -38,12 +64,12 @@ def _set(control, value) -> None:
     emulate_client_update(control, value)
 
 
-def _configure(panel: TunePanel, *, budget: int, low: float, high: float) -> None:
+def _configure(panel: TunePanel, *, budget: int, low: float, high: float, scenario: str = "ahead") -> None:
     _set(panel.param, "planner.k_nav")
     _set(panel.low, low)
     _set(panel.high, high)
     _set(panel.add, True)
-    for control, value in ((panel.scenario, "ahead"), (panel.mode, "G"), (panel.budget, budget), (panel.seeds, 1),
+    for control, value in ((panel.scenario, scenario), (panel.mode, "G"), (panel.budget, budget), (panel.seeds, 1),
                            (panel.sampler, "random"), (panel.workers, 1)):
         _set(control, value)
 
@@ -122,3 +148,76 @@ def test_bad_input_is_refused_in_the_progress_text(bench) -> None:
     _set(panel.budget, 0)
     _set(panel.start, True)
     assert not panel.running() and "--budget must be at least 1" in panel.progress.content
+
+
+def test_a_study_that_raises_ends_with_the_studys_own_one_line_error_text() -> None:
+    class Raising:
+        name = "raising"
+
+        def run(self, executor, *, progress, cancel) -> None:
+            raise ValueError("storage gone\nat the end")
+
+    ended = []
+    job = BackgroundStudy(Raising(), executor=None, on_end=ended.append).start()
+    job.thread.join(10)
+    assert job.error == error_text(ValueError("storage gone\nat the end")) == "ValueError: storage gone at the end"
+    assert ended == [job]
+
+
+def test_without_a_state_dir_the_tab_stores_nothing_and_says_why(bench, tmp_path) -> None:
+    handle, session, _ = bench
+    before = set(Path(tempfile.gettempdir()).glob("vgnav-tune-*"))
+    with handle.workbench.panels.tabs.add_tab("Tune (no state dir)"):
+        panel = TunePanel(handle.server.gui, session, scene=handle.server.scene, folder=None,
+                          world=tiny_world_file(tmp_path))
+    assert panel.wait_ready(120)
+    assert panel.storage is None and panel.start.disabled and panel.progress.content == NO_STORAGE
+    panel.start_study()
+    assert not panel.running() and panel.job is None
+    assert panel.progress.content == f"**Refused:** {NO_STORAGE}" and "no state directory" in NO_STORAGE
+    assert set(Path(tempfile.gettempdir()).glob("vgnav-tune-*")) == before
+
+
+def test_a_study_started_from_the_tab_of_a_served_world_runs_on_that_world(served) -> None:
+    _, _, tab, world = served
+    assert tab.scenario.options == ("ahead",) and tab.world_path == str(world.resolve())   # the tiny world's only one
+    _configure(tab, budget=1, low=0.6, high=0.9)
+    _set(tab.start, True)
+    until(lambda: not tab.running() and "finished" in tab.progress.content, 300, poll_s=0.1)
+    assert "1 / 1 configurations" in tab.progress.content, tab.progress.content
+    run = tab.job.run
+    assert run.world.path == str(world) and run.definition.world == str(world.resolve())
+    study, definition = load_study(tab.storage, run.name)                  # what the storage keeps
+    assert definition.world == str(world.resolve()) and definition.scenarios == ("ahead",)
+    assert [o["scenario"] for o in study.trials[0].user_attrs["outcomes"]] == ["ahead"]
+
+
+def test_replay_runs_the_picked_trial_again_as_the_study_ran_it_and_draws_its_path(served) -> None:
+    _, _, tab, _ = served
+    if tab.job is None or not tab.report or not tab.report["configurations"]:
+        _configure(tab, budget=1, low=0.6, high=0.9)
+        _set(tab.start, True)
+    until(lambda: not tab.running() and tab.selected() is not None, 300, poll_s=0.1)
+    row, run = tab.selected(), tab.job.run
+    assert tab.replay.trial.options == ("ahead trial 0: seed (0, 0)",) and not tab.replay.button.disabled
+    _set(tab.replay.button, True)
+    until(lambda: tab.replay.thread is not None and not tab.replay.running(), 300, poll_s=0.1)
+    assert tab.replay.result is not None, tab.replay.text.content
+    assert not tab.replay.button.disabled                                     # offered again
+    spec = trial_specs(run.world, mode="G", scenario="ahead", trials=1, seed=0)[0]   # built here, not by the tab
+    config = with_changes(Config(), {**QUICK_SETS, **row["params"], "planner.mode": "G"})
+    expected = run_trial(spec, run.world, config)
+    replayed = tab.replay.result
+    assert replayed.trajectory.shape == expected.trajectory.shape and len(expected.trajectory) > 10
+    np.testing.assert_allclose(replayed.trajectory, expected.trajectory, atol=1e-9, rtol=0)
+    assert (replayed.outcome, replayed.path_m, replayed.seed) == (expected.outcome, expected.path_m, 0)
+    measured = trial_outcomes(run.study, row["number"])[0]                     # what the study's process measured
+    assert measured["outcome"] == expected.outcome and abs(measured["path_m"] - expected.path_m) < 1e-6
+    assert f"**Replayed** #{row['number']}, ahead trial 0" in tab.replay.text.content
+    assert "(as the study measured)" in tab.replay.text.content, tab.replay.text.content
+    drawn = tab.replay.layer.trajectory.points                                  # (N - 1, 2, 3) segments
+    np.testing.assert_allclose(drawn[:, 0, :2], expected.trajectory[:-1, 1:3], atol=1e-5)
+    assert tab.replay.layer.node.visible
+    _set(tab.replay.shown, False)
+    assert not tab.replay.layer.node.visible
+    _set(tab.replay.shown, True)

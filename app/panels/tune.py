@@ -4,13 +4,14 @@ Pick parameters (ranges prefilled from the config model's own), a scenario, mode
 workers; Start runs the study in a background thread (app/tune_jobs.py, as the REST routes do) on local processes,
 Stop cancels it. Progress (configurations done / budget, best so far, trials/min), a plot of success by
 configuration and against each searched parameter, and the best configurations update as each one finishes;
-Load applies the picked configuration's values to the session (its diff against the current config shown first).
-Studies live in STATE_DIR/tune/tune.db; the same definition again resumes its study.
+Load applies the picked configuration's values to the session (its diff against the current config shown first);
+Replay runs one of its trials again and draws its path in the 3D scene (app/panels/tune_replay.py).
+Studies live in STATE_DIR/tune/tune.db; the same definition again resumes its study. A workbench without a state
+dir stores no studies (as it keeps no presets): the tab says so and offers no Start.
 """
 
 from __future__ import annotations
 
-import tempfile
 import threading
 from collections.abc import Callable
 from pathlib import Path
@@ -20,7 +21,7 @@ import viser
 
 from core.errors import VGNavError
 from core.sim.trials import MODES
-from core.sim.world import World, load_world
+from core.sim.world import DEFAULT_WORLD, World, load_world
 from core.threads import usable_cores
 from core.tune import (
     SAMPLERS,
@@ -31,10 +32,12 @@ from core.tune import (
     default_storage,
     parse_space,
     study_report,
+    trial_outcomes,
 )
 
 from ..session import Session
 from ..tune_jobs import BackgroundStudy
+from .tune_replay import ReplayPanel
 from .tune_view import (
     best_rows,
     default_choices,
@@ -51,20 +54,32 @@ from .tune_view import (
 
 DEFAULT_PARAM = "planner.k_nav"
 DEFAULT_SCENARIO = "paper_hsg"
+NO_STORAGE = ("Studies cannot be stored: this workbench has no state directory (`vgnav serve` keeps one, "
+              "`--state-dir` says where).")
+
+
+def world_file(world: World) -> str:
+    """The world file a study of `world` records: '' for the shipped world, else the file's absolute path."""
+    path = Path(world.path).expanduser()
+    if not path.is_file():
+        return world.path
+    return "" if path.resolve() == DEFAULT_WORLD else str(path.resolve())
 
 
 class TunePanel:
     """The controls, progress, plots and best list of one study at a time over `session`."""
 
-    def __init__(self, gui: viser.GuiApi, session: Session, *, folder: Path | None,
-                 world_path: str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
+    def __init__(self, gui: viser.GuiApi, session: Session, *, scene: viser.SceneApi, folder: Path | None,
+                 world: World | str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
+        """Studies run on `world`: the served one (a World), a world file, or None for the shipped world; replays
+        are drawn in `scene`."""
         self.session, self._on_error = session, on_error
-        self.world_path = "" if world_path is None else str(world_path)
+        self.world_path = ""                         # the world file the studies record ('' the shipped world)
         self.world: World | None = None              # loaded in the background (about 2 s), as plotly is
         self.plot: viser.GuiPlotlyHandle | None = None
         self._gui = gui
         self._ready = threading.Event()
-        self.storage = default_storage(folder if folder is not None else tempfile.mkdtemp(prefix="vgnav-tune-"))
+        self.storage = None if folder is None else default_storage(folder)      # None: no state dir, no studies
         self.specs = tunable_params(session.config)
         self.space: list[str] = []
         self.job: BackgroundStudy | None = None
@@ -81,18 +96,21 @@ class TunePanel:
             self.diff = gui.add_markdown("")
             self.load = gui.add_button("Load into session", disabled=True,
                                        hint="Apply this configuration's values to the session's config.")
+            self.replay = ReplayPanel(gui, scene)
         self.best.on_update(lambda _: self._show_diff())
         self.load.on_click(lambda _: self.load_selected())
+        self.replay.button.on_click(lambda _: self.replay_selected())
         self._pick(self.param.value)
-        threading.Thread(target=self._load, args=(world_path,), name="vgnav-tune-load", daemon=True).start()
+        threading.Thread(target=self._load, args=(world,), name="vgnav-tune-load", daemon=True).start()
 
-    def _load(self, world_path: str | Path | None) -> None:
+    def _load(self, given: World | str | Path | None) -> None:
         """Load the world and plotly off the GUI's start; then offer the world's scenarios, the plot and Start."""
         try:
-            world = load_world(world_path)
+            world = given if isinstance(given, World) else load_world(given)
         except VGNavError as exc:
             self._error(f"world: {exc}")
             return
+        self.world_path = world_file(world)
         scenarios = sorted(world.spec.scenarios) or [DEFAULT_SCENARIO]
         self.scenario.options = tuple(scenarios)
         self.scenario.value = DEFAULT_SCENARIO if DEFAULT_SCENARIO in scenarios else scenarios[0]
@@ -102,7 +120,9 @@ class TunePanel:
             # viser 1.1.1 draws the plot aspect x its width high (its doc says width/height)
             self.plot = self._gui.add_plotly(figure, aspect=0.75, order=self.best.order - 0.5)
         self.world = world
-        self.start.disabled = False
+        if self.storage is None:
+            self.progress.content = NO_STORAGE
+        self.start.disabled = self.storage is None
         self._ready.set()
 
     def wait_ready(self, timeout_s: float = 60.0) -> bool:
@@ -187,6 +207,9 @@ class TunePanel:
             if self.job is not None and self.job.alive():
                 self._error("a study is running: stop it first")
                 return
+            if self.storage is None:
+                self._error(NO_STORAGE)
+                return
             if self.world is None:
                 self._error("the world is still loading")
                 return
@@ -200,10 +223,13 @@ class TunePanel:
             except VGNavError as exc:
                 self._error(str(exc))
                 return
-            self.report = study_report(run.study, run.storage_url)
+            report = study_report(run.study, run.storage_url)
             self.progress.content = progress_text("running", run.name, run.finished(), run.budget,
-                                                  self.report["best"], 0.0)
-            self.job = BackgroundStudy(run, executor, progress=self._progressed, on_end=self._ended).start()
+                                                  report["best"], 0.0)
+            self.replay.offer(run.definition, self.world)
+            self.job = BackgroundStudy(run, executor, progress=self._progressed, on_end=self._ended)
+            self._show_report(report)                # this study's configurations only (a resumed one's so far)
+            self.job.start()
             self.start.disabled, self.stop.disabled = True, False
 
     def stop_study(self, wait_s: float = 60.0) -> None:
@@ -242,10 +268,10 @@ class TunePanel:
             self.plot.figure = objective_figure(report, paths)
         rows = best_rows(report)
         self._best = {row_label(row): row for row in rows}
-        if rows:
-            self.best.options = tuple(self._best)
-            self.best.value = row_label(rows[0])
+        self.best.options = tuple(self._best) or ("(none yet)",)
+        self.best.value = self.best.options[0]
         self.load.disabled = not rows
+        self.replay.enable(bool(rows))
         self._show_diff()
 
     def selected(self) -> dict[str, Any] | None:
@@ -267,6 +293,13 @@ class TunePanel:
             self._error(str(exc))
             return
         self.diff.content = f"Loaded #{row['number']} into the session."
+
+    def replay_selected(self) -> threading.Thread | None:
+        """Replay the picked trial of the picked configuration (ReplayPanel.replay); its thread, or None."""
+        row = self.selected()
+        if row is None or self.job is None:
+            return None
+        return self.replay.replay(row["number"], dict(row["params"]), trial_outcomes(self.job.run.study, row["number"]))
 
     def _error(self, message: str) -> None:
         self.progress.content = f"**Refused:** {message}"

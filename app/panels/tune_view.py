@@ -1,5 +1,6 @@
 """What the Tune tab shows, as plain data: the searchable parameters and their prefilled ranges, the --param text
-of a pick, the progress line, the best configurations, a configuration's diff and the objective plots."""
+of a pick, the progress line, the best configurations, a configuration's diff, the objective plots and a replayed
+trial's outcome."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from decimal import Decimal
 from typing import Any
 
 from core.config import Config, ParamSpec, flatten, iter_params
+from core.sim.trials import TrialResult, TrialSpec
 from core.tune import Metrics, rank_key
 from core.tune.space import NOT_TUNABLE
 
@@ -106,16 +108,15 @@ def diff_markdown(config: Config, params: dict[str, Any]) -> str:
 
 
 def objective_figure(report: dict[str, Any], paths: list[str]) -> Any:
-    """A plotly figure: success rate by configuration (best so far as a line), then success against each of the
-    first three searched parameters."""
+    """A plotly figure: success rate by configuration number (best so far as a line), then success against each of
+    the first three searched parameters (named under their plots)."""
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
     rows = [row for row in report["configurations"] if row["success_rate"] is not None]
     rows.sort(key=lambda row: row["number"])
     shown = paths[:3]
-    fig = make_subplots(rows=1, cols=1 + len(shown), shared_yaxes=True,
-                        subplot_titles=["by configuration", *shown])
+    fig = make_subplots(rows=1, cols=1 + len(shown), shared_yaxes=True, horizontal_spacing=0.06)
     numbers = [row["number"] for row in rows]
     success = [row["success_rate"] for row in rows]
     best = [max(success[: i + 1]) for i in range(len(success))]
@@ -124,6 +125,31 @@ def objective_figure(report: dict[str, Any], paths: list[str]) -> Any:
     for col, path in enumerate(shown, start=2):
         values = [row["params"].get(path) for row in rows]
         fig.add_trace(go.Scatter(x=values, y=success, mode="markers", name=path, showlegend=False), row=1, col=col)
-    fig.update_yaxes(range=[-0.05, 1.05], title_text="success rate", row=1, col=1)
-    fig.update_layout(margin={"l": 40, "r": 10, "t": 30, "b": 30}, showlegend=False)
+    for col, title in enumerate(["configuration", *shown], start=1):     # under each plot: titles above collide
+        fig.update_xaxes(title_text=title, title_font_size=10, tickfont_size=9, row=1, col=col)
+    fig.update_xaxes(dtick=max(1, math.ceil(len(numbers) / 5)), row=1, col=1)    # whole configuration numbers
+    fig.update_yaxes(range=[-0.05, 1.05], title_text="success rate", title_font_size=10, tickfont_size=9, row=1,
+                     col=1)
+    fig.update_layout(margin={"l": 40, "r": 10, "t": 10, "b": 40}, showlegend=False)
     return fig
+
+
+def trial_label(spec: TrialSpec) -> str:
+    """One trial of a configuration in one line: scenario, index and its seed (the simulator's (seed, index))."""
+    return f"{spec.scenario} trial {spec.index}: seed ({spec.seed}, {spec.index})"
+
+
+def _outcome_text(outcome: str, path_m: float, mud: bool, high_slope: bool) -> str:
+    return f"{outcome}, path {path_m:.2f} m, mud {'yes' if mud else 'no'}, high slope {'yes' if high_slope else 'no'}"
+
+
+def replay_text(number: int, label: str, result: TrialResult, measured: dict[str, Any] | None) -> str:
+    """What a replayed trial did (outcome after s, path m, mud, slope) beside what the study measured for it."""
+    text = (f"**Replayed** #{number}, {label}: " + _outcome_text(result.outcome, result.path_m, result.mud,
+                                                                  result.high_slope) + f", {result.time_s:.1f} s")
+    if measured is None:
+        return text + " (the study kept no outcome of this trial)"
+    same = (measured["outcome"], measured["mud"], measured["high_slope"]) == (
+        result.outcome, result.mud, result.high_slope) and abs(measured["path_m"] - result.path_m) < 1e-3
+    return text + (" (as the study measured)" if same else " (the study measured: " + _outcome_text(
+        measured["outcome"], measured["path_m"], measured["mud"], measured["high_slope"]) + ")")
