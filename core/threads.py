@@ -20,6 +20,7 @@ import contextlib
 import os
 import sys
 import threading
+import time
 from typing import Any
 
 WAIT_POLICY_ENV = "OMP_WAIT_POLICY"
@@ -79,3 +80,18 @@ def conditions() -> dict[str, Any]:
     return {"load_average": load, "usable_cores": usable_cores(), "cpu_count": os.cpu_count(),
             "torch_threads": torch.get_num_threads() if torch is not None else None,
             "omp_wait_policy": os.environ.get(WAIT_POLICY_ENV, "default (spins)"), "nice": _thread_nice()}
+
+
+def exit_with_parent(poll_s: float = 0.5) -> None:
+    """In a worker process: end it within `poll_s` s once its parent is gone (e.g. killed with kill -9).
+
+    A pool's workers otherwise finish the job in hand, minutes of sim trials whose result nobody reads."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="vgnav-parent-watch", daemon=True).start()
+

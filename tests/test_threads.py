@@ -99,3 +99,41 @@ def test_chains_run_side_by_side_only_where_the_process_may_use_two_cores():
     assert _python(code.format(pin=one_core)) == "False True"
     if usable_cores() > 1:
         assert _python(code.format(pin="")) == "True True"
+
+
+def test_pool_workers_end_when_their_parent_is_killed(tmp_path):
+    """kill -9 of `vgnav tune` leaves no worker computing a configuration nobody will read."""
+    import signal
+
+    from waiting import until
+
+    pid_file = tmp_path / "worker.pid"
+    code = ("import sys, time; sys.path.insert(0, 'tests'); from tune_support import pid_then_sleep; "
+            "from core.tune.executors import LocalPool; "
+            f"LocalPool(1, fn=pid_then_sleep, threads=1).submit({str(pid_file)!r}); time.sleep(300)")
+    driver = subprocess.Popen([sys.executable, "-c", code], cwd=os.path.dirname(os.path.dirname(__file__)))
+    try:
+        until(lambda: pid_file.exists() and pid_file.read_text().isdigit(), seconds=120)
+        worker = int(pid_file.read_text())
+        os.kill(worker, 0)                                   # the worker is alive, sleeping in its job
+        driver.send_signal(signal.SIGKILL)
+        driver.wait(10)
+
+        def gone() -> bool:
+            try:
+                os.kill(worker, 0)
+            except ProcessLookupError:
+                return True
+            return _zombie(worker)
+
+        until(gone, seconds=10)
+    finally:
+        driver.kill()
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True

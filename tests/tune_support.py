@@ -109,3 +109,13 @@ def fake_ray(*, cpus: int = 2, refuse: str | None = None) -> types.ModuleType:
     module.cancel = lambda ref, force=False: module.calls.append(("cancel", ref.job.number))
     module.cluster_resources = lambda: {"CPU": float(cpus)}
     return module
+
+
+def pid_then_sleep(path: str) -> None:
+    """A pool job that writes its process id to `path`, then sleeps two minutes (a long configuration)."""
+    import os
+    import time
+    from pathlib import Path
+
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(120)

@@ -28,7 +28,7 @@ from ..errors import ConfigError
 from ..frame import Frame
 from ..lnp import Selection
 from ..modes import mode_named
-from ..threads import WAIT_POLICY_ENV, usable_cores
+from ..threads import WAIT_POLICY_ENV, exit_with_parent, usable_cores
 from .loop import ClosedLoop, Outcome, Step
 from .mesh import WorldScene
 from .profiles import sensor_profile
@@ -235,6 +235,7 @@ def _init_worker(world_data: dict[str, Any], world_path: str, config_data: dict[
     import torch
 
     torch.set_num_threads(threads)
+    exit_with_parent()
     config = config_from_dict(config_data)
     if config.sim.raycast_threads == 0:
         config = with_changes(config, {"sim.raycast_threads": threads})

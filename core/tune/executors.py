@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 from ..errors import VGNavError
 from ..sim.trials import worker_thread_env
-from ..threads import usable_cores
+from ..threads import exit_with_parent, usable_cores
 from .evaluate import ConfigJob, evaluate_configuration
 
 RAY_INSTALL = 'Ray is not installed: pip install "vgnav-workbench[ray]" (or pip install ".[ray]" in a checkout)'
@@ -54,6 +54,7 @@ def _init_process(threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
+    exit_with_parent()
 
 
 class LocalPool:
