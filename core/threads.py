@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
 import threading
 import time
@@ -91,7 +92,7 @@ def exit_with_parent(poll_s: float = 0.5) -> None:
     def watch() -> None:
         while os.getppid() == parent:
             time.sleep(poll_s)
-        os._exit(1)
+        os.kill(os.getpid(), signal.SIGKILL)     # at once: the job in hand has nobody to report to
 
     threading.Thread(target=watch, name="vgnav-parent-watch", daemon=True).start()
 
