@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Reader as Reader2
@@ -25,13 +24,14 @@ from rosbags.rosbag2.storage_mcap import McapReader
 from rosbags.typesys import Stores, get_typestore
 from ruamel.yaml.error import MarkedYAMLError, YAMLError
 
-from ..errors import FrameError, SourceError
-from .bagtopics import CLOUD, COMPRESSED, IMAGE, ODOMETRY, POINT_STAMPED, TF, Choice, choose_topics
+from ..errors import SourceError
+from .bagtopics import CLOUD, COMPRESSED, IMAGE, TF, Choice, choose_topics
 from .images import intrinsics_from_info
 from .mcap_recovery import recovering_reader
+from .messages import child_frame, goal_value, pose_value, stamp_ns
 from .pointcloud2 import field_names
 from .progress import Progress
-from .tf import TfTree, pose_matrix
+from .tf import TfTree
 
 
 @dataclass
@@ -64,11 +64,6 @@ class Stream:
     @property
     def count(self) -> int:
         return len(self.log_ns)
-
-
-def _stamp(message: Any) -> int:
-    stamp = message.header.stamp
-    return int(stamp.sec) * 10**9 + int(stamp.nanosec)
 
 
 def _storage_name(path: Path, is2: bool) -> str:
@@ -234,7 +229,7 @@ class BagIndex:
             self.tf.add_message(message, static=role == "tf_static")
             stream.add(log_ns, log_ns)
             return
-        stamp = _stamp(message) or log_ns
+        stamp = stamp_ns(message) or log_ns
         if stream.frame_id is None:
             stream.frame_id = str(message.header.frame_id).lstrip("/")
         if stream.msgtype in (CLOUD, IMAGE) and (int(message.height) * int(message.width) == 0
@@ -246,17 +241,13 @@ class BagIndex:
             return
         value: Any = None
         if role == "pose":
-            pose = message.pose if stream.msgtype == "geometry_msgs/msg/PoseStamped" else message.pose.pose
-            value = pose_matrix(pose)
-            if not np.all(np.isfinite(value)):
-                raise FrameError("pose contains NaN or Inf")
-            if stream.msgtype == ODOMETRY and stream.child_frame_id is None:
-                stream.child_frame_id = str(message.child_frame_id).lstrip("/")
+            value = pose_value(message, stream.msgtype)
+            if stream.child_frame_id is None:
+                stream.child_frame_id = child_frame(message, stream.msgtype)
         elif role == "camera_info":
             value = intrinsics_from_info(message, ros1=self.ros1)
         elif role == "goal":
-            point = message.point if stream.msgtype == POINT_STAMPED else message.pose.position
-            value = (float(point.x), float(point.y))
+            value = goal_value(message, stream.msgtype)
         if stream.size is None and stream.msgtype in (CLOUD, IMAGE):
             stream.size = (int(message.height), int(message.width))
             stream.detail = ", ".join(field_names(message)) if stream.msgtype == CLOUD else str(message.encoding)

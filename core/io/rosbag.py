@@ -10,29 +10,18 @@ the break; `describe()` reports what was skipped and why.
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..config import Config
-from ..errors import FrameError, SourceError
+from ..errors import SourceError
 from ..frame import Frame
 from .bagindex import BagIndex, Stream
 from .bagtopics import CLOUD, COMPRESSED, IMAGE, ODOMETRY, POSE_COV, TF
-from .images import (
-    COLOR_ENCODINGS,
-    DEPTH_ENCODINGS,
-    LABEL_ENCODINGS,
-    compressed_labels,
-    compressed_rgb,
-    image_depth,
-    image_labels,
-    image_rgb,
-)
-from .pointcloud2 import has_color, read_rgb, read_xyz
+from .images import COLOR_ENCODINGS, DEPTH_ENCODINGS, LABEL_ENCODINGS
+from .messages import RoleMessage, build_frame
 from .source import Source, stamp_summary
 from .sync import latest_before, match_one_to_one, nearest_within
 
@@ -162,13 +151,6 @@ class RosbagSource(Source):
         """LiDAR header stamps (s) of the synchronized frames."""
         return self._frame_ns.astype(np.float64) / 1e9
 
-    @contextlib.contextmanager
-    def _reading(self, stream: Stream, frame: int) -> Iterator[None]:
-        try:
-            yield
-        except FrameError as exc:
-            raise SourceError(str(exc), path=self.path, topic=stream.topic, frame=frame) from None
-
     def _fetch(self, role: str, frame: int) -> tuple[Stream, Any]:
         stream = self._streams[role]
         return stream, self.bag.read(stream, int(self._rows[role][frame]), frame=frame)
@@ -192,50 +174,19 @@ class RosbagSource(Source):
 
     def _load(self, index: int) -> Frame:
         t_ns = int(self._frame_ns[index])
-        stream, message = self._fetch("lidar", index)
-        with self._reading(stream, index):
-            organized = read_xyz(message, organized=True)
-        points = organized.reshape(-1, 3)
-        finite = np.isfinite(points).all(axis=1)
-        if not finite.any():
-            raise SourceError(f"LiDAR cloud has no finite points ({points.shape[0]} points, all NaN/Inf)",
-                              path=self.path, topic=stream.topic, frame=index)
-        meta: dict[str, Any] = {"lidar_nonfinite": int((~finite).sum()), "stamp_ns": t_ns,
-                                "topics": {role: s.topic for role, s in self._streams.items()}}
-        if organized.shape[0] > 1:
-            meta["lidar_shape"] = [int(organized.shape[0]), int(organized.shape[1])]
-        camera: dict[str, Any] = {}
-        if "camera_cloud" in self._rows:
-            stream, message = self._fetch("camera_cloud", index)
-            with self._reading(stream, index):
-                camera["camera_points"] = read_xyz(message, organized=True)
-                if has_color(message):
-                    camera["rgb"] = read_rgb(message)
-        if "color" in self._rows:
-            stream, message = self._fetch("color", index)
-            with self._reading(stream, index):
-                camera["rgb"] = compressed_rgb(message) if stream.msgtype == COMPRESSED else image_rgb(message)
-        if "depth" in self._rows:
-            stream, message = self._fetch("depth", index)
-            with self._reading(stream, index):
-                camera["depth"] = image_depth(message)
+        messages = {}
+        for role in ("lidar", *SYNCED):
+            if role in self._rows:
+                stream, message = self._fetch(role, index)
+                messages[role] = RoleMessage(stream.topic, stream.msgtype, message)
         info = self._nearest_value("camera_info", t_ns)
-        if info is not None and ("depth" in self._rows or "camera_cloud" in self._rows):
-            camera["intrinsics"] = info[0]
-        if "labels" in self._rows:
-            stream, message = self._fetch("labels", index)
-            with self._reading(stream, index):
-                camera["labels"] = compressed_labels(message) if stream.msgtype == COMPRESSED \
-                    else image_labels(message)
-            camera["class_names"] = tuple(self.config.sensors.class_names)
-        goal = self._nearest_value("goal", t_ns, latest=True)
-        try:
-            return Frame(lidar_points=points, stamp=t_ns / 1e9, pose=self._poses[index], goal=goal,
-                         T_base_lidar=self.extrinsics["lidar"]["matrix"],
-                         T_base_camera=self.extrinsics["camera"]["matrix"], source=self.path, index=index,
-                         meta=meta, **camera)
-        except FrameError as exc:
-            raise SourceError(str(exc), path=self.path, frame=index) from None
+        return build_frame(messages, stamp=t_ns, pose=self._poses[index], goal=self._nearest_value("goal", t_ns,
+                                                                                                   latest=True),
+                           intrinsics=None if info is None else info[0],
+                           base_to_lidar=self.extrinsics["lidar"]["matrix"],
+                           base_to_camera=self.extrinsics["camera"]["matrix"],
+                           class_names=tuple(self.config.sensors.class_names), source=self.path, index=index,
+                           topics={role: s.topic for role, s in self._streams.items()})
 
     # -- report --------------------------------------------------------------------------------------------------
     def describe(self) -> dict[str, Any]:
