@@ -56,6 +56,20 @@ class TfTree:
             stamp = None if static else item.header.stamp.sec * 10**9 + item.header.stamp.nanosec
             self.add(item.header.frame_id, item.child_frame_id, transform_matrix(item.transform), stamp_ns=stamp)
 
+    def prune(self, before_ns: int) -> None:
+        """Forget the dynamic samples stamped before `before_ns` (a live stream keeps only recent ones); each
+        edge keeps its newest sample."""
+        for child, (parent, stamps, values) in list(self._dynamic.items()):
+            keep = [i for i, stamp in enumerate(stamps) if stamp >= before_ns] or [len(stamps) - 1]
+            if len(keep) < len(stamps):
+                self._dynamic[child] = (parent, [stamps[i] for i in keep], [values[i] for i in keep])
+                self._sorted.pop(child, None)
+
+    def clear_dynamic(self) -> None:
+        """Forget every dynamic sample (time went back: a replayed or restarted stream)."""
+        self._dynamic.clear()
+        self._sorted.clear()
+
     @property
     def frames(self) -> set[str]:
         """Every frame named by an edge."""
