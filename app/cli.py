@@ -14,7 +14,7 @@ import sys
 
 from core.errors import VGNavError
 
-COMMANDS = ("serve", "run", "frames", "export", "import", "sim", "tune", "bench")
+COMMANDS = ("serve", "run", "frames", "export", "import", "push", "sim", "tune", "bench")
 
 
 def build_parser() -> argparse.ArgumentParser:

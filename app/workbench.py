@@ -29,6 +29,7 @@ import viser
 
 from core.errors import VGNavError
 
+from .live import live_link
 from .panels import Panels
 from .rest.guard import AccessRule, loopback_origins
 from .scene import WorkbenchScene
@@ -97,6 +98,7 @@ class Workbench:
         # Nothing in the scene casts a shadow; the lights' three cascaded shadow maps were rendered every frame.
         self.server.scene.configure_default_lights(enabled=True, cast_shadow=False)
         self.scene = WorkbenchScene(self.server, on_goal_moved=self._goal_moved, on_pick=self._picked)
+        live_link(self.session, data_dir=self.data_dir)        # recordings of a live robot go to the data folder
         self.panels = Panels(self.server, self.session, self.scene, state_dir=self.state_dir,
                              upload_dir=None if self.data_dir is None else self.data_dir / "uploads",
                              open_source=self._open_source)

@@ -43,10 +43,11 @@ class _FixedPipeline:
 
 
 # The OpenAPI document, read from an app whose routes are never called (the session is not needed for it);
-# requests go to the real app of the fixture below.
+# requests go to the real app of the fixture below. POST /api/live/connect is left out: it opens a connection to
+# the URL it is given (tests/test_live_api.py covers it against loopback servers only).
 schema = schemathesis.openapi.from_dict(
     create_app(None, data_dir=tempfile.mkdtemp(prefix="vgnav-fuzz-")).openapi()).exclude(path="/api/fit") \
-    .exclude(path_regex="^/api/tune")
+    .exclude(path_regex="^/api/tune").exclude(path="/api/live/connect")
 
 
 @pytest.fixture(scope="module")

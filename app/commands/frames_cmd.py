@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from app.commands.topic_args import add_topic_args
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `frames` command."""
@@ -18,14 +20,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "named are chosen by message type.")
     parser.add_argument("path", nargs="?", default="sample", metavar="PATH",
                         help="bag, folder or file (default: the shipped sample sequence)")
-    parser.add_argument("--lidar-topic", metavar="TOPIC", help="LiDAR sensor_msgs/PointCloud2 topic")
-    parser.add_argument("--camera-topic", metavar="TOPIC",
-                        help="camera: an organized PointCloud2 with rgb, or a depth Image (16UC1 mm / 32FC1 m)")
-    parser.add_argument("--pose-topic", metavar="TOPIC",
-                        help="pose: nav_msgs/Odometry, geometry_msgs/PoseStamped, PoseWithCovarianceStamped or /tf")
-    parser.add_argument("--color-topic", metavar="TOPIC", help="colour Image or CompressedImage (jpeg/png)")
-    parser.add_argument("--info-topic", metavar="TOPIC", help="sensor_msgs/CameraInfo of the depth image")
-    parser.add_argument("--label-topic", metavar="TOPIC", help="label Image of class ids (mono8/mono16)")
+    add_topic_args(parser)
     parser.add_argument("--config", metavar="CONFIG",
                         help="our config YAML: fallback extrinsics, label class names, sync slop (sensors section)")
     parser.add_argument("--frame", type=int, default=0, metavar="N", help="frame to decode as a check (default 0)")

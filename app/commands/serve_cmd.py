@@ -8,6 +8,7 @@ import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from app.commands.topic_args import add_topic_args, named_topics
 from app.state_dir import default_state_dir
 
 if TYPE_CHECKING:
@@ -27,6 +28,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("source", nargs="?", default=None, metavar="SOURCE",
                         help="a bag (.bag, ROS 2 folder, .mcap), a frame folder, one file, or 'sample' (default: "
                              "the autosaved source, else the shipped sample)")
+    parser.add_argument("--connect", metavar="URL",
+                        help="follow a running robot: the ws:// or wss:// URL of its Foxglove WebSocket server "
+                             "(foxglove_bridge, port 8765); its frames replace SOURCE once they arrive")
+    add_topic_args(parser, what=" (with --connect; default: chosen by message type)")
     parser.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; 0.0.0.0 = all)")
     parser.add_argument("--port", type=int, default=8080,
                         help="port to try first (default 8080; when busy, the next free one is used and said)")
@@ -59,6 +64,13 @@ def build_session(args: argparse.Namespace):
     from app.workbench import open_path
     from core.config import load_config
 
+    if getattr(args, "connect", None):
+        from core.errors import VGNavError
+        from core.io.foxglove import check_url
+
+        if args.sim:
+            raise VGNavError("--connect and --sim exclude each other: follow a robot or drive the simulator")
+        check_url(args.connect)                 # a malformed URL fails before anything starts
     state_dir = Path(args.state_dir) if args.state_dir else default_state_dir()
     StateDirLock(state_dir).release()      # in use by another server: say so before reading or starting anything
     restored = restore_state(state_dir)
@@ -120,6 +132,8 @@ def _serve(args: argparse.Namespace, session: Session, state_dir: Path) -> None:
             from app.livesim import attach_live_sim
 
             attach_live_sim(handle.scene.workbench, args.sim)
+        if args.connect:
+            _connect(session, args)
         base = handle.url.split("?")[0]
         # On loopback the browser talks to viser directly (lowest latency); exposed, only through the token proxy.
         scene_url = f"http://127.0.0.1:{handle.scene_port}" if handle.token is None else \
@@ -131,5 +145,22 @@ def _serve(args: argparse.Namespace, session: Session, state_dir: Path) -> None:
                   f"'Authorization: Bearer {handle.token}')", file=sys.stderr, flush=True)
         threading.Event().wait()
     finally:
+        from app.live import live_link
+
+        live_link(session).close()
         handle.stop()
         print("vgnav serve: stopped", file=sys.stderr)
+
+
+def _connect(session: Session, args: argparse.Namespace) -> None:
+    """Follow the robot at --connect; when it cannot be reached, say why and serve on (the Frames tab retries)."""
+    from app.live import live_link
+    from core.errors import VGNavError
+
+    try:
+        live_link(session).connect(args.connect, named=named_topics(args))
+    except VGNavError as exc:
+        print(f"vgnav serve: warning: --connect: {exc}; serving {session.source_name} (connect again from the "
+              f"Frames tab)", file=sys.stderr, flush=True)
+        return
+    print(f"vgnav serve: following the robot at {args.connect}", file=sys.stderr, flush=True)

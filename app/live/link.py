@@ -9,9 +9,10 @@
 A feeder thread hands the session one frame at a time: it waits until the session has computed the frame it
 was given, then takes the newest scan the stream has assembled since, so the engine never queues and a scan
 that a newer one replaced before its turn is counted as dropped. Paused, the session keeps its frame (tune on
-it) while the stream, the statistics and a recording go on. A connection that drops is retried with backoff by
-the client; the session keeps showing the last frame, and the status says so. Nothing is sent to the robot
-but subscriptions and parameter reads, except by `push()`.
+it) while the stream, the statistics and a recording go on; opening another source pauses too (Follow
+returns). A connection that drops is retried with backoff by the client; the session keeps showing the last
+frame, and the status says so. Nothing is sent to the robot but subscriptions and parameter reads, except by
+`push()`.
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ class LiveLink:
         self._stop = threading.Event()
         self._feeder: threading.Thread | None = None
         self._record_timer: threading.Timer | None = None
+        self._adopt = True                       # the next frame may make the live source the session's
         self._lock = threading.RLock()
 
     def on_change(self, listener: Any) -> None:
@@ -97,7 +99,7 @@ class LiveLink:
         with self._lock:
             self.stream, self.plan = stream, None
             self.source = RobotSource(stream.url, self._source_status)
-            self.shown, self.dropped, self.paused = 0, 0, False
+            self.shown, self.dropped, self.paused, self._adopt = 0, 0, False, True
             self.frame_errors.clear()
             self._stop.clear()
             self._feeder = threading.Thread(target=self._feed, name="vgnav-live-feed", daemon=True)
@@ -129,6 +131,7 @@ class LiveLink:
     def pause(self, paused: bool) -> None:
         """Freeze (True) or follow (False) the stream; the stream itself goes on."""
         self.paused = bool(paused)
+        self._adopt = self._adopt or not self.paused     # Follow brings the live frames back on screen
         with self._cond:
             self._cond.notify_all()
         self._notify()
@@ -175,6 +178,10 @@ class LiveLink:
                             topics={role: m.topic for role, m in scan.messages.items()})
         index = source.append(frame, scan.arrived)
         if session.source is not source:
+            if not self._adopt:          # the user opened another source: keep it, stop following
+                self.paused = True
+                return
+            self._adopt = False
             generation = session.set_source(source, name=f"live:{source.url}", frame_index=index)
         else:
             generation = session.select_frame(index)

@@ -21,6 +21,7 @@ import viser
 from core.config import Config, iter_params, param_folders
 
 from ..latency import LatencyMeter
+from ..live import live_link
 from ..livesim import LiveSource
 from ..scene import WorkbenchScene
 from ..session import Session, Update
@@ -33,6 +34,7 @@ from .fit import FitPanel
 from .frames import FramesPanel
 from .images import ImagesPanel
 from .layers import LayersPanel
+from .live import LivePanel
 from .params import ParamControls
 from .presets import PresetsPanel, add_history
 from .status import StatusPanel
@@ -52,6 +54,7 @@ class Panels:
         add_client_fixes(gui)          # arrow keys on sliders must not move the camera (see client.py)
         self.latency = LatencyMeter(on_sample=lambda kind, ms: self.status.latency(self.latency))
         self.history = add_history(gui, session, self._input_applied)
+        live_link(session).on_selected = self.latency.input     # live frame in -> its result drawn
         self.tabs = gui.add_tab_group()
         self.params = ParamControls(gui, session.update, lambda: session.config, self._param_error,
                                     on_applied=self._input_applied)
@@ -68,6 +71,8 @@ class Panels:
             self.frames = FramesPanel(gui, session, on_error=self.show_error,
                                       upload_dir=upload_dir,
                                       open_source=open_source, on_selected=self._input_applied)
+            with gui.add_folder("Live robot (Foxglove WebSocket)", expand_by_default=False):
+                self.live = LivePanel(gui, live_link(session), on_error=self.show_error, open_source=self.frames.open)
             with gui.add_folder("Images", expand_by_default=True):
                 self.images = ImagesPanel(gui)
             with gui.add_folder("Stage timings", expand_by_default=True):
@@ -164,6 +169,7 @@ class Panels:
     def close(self) -> None:
         """Stop background threads."""
         self.params.close()
+        self.live.close()
         self.frames.pause()
         self.compare.close()
         self.fit.close()

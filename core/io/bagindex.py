@@ -28,6 +28,7 @@ from ..errors import SourceError
 from .bagtopics import CLOUD, COMPRESSED, IMAGE, TF, Choice, choose_topics
 from .images import intrinsics_from_info
 from .mcap_recovery import recovering_reader
+from .mcap_ros1 import Ros1McapReader, mcap_profile
 from .messages import child_frame, goal_value, pose_value, stamp_ns
 from .pointcloud2 import field_names
 from .progress import Progress
@@ -132,7 +133,8 @@ class BagIndex:
         self.closed = False
         self._reader = self._open_reader(path)
         try:
-            self.format = _storage_name(path, self._reader.is2)
+            self.format = "MCAP (ros1 profile)" if isinstance(self._reader, Ros1McapReader) \
+                else _storage_name(path, self._reader.is2)
             self.ros1 = not self._reader.is2
             infos = self._reader.topics
             self.types = {t: i.msgtype for t, i in infos.items() if i.msgtype}
@@ -147,7 +149,13 @@ class BagIndex:
             raise
 
     # -- opening -------------------------------------------------------------------------------------------------
-    def _open_reader(self, path: Path) -> AnyReader:
+    def _open_reader(self, path: Path) -> Any:
+        mcap = _mcap_file(path)
+        if mcap is not None and mcap_profile(mcap) == "ros1":
+            try:
+                return Ros1McapReader(mcap)
+            except Exception as exc:  # the mcap library raises many types on damaged files
+                raise SourceError(f"cannot open MCAP (ros1 profile): {exc}", path=str(path)) from None
         store = get_typestore(Stores.ROS2_HUMBLE)
         try:
             reader = AnyReader([path], default_typestore=store)
