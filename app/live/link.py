@@ -233,8 +233,10 @@ class LiveLink:
             if self._record_timer is not None:
                 self._record_timer.cancel()
                 self._record_timer = None
-            self.recorder = None
-            path = recorder.close()
+            try:
+                path = recorder.close()
+            finally:
+                self.recorder = None
             self.last_recording = path.name
         self._notify()
         return path.name

@@ -85,7 +85,7 @@ def why_not(exc: BaseException, url: str) -> str:
                 + (" (a Foxglove server that takes neither foxglove.sdk.v1 nor foxglove.websocket.v1?)"
                    if status == 400 else ""))
     if isinstance(exc, websockets.InvalidMessage):
-        return f"not a WebSocket server: {where} did not answer the upgrade with HTTP ({exc})"
+        return f"not a Foxglove server: {where} did not accept a WebSocket upgrade ({exc}: a plain HTTP server?)"
     if isinstance(exc, websockets.InvalidHandshake):
         return f"not a Foxglove server: the WebSocket handshake with {where} failed ({exc})"
     if isinstance(exc, websockets.ConnectionClosed):
