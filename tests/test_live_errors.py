@@ -21,15 +21,8 @@ from core.errors import SourceError
 from core.io.foxglove import FoxgloveClient, LiveStream, check_url
 
 
-class _Quiet:
-    def channels(self, channels) -> None: ...
-    def message(self, *args) -> None: ...
-    def state(self, text) -> None: ...
-    def problem(self, text) -> None: ...
-
-
 def _connect_error(url: str) -> str:
-    client = FoxgloveClient(url, _Quiet(), open_timeout_s=3.0)
+    client = FoxgloveClient(url, open_timeout_s=3.0)
     with pytest.raises(SourceError) as info:
         client.start()
     message = str(info.value)
@@ -132,7 +125,7 @@ def test_the_sdk_server_refuses_foxglove_websocket_v1_alone_and_the_client_offer
             asyncio.run(handshake([websockets.Subprotocol("foxglove.websocket.v1")]))
         assert info.value.response.status_code == 400
         assert asyncio.run(handshake([websockets.Subprotocol("foxglove.sdk.v1")])) == "foxglove.sdk.v1"
-        client = FoxgloveClient(fake.url, _Quiet())
+        client = FoxgloveClient(fake.url)
         info = client.start()
         client.close()
         assert info.name == "vgnav fake robot" and "parameters" in info.capabilities

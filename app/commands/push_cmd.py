@@ -50,14 +50,7 @@ def run(args: argparse.Namespace) -> int:
 
     config, what = chosen_config(args)
     print(f"vgnav push: config: {what}", file=sys.stderr)
-
-    class _Quiet:
-        def channels(self, channels: list) -> None: ...
-        def message(self, *args: object) -> None: ...
-        def state(self, text: str) -> None: ...
-        def problem(self, text: str) -> None: ...
-
-    client = FoxgloveClient(args.to, _Quiet())
+    client = FoxgloveClient(args.to)
     try:
         client.start()
         plan = read_plan(client, config, node=args.node)

@@ -48,6 +48,22 @@ class Listener(Protocol):
     def problem(self, text: str) -> None: ...
 
 
+class QuietListener:
+    """A listener that ignores everything (a client used only for parameters: `vgnav push`)."""
+
+    def channels(self, channels: list[ChannelInfo]) -> None:
+        """Ignored."""
+
+    def message(self, channel: ChannelInfo, receive_ns: int, payload: memoryview, arrived: float) -> None:
+        """Ignored."""
+
+    def state(self, text: str) -> None:
+        """Ignored."""
+
+    def problem(self, text: str) -> None:
+        """Ignored."""
+
+
 @dataclass
 class Backoff:
     """Reconnection delays: `first_s`, doubled after every failed try, at most `max_s`."""
@@ -100,10 +116,10 @@ def why_not(exc: BaseException, url: str) -> str:
 class FoxgloveClient:
     """A client of one server URL; see the module docstring."""
 
-    def __init__(self, url: str, listener: Listener, *, backoff: Backoff | None = None,
+    def __init__(self, url: str, listener: Listener | None = None, *, backoff: Backoff | None = None,
                  open_timeout_s: float = 5.0) -> None:
         self.url = check_url(url)
-        self.listener = listener
+        self.listener = listener or QuietListener()
         self.backoff = backoff or Backoff()
         self.open_timeout_s = open_timeout_s
         self.server: ServerInfo | None = None
