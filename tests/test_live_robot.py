@@ -97,12 +97,13 @@ def test_the_server_stopped_and_restarted_mid_stream_is_reconnected_and_the_last
     until(lambda: link.status()["shown"] >= 3, 60)
     fake.stop()
     until(lambda: not link.status()["connected"], 20)
-    session.wait(timeout=60)
-    frame = session.frame()
     status = until(lambda: (s := link.status())["state"].startswith("reconnecting") and s, 20)
     assert "connection refused" in status["state"] or "closed" in status["state"]
-    time.sleep(1.0)
-    assert session.frame() is frame and status["showing_live"]            # the last frame stays on screen
+    time.sleep(1.0)                                       # a scan that came before the drop may still be shown
+    session.wait(timeout=60)
+    frame = session.frame()
+    time.sleep(1.5)
+    assert session.frame() is frame and link.status()["showing_live"]     # the last frame stays on screen
     shown = link.status()["shown"]
     fake.start()                                                          # the same port again
     until(lambda: link.status()["connected"], 30)

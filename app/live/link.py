@@ -76,6 +76,7 @@ class LiveLink:
         self._feeder: threading.Thread | None = None
         self._record_timer: threading.Timer | None = None
         self._adopt = True                       # the next frame may make the live source the session's
+        self._handing = threading.Lock()         # held while a frame is handed to the session
         self._lock = threading.RLock()
 
     def on_change(self, listener: Any) -> None:
@@ -130,8 +131,9 @@ class LiveLink:
 
     def pause(self, paused: bool) -> None:
         """Freeze (True) or follow (False) the stream; the stream itself goes on."""
-        self.paused = bool(paused)
-        self._adopt = self._adopt or not self.paused     # Follow brings the live frames back on screen
+        with self._handing:              # a frame being handed to the session when Pause comes is its last
+            self.paused = bool(paused)
+            self._adopt = self._adopt or not self.paused     # Follow brings the live frames back on screen
         with self._cond:
             self._cond.notify_all()
         self._notify()
@@ -176,15 +178,18 @@ class LiveLink:
                             base_to_camera=scan.base_to_camera, class_names=tuple(config.sensors.class_names),
                             source=source.url, index=len(source),
                             topics={role: m.topic for role, m in scan.messages.items()})
-        index = source.append(frame, scan.arrived)
-        if session.source is not source:
-            if not self._adopt:          # the user opened another source: keep it, stop following
-                self.paused = True
+        with self._handing:
+            if self.paused:
                 return
-            self._adopt = False
-            generation = session.set_source(source, name=f"live:{source.url}", frame_index=index)
-        else:
-            generation = session.select_frame(index)
+            index = source.append(frame, scan.arrived)
+            if session.source is not source:
+                if not self._adopt:          # the user opened another source: keep it, stop following
+                    self.paused = True
+                    return
+                self._adopt = False
+                generation = session.set_source(source, name=f"live:{source.url}", frame_index=index)
+            else:
+                generation = session.select_frame(index)
         if self.on_selected is not None:
             self.on_selected(generation, scan.arrived)
         with contextlib.suppress(TimeoutError):

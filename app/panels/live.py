@@ -25,6 +25,8 @@ def status_markdown(status: dict) -> str:
     lines = [f"{state} to `{status['url']}`" + (" &middot; **paused** (frame frozen)" if status["paused"] else "")]
     if status["connected"] and not status.get("streams"):
         lines.append(status.get("choice_error") or "choosing topics from the first messages...")
+    elif status.get("streams"):
+        lines.append("topics: " + " &middot; ".join(f"{role} `{topic}`" for role, topic in status["streams"].items()))
     age = status.get("frame_age_s")
     dropped = status["dropped"] + sum(status.get("sync_dropped", {}).values())
     lines.append(f"live rate {status['live_rate_hz']:.1f} Hz &middot; shown {status['shown']} &middot; dropped "
