@@ -71,13 +71,14 @@ class LivePanel:
         self.url = gui.add_text("Robot URL", DEFAULT_URL, hint="ws:// or wss:// address of the robot's Foxglove "
                                                                  "WebSocket server (foxglove_bridge: port 8765).")
         self.connect_buttons = gui.add_button_group("Robot", ("Connect", "Disconnect"))
-        self.info = gui.add_markdown(status_markdown(link.status()))
         self.follow = gui.add_button_group("Live frames", ("Pause", "Follow"))
         self.record_buttons = gui.add_button_group("Record (MCAP)", ("Record", "Stop", "Open recording"))
         self.send_button = gui.add_button("Send to robot...", icon=viser.Icon.SEND,
                                           hint="Read the node's parameters and show what differs from the config; "
                                                "nothing is sent before you confirm.")
         self.confirm = gui.add_button("Confirm: send", visible=False, color="red")
+        # Below the buttons: its height changes with the status, and buttons that move are hard to click.
+        self.info = gui.add_markdown(status_markdown(link.status()))
         self.plan_info = gui.add_markdown("")
         self._shown = ""
         self._stop = threading.Event()

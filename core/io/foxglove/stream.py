@@ -26,7 +26,7 @@ from typing import Any
 
 from ...config import Config
 from ...errors import SourceError
-from ..bagtopics import CLOUD, IMAGE, ROLE_TYPES, TF, Choice, choose_topics
+from ..bagtopics import CLOUD, IMAGE, ROLE_TYPES, Choice, choose_topics
 from .assembler import Assembled, FrameAssembler
 from .client import Backoff, FoxgloveClient
 from .decode import ChannelDecoder, DecodeError, decoder_for
@@ -224,8 +224,6 @@ class LiveStream:
                 return
             self.choice_error = ""
             roles = {role: (topic, types[topic]) for role, topic in self.choice.topics.items()}
-            if roles.get("pose", ("", ""))[1] == TF and "tf_static" not in roles and "/tf_static" in types:
-                roles["tf_static"] = ("/tf_static", TF)
             ros1 = {d.channel.topic: d.ros1 for d in self._decoders.values()}
             self.assembler = FrameAssembler(roles, config=self.config, ros1=ros1)
             self._peek.clear()
