@@ -107,7 +107,10 @@ def run(args: argparse.Namespace) -> int:
     """Serve until interrupted; prints the URL with the port really bound."""
     import torch
 
+    from core.sgp import kernels_cpu
+
     torch.set_flush_denormal(True)
+    kernels_cpu.warm_up_in_background()   # the first frames fit on torch's blocks until the compiled kernels load
     session, state_dir = build_session(args)
     try:
         _serve(args, session, state_dir)

@@ -30,6 +30,7 @@ from numpy.lib.stride_tricks import as_strided
 from torch import Tensor
 
 from ..errors import EngineError
+from . import kernels_cpu
 from .bound import DataStats, Factors
 from .host import one_blas_thread
 
@@ -63,23 +64,24 @@ def half_bandwidth(matrix: np.ndarray, budget: float) -> int:
     return int(within[-1]) if len(within) else 0
 
 
-def factorize(kuu: Tensor, stats: DataStats, noise: Tensor, *, band: int,
-              floor: float) -> tuple[Factors, Tensor] | None:
+def factorize(kuu: Tensor, stats: DataStats, noise: Tensor, *, band: int, floor: float,
+              compiled: bool = True) -> tuple[Factors, Tensor] | None:
     """The factors and P [M, M] (on `band` and zero beyond it) by banded Cholesky; None where a band is too wide.
 
     kuu [M, M], stats and noise as for `bound.factorize` (float64, CPU); `band` is the band of P and Kuu^-1 that
     is wanted (at least the bands of the factors, measured here); `floor` > 0 bounds the eigenvalues of Kuu and
-    Sigma^-1 from below (the white and jitter terms on Kuu's diagonal).
+    Sigma^-1 from below (the white and jitter terms on Kuu's diagonal). `compiled`: the selected inversion by
+    the compiled routine where it loads (else the Python loop, its reference).
     """
     m = len(kuu)
     if band > BAND_FRACTION * m:
         return None
     with one_blas_thread():
-        return _factorize(kuu.numpy(), stats, noise, band=band, floor=floor)
+        return _factorize(kuu.numpy(), stats, noise, band=band, floor=floor, compiled=compiled)
 
 
-def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int,
-               floor: float) -> tuple[Factors, Tensor] | None:
+def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int, floor: float,
+               compiled: bool) -> tuple[Factors, Tensor] | None:
     m = len(a_uu)
     a_ss = stats.kuf_kfu.numpy() / float(noise)  # [M, M] Sigma^-1 ...
     a_ss += a_uu  # ... = Kuu + C / s_n
@@ -89,8 +91,8 @@ def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int,
         return None
     l_uu, l_ss = _cholesky(a_uu, b_uu, "Kuu"), _cholesky(a_ss, b_ss, "Kuu + Kuf Kfu / noise")
     w = scipy.linalg.cho_solve_banded((l_ss, True), stats.kuf_y.numpy(), check_finite=False) / float(noise)  # [M]
-    kuu_inv = _selected_inverse(l_uu, band)  # [M, M] on the band
-    p = _selected_inverse(l_ss, band)  # [M, M] Sigma on the band ...
+    kuu_inv = _selected_inverse(l_uu, band, compiled=compiled)  # [M, M] on the band
+    p = _selected_inverse(l_ss, band, compiled=compiled)  # [M, M] Sigma on the band ...
     np.subtract(kuu_inv, p, out=p)  # ... P = Kuu^-1 - Sigma
     as_tensor = torch.from_numpy
     factors = Factors(L_diag=as_tensor(l_uu[0].copy()), L_sigma_diag=as_tensor(l_ss[0].copy()),
@@ -146,11 +148,18 @@ def _cholesky(matrix: np.ndarray, b: int, what: str) -> np.ndarray:
                           "or use fewer / more distinct inducing points") from None
 
 
-def _selected_inverse(factor: np.ndarray, band: int) -> np.ndarray:
+def _selected_inverse(factor: np.ndarray, band: int, *, compiled: bool = True) -> np.ndarray:
     """Entries of (L L^T)^-1 [M, M] within `band` of the diagonal (and a few beyond), zero elsewhere.
 
-    factor [b + 1, M] is a lower Cholesky factor in LAPACK's band storage, b <= band.
+    factor [b + 1, M] is a lower Cholesky factor in LAPACK's band storage, b <= band. The compiled routine
+    (`compiled.selected_inverse`, the same blocks) runs where it loads; this loop is its reference.
     """
+    kernels = kernels_cpu.get() if compiled else None
+    if kernels is not None:
+        try:
+            return kernels.selected_inverse(np.ascontiguousarray(factor), band, BLOCK)
+        except ValueError:
+            raise EngineError("a Cholesky factor is singular (selected inversion)") from None
     b, m = len(factor) - 1, factor.shape[1]
     z = np.zeros((m, m))
     for j0 in range((m - 1) // BLOCK * BLOCK, -1, -BLOCK):

@@ -21,6 +21,10 @@ azimuth for a scan). A block's window holds the inducing points within `reach` o
 dimension, `reach` being where k / s2 drops below `tol`; pairs farther apart are taken as zero. `tol = 0` makes
 every window the full set (the dense computation, in blocks). Blocks stay small so their elementwise passes
 run in cache.
+
+On the CPU the same sums come from compiled kernels (`compiled.py`: one call per fit or predict, no Python or
+torch op per block, kernel values by direct differences in float64); this torch block loop is the reference
+and the path on other devices (`compiled=False` forces it).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from . import kernels_cpu
 from .host import one_blas_thread
 from .kernel import RQKernel
 
@@ -50,6 +55,10 @@ BLOCK_EXTENT = 1.0
 """A block's rows span about this fraction of `reach` along the sort axis: narrower blocks waste less of their
 window on pairs beyond reach, wider ones pay less per-block overhead (0.5..2 measured flat on one thread)."""
 
+COMPILED_EXTENT = 0.25
+"""The same for the compiled kernels, which pay almost nothing per block: a window is (2 + extent) reach wide,
+so the gram and k^T P k work shrinks with the extent until the blocks get too few rows for BLAS."""
+
 
 Block = tuple[slice, slice, Tensor]
 """One kernel block: rows of the sorted points, window of the sorted inducing points, values [c, m_w]."""
@@ -59,7 +68,9 @@ class CrossCovariance:
     """Kernel blocks between a fixed, sorted set of inducing points Z [M, D] and any set of points [N, D]."""
 
     def __init__(self, kernel: RQKernel, z: Tensor, *, tol: float, acc_dtype: torch.dtype = torch.float64,
-                 block_elements: int = BLOCK_ELEMENTS, block_extent: float = BLOCK_EXTENT) -> None:
+                 block_elements: int = BLOCK_ELEMENTS, block_extent: float = BLOCK_EXTENT,
+                 compiled: bool | None = None) -> None:
+        """`compiled`: use the compiled kernels (None: on the CPU with float64 sums, where they load)."""
         self.kernel = kernel
         self.acc_dtype = acc_dtype  # dtype of the products and sums over the data
         self.scale = 1.0 / (torch.tensor(kernel.lengthscales, dtype=z.dtype, device=z.device)
@@ -77,6 +88,11 @@ class CrossCovariance:
         self.tiny = TINY_FLOAT32 if z.dtype == torch.float32 else 0.0
         self.max_rows = max(64, block_elements // max(1, len(v)))
         self.block_extent = block_extent
+        usable = z.device.type == "cpu" and acc_dtype == torch.float64
+        self.compiled = kernels_cpu.get() if usable and compiled is not False else None
+        if compiled and self.compiled is None:
+            raise ValueError("compiled kernels need the CPU, float64 sums and numba")
+        self._vt = self.v.double().T.contiguous().numpy() if self.compiled is not None else None  # [D, M]
 
     @property
     def num_inducing(self) -> int:
@@ -93,6 +109,8 @@ class CrossCovariance:
     # ------------------------------------------------------------------ fit
     def kuu(self) -> Tensor:
         """k(Z, Z) [M, M] between all inducing points (sorted order, no white term), in `acc_dtype`."""
+        if self.compiled is not None:
+            return torch.from_numpy(self.compiled.kernel_matrix(self._vt, *self._shape()))
         v = self.v.to(self.acc_dtype)
         v = v - (v.max(0).values + v.min(0).values) / 2  # centred
         t = torch.mm(_augment_left(v), (_augment_right(v) * self.fold).T)  # [M, M]
@@ -103,6 +121,11 @@ class CrossCovariance:
     def stats(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
         """Kuf Kfu [M, M] and Kuf y [M] (summed in `acc_dtype`) for data x [N, D], y [N], in sorted Z order."""
         u, order = self._sorted(x)
+        if self.compiled is not None:
+            with one_blas_thread():
+                gram, kuf_y = self.compiled.fit_stats(u.double().numpy(), y[order].double().numpy(), self._vt,
+                                                      self.axis, self.reach, *self._shape(), self._rows(u))
+            return torch.from_numpy(gram), torch.from_numpy(kuf_y)
         return self.products(self._blocks(u, self.acc_dtype), y[order].to(self.acc_dtype))
 
     def products(self, blocks: Iterable[Block], y: Tensor) -> tuple[Tensor, Tensor]:
@@ -125,7 +148,15 @@ class CrossCovariance:
         if len(x) == 0:
             return x.new_zeros(0, dtype=w.dtype), None if p is None else x.new_zeros(0, dtype=p.dtype)
         u, order = self._sorted(x)
-        mean, quad = self.predictive_sums(self._blocks(u, w.dtype), len(x), w, p)
+        if self.compiled is not None:
+            p_host = np.zeros((0, 0)) if p is None else p.double().numpy()
+            with one_blas_thread():
+                mean_np, quad_np = self.compiled.predictive_sums(u.double().numpy(), self._vt, self.axis, self.reach,
+                                                                 *self._shape(), self._rows(u),
+                                                                 w.double().numpy(), p_host)
+            mean, quad = torch.from_numpy(mean_np), None if p is None else torch.from_numpy(quad_np)
+        else:
+            mean, quad = self.predictive_sums(self._blocks(u, w.dtype), len(x), w, p)
         inverse = torch.empty_like(order)
         inverse[order] = torch.arange(len(order), device=order.device)
         return mean[inverse], None if quad is None else kss - quad[inverse]
@@ -148,6 +179,17 @@ class CrossCovariance:
         return order, [(rows, cols) for rows, cols, _ in self._plan(u).blocks]
 
     # ------------------------------------------------------------- internals
+    def _shape(self) -> tuple[float, float, int]:
+        """(s2, alpha, integer power or 0) for the compiled kernels."""
+        return self.kernel.variance, self.kernel.alpha, self.power or 0
+
+    def _rows(self, u: Tensor) -> int:
+        """Rows per compiled block of the sorted points u [N, D]: spanning about COMPILED_EXTENT reach."""
+        n, span = len(u), float(u[-1, self.axis] - u[0, self.axis]) if len(u) else 0.0
+        if math.isinf(self.reach) or span <= 0:
+            return max(1, min(n, self.max_rows))
+        return min(self.max_rows, max(16, math.ceil(n * COMPILED_EXTENT * self.reach / span)))
+
     def _sorted(self, x: Tensor) -> tuple[Tensor, Tensor]:
         u = x * self.scale  # [N, D]
         order = torch.argsort(u[:, self.axis], stable=True)

@@ -76,7 +76,7 @@ class SGPR:
     def __init__(self, kernel: RQKernel, *, noise_variance: float = 1.0, white_variance: float = 0.0,
                  num_inducing: int = 400, inducing: str = "stride", jitter: float = 1e-6,
                  device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32, seed: int = 0,
-                 truncation: float | None = None) -> None:
+                 truncation: float | None = None, compiled: bool | None = None) -> None:
         """Set up the model (no data yet: call `fit`).
 
         kernel          the RQ kernel (lengthscales in input units, rad for (azimuth, elevation))
@@ -90,6 +90,8 @@ class SGPR:
         seed            k-means seed
         truncation      kernel values below truncation * s2 are taken as zero in Kuf and Ksu (None: 1e-6 for
                         float32, under its own rounding; 1e-12 for float64; 0: every pair)
+        compiled        the CPU's compiled kernels (`compiled.py`; None: where they load, False: torch's blocks
+                        and the Python selected inversion, the reference)
         """
         if inducing not in INDUCING_METHODS:
             raise ValueError(f"inducing must be one of {', '.join(INDUCING_METHODS)}, not {inducing!r}")
@@ -104,6 +106,7 @@ class SGPR:
         self.dtype = _dtype(dtype)
         self.seed = int(seed)
         self.truncation = TRUNCATION[self.dtype] if truncation is None else float(truncation)
+        self.compiled = compiled
         self._data: TrainingData | None = None  # set by fit
         self._posterior: _Posterior | None = None  # set with the data
 
@@ -156,7 +159,7 @@ class SGPR:
     def _condition(self, data: TrainingData) -> None:
         """Compute the data statistics, the bound's factors and the cached posterior for `data`, and keep both."""
         x, y, z = data
-        cross = CrossCovariance(self.kernel, z, tol=self.truncation, acc_dtype=SUM_DTYPE)
+        cross = CrossCovariance(self.kernel, z, tol=self.truncation, acc_dtype=SUM_DTYPE, compiled=self.compiled)
         kuf_kfu, kuf_y = cross.stats(x, y)
         stats = bound.DataStats(
             n=len(x), yy=(y.to(SUM_DTYPE) ** 2).sum(),
@@ -172,7 +175,8 @@ class SGPR:
         kuu = self._with_white(cross.kuu())  # [M, M]
         floor = self.white_variance + self.jitter * self.kernel.variance  # Kuu's diagonal term
         if self.device.type == "cpu" and floor > 0:
-            on_band = banded.factorize(kuu, stats, noise, band=cross.index_band(2.0 * cross.reach), floor=floor)
+            on_band = banded.factorize(kuu, stats, noise, band=cross.index_band(2.0 * cross.reach), floor=floor,
+                                       compiled=cross.compiled is not None)
             if on_band is not None:
                 factors, p = on_band
                 return _Posterior(cross, stats, factors, banded=True, p=p)
