@@ -103,6 +103,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                              "--json every plan's record, the entries and verdicts")
     parser.add_argument("--trace-last", type=_count, default=5, metavar="K",
                         help="plans shown before each mud entry (default: 5)")
+    parser.add_argument("--profile", action="store_true",
+                        help="print where the trials' wall time went (process and world start-up, sensor rendering, "
+                             "physics, the engine's G-SGP, N-SGP, D-SGP, LNPs and cost), over all trials and per "
+                             "trial; with --json as \"profile\": {\"total\": {part: s}, \"trials\": [...]}")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -142,6 +146,22 @@ def _trace(args: argparse.Namespace, specs: list[Any], world: Any, config: Any) 
     else:
         print(format_trace(trace, last=args.trace_last))
     return 0
+
+
+def _profiles(results: list[Any]) -> dict[str, Any]:
+    from core.sim.profile import total
+
+    return {"total": total(r.profile for r in results).to_dict(), "trials": [r.profile for r in results]}
+
+
+def _print_profiles(profiles: dict[str, Any], results: list[Any]) -> None:
+    from core.sim.profile import format_profile
+
+    plans = sum(r.plans for r in results)
+    print(format_profile(profiles["total"], plans=plans, title=f"profile of {len(results)} trial(s)"))
+    if len(results) > 1:
+        for r, parts in zip(results, profiles["trials"], strict=True):
+            print(format_profile(parts, plans=r.plans, title=f"  {r.row} #{r.index}"))
 
 
 def _describe(world: Any, *, as_json: bool) -> int:
@@ -208,13 +228,20 @@ def run(args: argparse.Namespace) -> int:
     data = report_data(results, summary, checked, world, config, extra={"wall_s": wall})
     report = write_json(data, out / "report.json")
     figure = write_map(world, results, out / "map.png")
+    profiles = _profiles(results) if args.profile else None
     if args.json:
         keys = ("row", "mode", "scenario", "index", "success", "outcome", "path_m", "time_s", "max_speed_mps",
                 "mud", "high_slope", "stuck")
-        json.dump({"trials": [{k: getattr(r, k) for k in keys} for r in results], "summary": summary,
-                   "claims": checked, "wall_s": wall, "report": str(report), "map": str(figure)}, sys.stdout)
+        data = {"trials": [{k: getattr(r, k) for k in keys} for r in results], "summary": summary,
+                "claims": checked, "wall_s": wall, "report": str(report), "map": str(figure)}
+        if profiles is not None:
+            data["profile"] = profiles
+        json.dump(data, sys.stdout)
         sys.stdout.write("\n")
         return 0
+    if profiles is not None:
+        _print_profiles(profiles, results)
+        print()
     print(format_table(summary, world))
     print()
     for claim in checked:

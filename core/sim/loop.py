@@ -37,6 +37,7 @@ from ..errors import VGNavError
 from ..frame import Frame
 from ..lnp import Command, Selection
 from ..planner import motion_command
+from .profile import Profile
 from .simulator import Simulator
 
 Outcome = Literal["goal", "stuck", "time limit"]
@@ -84,6 +85,7 @@ class ClosedLoop:
         self.no_lnp_plans = 0
         self._rows: list[tuple[float, float, float, float]] = []
         self.mud = self.high_slope = False
+        self.profile = Profile()        # render, engine and physics seconds of the steps so far
         self._record()
         self.outcome: Outcome | None = self._end(config)
 
@@ -109,6 +111,10 @@ class ClosedLoop:
             ticks += 1
             self._record()
             self.outcome = self._end(cfg)
+        lidar_s, camera_s = self.sim.render_s
+        for part, seconds in (("render_lidar", lidar_s), ("render_camera", camera_s), ("engine", t2 - t1),
+                              ("physics", time.perf_counter() - t2)):
+            self.profile.add(part, seconds)
         return Step(frame, selection, ticks, (t1 - t0) * 1e3, (t2 - t1) * 1e3, self.outcome)
 
     def run(self, on_step: Callable[[Step], None] | None = None) -> Outcome:

@@ -60,6 +60,13 @@ class NoisePool:
         start = int(rng.integers(0, self._values.size - n + 1))
         return self._values[start:start + n]
 
+    def skip(self, rng: np.random.Generator, n: int) -> None:
+        """Advance `rng` exactly as take(rng, n) would, without the values (a product nobody reads)."""
+        if n > self._values.size:
+            rng.standard_normal(n, dtype=np.float32)
+        else:
+            rng.integers(0, self._values.size - n + 1)
+
 _VLP16_ELEVATIONS_DEG = np.arange(-15.0, 16.0, 2.0)
 
 
@@ -101,7 +108,7 @@ class Lidar:
 class CameraImage:
     """One RGB-D render: images aligned pixel for pixel, and the organized cloud in the optical frame."""
 
-    rgb: np.ndarray            # (H, W, 3) uint8
+    rgb: np.ndarray | None     # (H, W, 3) uint8; None when not asked for
     depth: np.ndarray          # (H, W) float32 m, 0 = no return
     labels: np.ndarray         # (H, W) int32 class ids, UNLABELLED for sky
     points: np.ndarray         # (H, W, 3) float32 m, optical frame, NaN = no return
@@ -164,8 +171,9 @@ class Camera:
         return rays
 
     def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
-               rng: np.random.Generator) -> CameraImage:
-        """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4)."""
+               rng: np.random.Generator, *, rgb: bool = True) -> CameraImage:
+        """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4); `rgb=False` leaves the
+        colours out (labels, depth and cloud only) and draws the same noise, so the frame is otherwise the same."""
         h, w = self.size
         rotation, origin = T_world_camera[:3, :3].astype(np.float32), T_world_camera[:3, 3].astype(np.float32)
         rays = self._rays(rotation, origin).reshape(h * w, 6)
@@ -177,9 +185,14 @@ class Camera:
         code = self._codes(scene, world, hit, found, x, y, z)
         labels = np.take(np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
                                   dtype=np.int32), code)
-        rgb = self._colours(code, hit["primitive_normals"], found, x, y, rng)
+        if rgb:
+            colours = self._colours(code, hit["primitive_normals"], found, x, y, rng).reshape(h, w, 3)
+        else:
+            colours = None
+            if self.rgb_noise > 0:
+                self._noise.skip(rng, 3 * code.size)
         depth, points = self._depth(t0, found, rng)
-        return CameraImage(rgb=rgb.reshape(h, w, 3), depth=depth, labels=labels.reshape(h, w), points=points)
+        return CameraImage(rgb=colours, depth=depth, labels=labels.reshape(h, w), points=points)
 
     @staticmethod
     def _codes(scene: WorldScene, world: World, hit: dict[str, np.ndarray], found: np.ndarray, x: np.ndarray,

@@ -12,6 +12,7 @@ renders without moving, for callers that plan at a lower rate than they control.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -84,7 +85,8 @@ class Simulator:
         self.T_base_lidar = make_transform(None, mounts.base_to_lidar_m)
         self.T_base_camera = make_transform(R_LINK_OPTICAL, mounts.base_to_camera_m)
         self.dt = 1.0 / params.control_rate_hz
-        self.reset()
+        self.render_rgb = True          # whether observe() colours the camera image (False: labels only)
+        self.reset(observe=False)
 
     # -- state ---------------------------------------------------------------------------------------------
     @property
@@ -97,8 +99,10 @@ class Simulator:
         """Simulated time since reset (s)."""
         return self._tick * self.dt
 
-    def reset(self, seed: int | Sequence[int] = 0, *, start: Sequence[float] | None = None) -> Frame:
-        """Put the robot at rest at `start` (default: the scenario's), seed the sensor noise, render a frame."""
+    def reset(self, seed: int | Sequence[int] = 0, *, start: Sequence[float] | None = None,
+              observe: bool = True) -> Frame | None:
+        """Put the robot at rest at `start` (default: the scenario's), seed the sensor noise, render a frame
+        (unless observe=False: then None)."""
         x, y, yaw = (float(v) for v in (self.start if start is None else start))
         check_pose(self.world, x, y, "start")
         self.state = RobotState(x, y, math.remainder(yaw, 2 * math.pi))
@@ -106,7 +110,7 @@ class Simulator:
         self._tick = 0
         self._frames = 0
         self.blocked = False
-        return self.observe()
+        return self.observe() if observe else None
 
     def advance(self, command: Command | Sequence[float]) -> None:
         """Drive one control period under (v m/s, w rad/s), clipped to the robot's limits."""
@@ -124,11 +128,16 @@ class Simulator:
         """Render the LiDAR and (unless camera=False) the camera at the current pose into a Frame.
 
         The Frame's stamp is the simulated time; its lidar_points are the organized 16 x C scan, flattened.
+        `render_s` then holds the wall times (s) of the LiDAR and the camera render. With `render_rgb` False the
+        frame has labels but no RGB image (for a planner whose segmenter reads the labels).
         """
         pose = self.pose
+        t0 = time.perf_counter()
         points = self.lidar.scan(self.scene, pose @ self.T_base_lidar, self.rng)
-        image = self.camera.render(self.scene, self.world, pose @ self.T_base_camera, self.class_ids, self.rng) \
-            if camera else None
+        t1 = time.perf_counter()
+        image = self.camera.render(self.scene, self.world, pose @ self.T_base_camera, self.class_ids, self.rng,
+                                   rgb=self.render_rgb) if camera else None
+        self.render_s = (t1 - t0, time.perf_counter() - t1)
         frame = Frame(lidar_points=points, stamp=self.time, pose=pose,
                       rgb=None if image is None else image.rgb, depth=None if image is None else image.depth,
                       labels=None if image is None else image.labels,

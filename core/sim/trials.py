@@ -17,7 +17,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-from collections.abc import Callable, Collection, Iterator, Sequence
+import time
+from collections.abc import Callable, Collection, Iterator, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -31,6 +32,7 @@ from ..modes import mode_named
 from ..threads import WAIT_POLICY_ENV, exit_with_parent, usable_cores
 from .loop import ClosedLoop, Outcome, Step
 from .mesh import WorldScene
+from .profile import Profile, process_age_s
 from .profiles import sensor_profile
 from .simulator import Simulator, check_goal, check_pose, scene_for
 from .world import World, world_from_dict
@@ -89,6 +91,7 @@ class TrialResult:
     render_ms: float                        # median wall time of one sensor render
     trajectory: np.ndarray = field(repr=False, default_factory=lambda: np.zeros((0, 4)))   # (N, 4) t, x, y, yaw
     settings: dict[str, Any] = field(default_factory=dict)   # the scenario settings the trial ran with
+    profile: dict[str, float] = field(default_factory=dict)  # where its wall time went, s (core/sim/profile.py)
 
     def to_dict(self, *, trajectory: bool = True) -> dict[str, Any]:
         """JSON-ready fields; the trajectory as [[t, x, y, yaw], ...] when asked."""
@@ -173,25 +176,37 @@ def jittered_start(world: World, spec: TrialSpec, config: Config) -> tuple[float
 
 def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene | None = None, *,
               on_frame: Callable[[int, Frame], None] | None = None,
-              on_result: Callable[[int, FrameResult], None] | None = None) -> TrialResult:
+              on_result: Callable[[int, FrameResult], None] | None = None,
+              startup: Mapping[str, float] | None = None) -> TrialResult:
     """Run one closed-loop trial of the engine in mode spec.mode; on_frame(i, frame) sees every planning frame,
-    on_result(i, result) the engine's whole result of every plan."""
+    on_result(i, result) the engine's whole result of every plan. `startup` (s by part: process_startup,
+    world_scene) is what the process spent before this trial on its behalf, added to the trial's profile."""
     from ..pipeline import Pipeline
 
+    started = time.perf_counter()
+    profile = Profile(startup)
+    if scene is None:
+        scene = scene_for(world, config)
+        profile.add("world_scene", time.perf_counter() - started)
+    setup = time.perf_counter()
     cfg = mode_config(with_changes(config, dict(spec.settings)) if spec.settings else config, spec.mode)
     start = jittered_start(world, spec, cfg)
     sim = Simulator(world, cfg, scenario=spec.scenario, start=start, goal=spec.goal, scene=scene)
-    sim.reset((spec.seed, spec.index), start=start)
+    # the camera's colours only where the segmenter reads them (or a caller sees the frames); sim frames carry labels
+    sim.render_rgb = on_frame is not None or cfg.visual.segmenter.method in ("rgb_range", "hsv_range")
+    sim.reset((spec.seed, spec.index), start=start)   # its frame is not planned on, but draws the trial's noise
     pipeline = Pipeline(cfg)
 
     def plan(frame: Frame) -> Selection | None:
         result = pipeline.run(frame)
+        profile.add_stages(result.timings)
         if on_result is not None:
             on_result(loop.plans, result)
         return result.selected
 
     loop = ClosedLoop(sim, plan, cfg,
                       camera=mode_named(spec.mode).needs_camera or on_frame is not None)
+    profile.add("trial_setup", time.perf_counter() - setup)
     engine_ms: list[float] = []
     render_ms: list[float] = []
 
@@ -202,6 +217,7 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
             on_frame(len(engine_ms) - 1, step.frame)
 
     outcome = loop.run(measured)
+    profile.merge(loop.profile)
     steps = loop.step_lengths_m
     duration = sim.time
     return TrialResult(
@@ -212,7 +228,8 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
         stuck=outcome == "stuck", goal_distance_m=loop.goal_distance_m, plans=loop.plans,
         no_lnp_plans=loop.no_lnp_plans, engine_ms=float(np.median(engine_ms)) if engine_ms else 0.0,
         render_ms=float(np.median(render_ms)) if render_ms else 0.0, trajectory=loop.trajectory,
-        settings=dict(spec.settings))
+        settings=dict(spec.settings),
+        profile=profile.close(time.perf_counter() - started + sum((startup or {}).values())).to_dict())
 
 
 def recorded_trial(spec: TrialSpec, world: World, config: Config, *, every: int = 5,
@@ -239,12 +256,15 @@ def _init_worker(world_data: dict[str, Any], world_path: str, config_data: dict[
     config = config_from_dict(config_data)
     if config.sim.raycast_threads == 0:
         config = with_changes(config, {"sim.raycast_threads": threads})
+    age, started = process_age_s(), time.perf_counter()
     world = world_from_dict(world_data, source=world_path)
-    _WORKER.update(world=world, config=config, scene=scene_for(world, config))
+    _WORKER.update(world=world, config=config, scene=scene_for(world, config),
+                   startup={"process_startup": age, "world_scene": time.perf_counter() - started})
 
 
 def _run_in_worker(spec: TrialSpec) -> TrialResult:
-    return run_trial(spec, _WORKER["world"], _WORKER["config"], _WORKER["scene"])
+    startup = _WORKER.pop("startup", None)      # the first trial of the process carries its start-up
+    return run_trial(spec, _WORKER["world"], _WORKER["config"], _WORKER["scene"], startup=startup)
 
 
 def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, workers: int = 1,
@@ -259,9 +279,13 @@ def run_trials(specs: Sequence[TrialSpec], world: World, config: Config, *, work
     results: list[TrialResult | None] = [None] * len(specs)
     if workers <= 1:
         with trial_threads(config) as cfg:
+            age, started = process_age_s(), time.perf_counter()
             scene = scene_for(world, cfg)
+            startup: dict[str, float] | None = {"process_startup": age,
+                                                "world_scene": time.perf_counter() - started}
             for i, spec in enumerate(specs):
-                results[i] = run_trial(spec, world, cfg, scene)
+                results[i] = run_trial(spec, world, cfg, scene, startup=startup)
+                startup = None
                 if progress:
                     progress(results[i], i + 1, len(specs))
         return results  # type: ignore[return-value]

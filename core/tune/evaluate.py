@@ -10,11 +10,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from dataclasses import dataclass
 from typing import Any
 
 from ..config import Config, config_from_dict, with_changes
 from ..sim.mesh import WorldScene
+from ..sim.profile import process_age_s
 from ..sim.simulator import scene_for
 from ..sim.trials import TrialSpec, run_trial
 from ..sim.world import World, world_from_dict
@@ -35,7 +37,10 @@ class ConfigJob:
     threads: int                    # torch and ray-casting threads of the process that runs it
 
 
-def _world_and_scene(job: ConfigJob, config: Config) -> tuple[World, WorldScene]:
+def _world_and_scene(job: ConfigJob, config: Config) -> tuple[World, WorldScene, dict[str, float]]:
+    """The job's world and scene (this process's last ones when the same) and the start-up (s) they cost now."""
+    startup = {} if _LAST else {"process_startup": process_age_s()}    # the process's first job carries it
+    started = time.perf_counter()
     sim = config.sim
     blob = json.dumps([job.world, job.world_path, sim.terrain_max_cell_m, sim.terrain_min_cell_m,
                        sim.terrain_slope_tol_deg, sim.raycast_threads], sort_keys=True)
@@ -43,7 +48,8 @@ def _world_and_scene(job: ConfigJob, config: Config) -> tuple[World, WorldScene]
     if _LAST.get("key") != key:
         world = world_from_dict(job.world, source=job.world_path)
         _LAST.update(key=key, world=world, scene=scene_for(world, config))
-    return _LAST["world"], _LAST["scene"]
+        startup["world_scene"] = time.perf_counter() - started
+    return _LAST["world"], _LAST["scene"], startup
 
 
 def evaluate_configuration(job: ConfigJob) -> list[TrialOutcome]:
@@ -54,10 +60,11 @@ def evaluate_configuration(job: ConfigJob) -> list[TrialOutcome]:
     config = config_from_dict(job.config, source=f"configuration {job.number}")
     if config.sim.raycast_threads == 0:
         config = with_changes(config, {"sim.raycast_threads": job.threads})
-    world, scene = _world_and_scene(job, config)
+    world, scene, startup = _world_and_scene(job, config)
     out = []
     for spec in job.specs:
-        r = run_trial(spec, world, config, scene)
+        r = run_trial(spec, world, config, scene, startup=startup)
+        startup = {}
         out.append(TrialOutcome(scenario=r.scenario, index=r.index, seed=r.seed, outcome=r.outcome, mud=r.mud,
-                                high_slope=r.high_slope, path_m=r.path_m, time_s=r.time_s))
+                                high_slope=r.high_slope, path_m=r.path_m, time_s=r.time_s, profile=r.profile))
     return out

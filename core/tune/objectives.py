@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 Objectives = Literal["success", "pareto"]
@@ -41,6 +41,7 @@ class TrialOutcome:
     high_slope: bool
     path_m: float
     time_s: float
+    profile: dict[str, float] | None = field(default=None, compare=False)   # s by part (core/sim/profile.py)
 
     @property
     def success(self) -> bool:
@@ -48,8 +49,10 @@ class TrialOutcome:
         return self.outcome == "goal" and not self.mud and not self.high_slope
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready fields."""
-        return asdict(self)
+        """JSON-ready fields, without the profile (a configuration keeps its trials' total)."""
+        data = asdict(self)
+        del data["profile"]
+        return data
 
 
 @dataclass(frozen=True)
@@ -63,8 +66,10 @@ class Metrics:
     path_m: float | None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready fields."""
-        return asdict(self)
+        """JSON-ready fields, without the profile (a configuration keeps its trials' total)."""
+        data = asdict(self)
+        del data["profile"]
+        return data
 
 
 def metrics(outcomes: Sequence[TrialOutcome]) -> Metrics:

@@ -2,7 +2,7 @@
 
     {"study": NAME, "storage": URL (password hidden),
      "configurations": [{"number", "params": {path: value}, "state", "success_rate", "mud_rate", "slope_rate",
-                         "path_m"}, ...],
+                         "path_m", "profile": {part: s} (its trials' wall time by part, core/sim/profile.py)}, ...],
      "best": {...} or null}
 
 state is Optuna's ("complete", "fail", "running") or "interrupted": a configuration whose run ended before it
@@ -50,6 +50,8 @@ def configuration(trial: Any, interrupted: set[int]) -> dict[str, Any]:
     row: dict[str, Any] = {"number": trial.number, "params": dict(trial.params),
                            "state": trial_state(trial, interrupted)}
     row.update({key: None if m is None else getattr(m, key) for key in METRIC_KEYS})
+    if "profile" in trial.user_attrs:
+        row["profile"] = trial.user_attrs["profile"]
     return row
 
 

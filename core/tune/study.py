@@ -34,6 +34,7 @@ from typing import Any
 
 from ..config import Config, config_from_dict, diff_from_defaults, with_changes
 from ..errors import VGNavError
+from ..sim.profile import total
 from ..sim.trials import MODES, TrialSpec, mode_config, trial_specs
 from ..sim.world import World
 from .evaluate import ConfigJob
@@ -279,6 +280,9 @@ class StudyRun:
             return None, error
         trial.set_user_attr("metrics", m.to_dict())
         trial.set_user_attr("outcomes", [o.to_dict() for o in outcomes])
+        profiles = [o.profile for o in outcomes if o.profile]
+        if profiles:
+            trial.set_user_attr("profile", total(profiles).to_dict())
         self.study.tell(trial, values(m, self.definition.objectives))
         return m, None
 

@@ -1,0 +1,64 @@
+"""Where a trial's time goes (core/sim/profile.py): every part present and adding up to the trial's wall time;
+start-up carried once per process; the camera rendered without colours gives the same frame otherwise."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from sim_worlds import flat_world, quick_config
+
+from core.sim.profile import PARTS, Profile, format_profile, total
+from core.sim.simulator import Simulator
+from core.sim.trials import run_trials, trial_specs
+
+
+@pytest.fixture(scope="module")
+def results():
+    world = flat_world()
+    config = quick_config(planner__mode="VG", sim__time_limit_s=1.0)
+    specs = trial_specs(world, mode="VG", scenario="ahead", trials=2, seed=0)
+    return run_trials(specs, world, config)
+
+
+def test_parts_add_up_to_the_wall(results):
+    for r in results:
+        p = r.profile
+        assert set(PARTS) <= set(p) | {"process_startup", "world_scene"}
+        assert all(v >= 0 for v in p.values())
+        parts = sum(p.get(k, 0.0) for k in PARTS)
+        assert parts == pytest.approx(p["wall"], rel=1e-6, abs=1e-6)
+        assert p["engine"] > 0 and p["render_lidar"] > 0 and p["render_camera"] > 0 and p["physics"] > 0
+        for stage in ("g_sgp", "g_predict", "n_sgp", "vg_lnps", "plan"):
+            assert p[f"engine.{stage}"] > 0, stage
+        assert "engine.d_sgp" not in p                     # VG-Nav fits no D-SGP
+
+
+def test_start_up_is_carried_by_the_first_trial_only(results):
+    first, second = (r.profile for r in results)
+    assert first["process_startup"] > 0 and first["world_scene"] > 0
+    assert "process_startup" not in second and "world_scene" not in second
+
+
+def test_profiles_merge_and_print(results):
+    both = total(r.profile for r in results)
+    assert both.parts["engine"] == pytest.approx(sum(r.profile["engine"] for r in results))
+    text = format_profile(both.to_dict(), plans=sum(r.plans for r in results))
+    assert "G-SGP (fit + predict)" in text and "N-SGP (fit + grid)" in text and "camera rendering" in text
+    closed = Profile({"engine": 1.0, "physics": 0.5}).close(2.0)
+    assert closed.parts["other"] == pytest.approx(0.5)
+
+
+def test_camera_without_colours_is_the_same_frame_otherwise():
+    world = flat_world()
+    config = quick_config(planner__mode="VG")
+    frames = []
+    for rgb in (True, False):
+        sim = Simulator(world, config, scenario="ahead")
+        sim.render_rgb = rgb
+        frames.append([sim.reset(3), sim.step((0.5, 0.1))])
+    for with_rgb, without in zip(*frames, strict=True):
+        assert with_rgb.rgb is not None and without.rgb is None
+        np.testing.assert_array_equal(with_rgb.labels, without.labels)
+        np.testing.assert_array_equal(with_rgb.depth, without.depth)
+        np.testing.assert_array_equal(with_rgb.camera_points, without.camera_points)
+        np.testing.assert_array_equal(with_rgb.lidar_points, without.lidar_points)
