@@ -62,3 +62,17 @@ def test_camera_without_colours_is_the_same_frame_otherwise():
         np.testing.assert_array_equal(with_rgb.depth, without.depth)
         np.testing.assert_array_equal(with_rgb.camera_points, without.camera_points)
         np.testing.assert_array_equal(with_rgb.lidar_points, without.lidar_points)
+
+
+def test_lidar_stride_casts_the_kept_columns_alike():
+    world = flat_world()
+    scans = []
+    for stride in (1, 3):
+        sim = Simulator(world, quick_config(), scenario="ahead")
+        sim.lidar_stride = stride
+        scans.append([sim.reset(4).lidar_points, sim.step((0.4, -0.2)).lidar_points])
+    columns = sim.lidar.shape[1]
+    kept = np.tile(np.arange(columns) % 3 == 0, sim.lidar.shape[0])
+    for full, strided in zip(*scans, strict=True):
+        np.testing.assert_array_equal(full[kept], strided[kept])
+        assert np.isnan(strided[~kept]).all()

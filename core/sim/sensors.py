@@ -86,22 +86,44 @@ class Lidar:
         self.max_range_m = params.lidar_max_range_m
         self.threads = params.raycast_threads
         self._noise = NoisePool(seed=3)
+        self._subsets: dict[int, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
 
-    def scan(self, scene: WorldScene, T_world_lidar: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """(16 C, 3) float32 points in the LiDAR frame (m), ring-major; NaN rows where nothing returns."""
+    def scan(self, scene: WorldScene, T_world_lidar: np.ndarray, rng: np.random.Generator, *,
+             stride: int = 1) -> np.ndarray:
+        """(16 C, 3) float32 points in the LiDAR frame (m), ring-major; NaN rows where nothing returns.
+
+        `stride` > 1 casts only every stride-th column (from the first; the others are NaN rows), for a reader
+        that keeps only those (the occupancy surface's azimuth stride); the noise drawn and the cast columns'
+        points are the same as in the full scan."""
+        rays_dir, columns = self._subset(stride)
         rotation, origin = T_world_lidar[:3, :3].astype(np.float32), T_world_lidar[:3, 3].astype(np.float32)
-        rays = np.empty((len(self.directions), 6), dtype=np.float32)
+        rays = np.empty((len(columns[0]), 6), dtype=np.float32)
         for k in range(3):
             rays[:, k] = origin[k]
-        _rotate_into(rays[:, 3:], self._columns, rotation)
+        _rotate_into(rays[:, 3:], columns, rotation)
         t_hit = scene.cast(rays, self.threads)["t_hit"]
         if self.noise_m > 0:
-            t_hit = t_hit + self._noise.take(rng, t_hit.size) * np.float32(self.noise_m)
+            noise = self._noise.take(rng, len(self.directions))
+            t_hit = t_hit + (noise if rays_dir is None else noise[rays_dir]) * np.float32(self.noise_m)
         t_hit[~(t_hit <= self.max_range_m) | (t_hit <= 0)] = np.nan
-        points = np.empty_like(self.directions)
-        for k, column in enumerate(self._columns):
+        points = np.empty((len(t_hit), 3), dtype=np.float32)
+        for k, column in enumerate(columns):
             np.multiply(column, t_hit, out=points[:, k])
-        return points
+        if rays_dir is None:
+            return points
+        full = np.full_like(self.directions, np.nan)
+        full[rays_dir] = points
+        return full
+
+    def _subset(self, stride: int) -> tuple[np.ndarray | None, tuple[np.ndarray, ...]]:
+        """(row indices of the cast rays or None for all, their direction columns) for a column stride."""
+        if stride <= 1:
+            return None, self._columns
+        cached = self._subsets.get(stride)
+        if cached is None:
+            rows = np.flatnonzero(np.tile(np.arange(self.shape[1]) % stride == 0, self.shape[0]))
+            cached = self._subsets[stride] = (rows, tuple(np.ascontiguousarray(c[rows]) for c in self._columns))
+        return cached
 
 
 @dataclass(frozen=True)

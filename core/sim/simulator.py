@@ -86,6 +86,7 @@ class Simulator:
         self.T_base_camera = make_transform(R_LINK_OPTICAL, mounts.base_to_camera_m)
         self.dt = 1.0 / params.control_rate_hz
         self.render_rgb = True          # whether observe() colours the camera image (False: labels only)
+        self.lidar_stride = 1           # observe() casts every lidar_stride-th LiDAR column (the others NaN)
         self.reset(observe=False)
 
     # -- state ---------------------------------------------------------------------------------------------
@@ -129,11 +130,12 @@ class Simulator:
 
         The Frame's stamp is the simulated time; its lidar_points are the organized 16 x C scan, flattened.
         `render_s` then holds the wall times (s) of the LiDAR and the camera render. With `render_rgb` False the
-        frame has labels but no RGB image (for a planner whose segmenter reads the labels).
+        frame has labels but no RGB image (for a planner whose segmenter reads the labels); with `lidar_stride` k
+        only every k-th LiDAR column is cast (for a planner that keeps only those).
         """
         pose = self.pose
         t0 = time.perf_counter()
-        points = self.lidar.scan(self.scene, pose @ self.T_base_lidar, self.rng)
+        points = self.lidar.scan(self.scene, pose @ self.T_base_lidar, self.rng, stride=self.lidar_stride)
         t1 = time.perf_counter()
         image = self.camera.render(self.scene, self.world, pose @ self.T_base_camera, self.class_ids, self.rng,
                                    rgb=self.render_rgb) if camera else None

@@ -194,6 +194,7 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
     sim = Simulator(world, cfg, scenario=spec.scenario, start=start, goal=spec.goal, scene=scene)
     # the camera's colours only where the segmenter reads them (or a caller sees the frames); sim frames carry labels
     sim.render_rgb = on_frame is not None or cfg.visual.segmenter.method in ("rgb_range", "hsv_range")
+    sim.lidar_stride = 1 if on_frame is not None else cfg.geometry.azimuth_stride   # the columns S_g keeps
     sim.reset((spec.seed, spec.index), start=start)   # its frame is not planned on, but draws the trial's noise
     pipeline = Pipeline(cfg)
 
