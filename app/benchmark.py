@@ -186,7 +186,8 @@ def _measure(frame: Frame | None, *, threads: int, repeats: int, device: str, dt
     timings = bench_frame(frame, config, repeats=repeats)
     report = {**timings, "accuracy": accuracy(frame, config), "conditions": quiet_conditions,
               "machine": {"cpu": platform.processor() or platform.machine(), "threads": threads, "device": device,
-                          "dtype": dtype, "torch": torch.__version__, "frame": frame.source or "synthetic"}}
+                          "dtype": dtype, "torch": torch.__version__, "frame": frame.source or "synthetic",
+                          "kernels": _kernels()}}
     if loaded:
         with busy_neighbour():
             report["loaded_conditions"] = conditions()
@@ -199,6 +200,18 @@ def _measure(frame: Frame | None, *, threads: int, repeats: int, device: str, dt
     return report
 
 
+def _kernels() -> str:
+    """Which CPU kernels the SGPs ran on, and how long the compiled ones took to load in this process."""
+    from core.sgp import kernels_cpu
+
+    module, seconds = kernels_cpu.get(), kernels_cpu.load_seconds()
+    if module is None:
+        return "torch blocks (numba not available)"
+    import numba
+
+    return f"compiled (numba {numba.__version__}, loaded in {seconds:.2f} s)"
+
+
 def format_report(report: dict[str, Any]) -> str:
     """Human-readable table of a run() report."""
     cond = report["conditions"]
@@ -206,10 +219,11 @@ def format_report(report: dict[str, Any]) -> str:
              f"{report['machine']['threads']} threads, torch {report['machine']['torch']}, "
              f"frame: {report['machine']['frame']}; n_G = {report['n_g']}, n_visual = {report['n_visual']})",
              f"  conditions: load average {cond['load_average']}, usable cores {cond['usable_cores']} of "
-             f"{cond['cpu_count']}, OpenMP wait policy {cond['omp_wait_policy']}",
+             f"{cond['cpu_count']}, OpenMP wait policy {cond['omp_wait_policy']}; SGP kernels: "
+             f"{report['machine'].get('kernels', '?')}",
              f"  {'measure':<24}{'median ms':>10}" + (f"{'loaded ms':>11}{'ratio':>7}" if "loaded" in report else "")
              + "   target"]
-    targets = {"g_sgp_fit_predict": "<= 10", "vg_frame": "<= 30", "cost_update": "<= 2"}
+    targets = {"g_sgp_fit_predict": "<= 10", "vg_frame": "<= 25", "cost_update": "<= 2"}
     for key in MEASURES:
         busy = f"{report['loaded'][key]:>11.2f}{report['loaded_ratio'][key]:>7.2f}" if "loaded" in report else ""
         lines.append(f"  {key:<24}{report[key]:>10.2f}{busy}   {targets.get(key, '')}")
