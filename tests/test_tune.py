@@ -285,3 +285,21 @@ def test_tpe_searches_past_its_random_start_on_either_objectives(tiny, tmp_path,
     assert best["success_rate"] == 1.0 and best["params"]["planner.k_nav"] == min(
         c["params"]["planner.k_nav"] for c in report["configurations"] if c["success_rate"] == 1.0)
     assert len(run.study.directions) == (1 if objectives == "success" else 4)
+
+
+def _profiled_trials(job) -> list[TrialOutcome]:
+    """fake_trials with a profile per trial: 1 s of engine and 0.5 s of camera rendering each."""
+    return [TrialOutcome(**{**o.to_dict(), "profile": {"wall": 2.0, "engine": 1.0, "render_camera": 0.5}})
+            for o in fake_trials(job)]
+
+
+def test_each_configuration_reports_its_trials_profile(tiny, tmp_path) -> None:
+    """The per-configuration record of `vgnav tune --json` sums its trials' profiles (s by part); outcomes stay
+    what they were (the profile is no part of an outcome's identity)."""
+    d = definition(["planner.k_nav=0.5,0.9"], sampler="grid", seeds=3)
+    report = StudyRun(d, tiny, storage=f"sqlite:///{tmp_path / 'p.db'}", budget=2, name="p").run(
+        InlineExecutor(fn=_profiled_trials))
+    for row in report["configurations"]:
+        assert row["profile"] == {"wall": 6.0, "engine": 3.0, "render_camera": 1.5}
+    a = TrialOutcome("s", 0, 0, "goal", False, False, 1.0, 2.0, profile={"engine": 1.0})
+    assert a == TrialOutcome("s", 0, 0, "goal", False, False, 1.0, 2.0) and "profile" not in a.to_dict()

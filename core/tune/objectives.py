@@ -66,10 +66,8 @@ class Metrics:
     path_m: float | None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready fields, without the profile (a configuration keeps its trials' total)."""
-        data = asdict(self)
-        del data["profile"]
-        return data
+        """JSON-ready fields."""
+        return asdict(self)
 
 
 def metrics(outcomes: Sequence[TrialOutcome]) -> Metrics:
