@@ -80,35 +80,38 @@ def _gemm(ta: bool, tb: bool, alpha: float, a: np.ndarray, b: np.ndarray, beta: 
 def _kernel_block(u: np.ndarray, r0: int, r1: int, vt: np.ndarray, lo: int, hi: int, s2: float, alpha: float,
                   power: int, out: np.ndarray) -> None:
     """out [r1 - r0, hi - lo] = s2 (1 + |u_i - v_j|^2)^-alpha for rows r0..r1 of u [N, D] and columns lo..hi of
-    vt [D, M] (scaled inputs); `power` > 0: alpha is that integer (square-and-multiply), else pow."""
+    vt [D, M] (scaled inputs); `power` > 0: alpha is that integer (square-and-multiply), else pow. Each step is
+    a loop over one row's columns, which the compiler vectorises."""
     c, w = r1 - r0, hi - lo
     dims = u.shape[1]
+    base = np.empty(w)
+    top = 1 << int(math.log2(power)) if power > 0 else 0
     for i in range(c):
         row = out[i]
         for j in range(w):
-            row[j] = 1.0
+            base[j] = 1.0
         for d in range(dims):
             ud = u[r0 + i, d]
             vd = vt[d, lo:hi]
             for j in range(w):
                 diff = ud - vd[j]
-                row[j] += diff * diff
-    flat = out.reshape(c * w)
-    if power > 0:
-        top = 1 << (int(math.log2(power)))
-        for e in range(c * w):
-            t = flat[e]
-            acc = t
+                base[j] += diff * diff
+        if power > 0:
+            for j in range(w):
+                row[j] = base[j]
             bit = top >> 1
             while bit:
-                acc *= acc
+                for j in range(w):
+                    row[j] *= row[j]
                 if power & bit:
-                    acc *= t
+                    for j in range(w):
+                        row[j] *= base[j]
                 bit >>= 1
-            flat[e] = s2 / acc
-    else:
-        for e in range(c * w):
-            flat[e] = s2 * math.exp(-alpha * math.log(flat[e]))
+            for j in range(w):
+                row[j] = s2 / row[j]
+        else:
+            for j in range(w):
+                row[j] = s2 * math.exp(-alpha * math.log(base[j]))
 
 
 @numba.njit(**_JIT)
