@@ -9,7 +9,7 @@ from tune_support import QUICK_SETS, tiny_world_file
 from waiting import until
 
 REPORT_KEYS = {"study", "storage", "configurations", "best"}
-CONFIG_KEYS = {"number", "params", "state", "success_rate", "mud_rate", "slope_rate", "path_m"}
+CONFIG_KEYS = {"number", "params", "state", "success_rate", "mud_rate", "slope_rate", "path_m", "profile"}
 
 
 def _nested(changes: dict) -> dict:

@@ -32,7 +32,7 @@ from core.tune import (
 from core.tune.objectives import TrialOutcome
 from core.tune.runners import runner_alive
 
-CONFIG_KEYS = {"number", "params", "state", "success_rate", "mud_rate", "slope_rate", "path_m"}
+CONFIG_KEYS = {"number", "params", "state", "success_rate", "mud_rate", "slope_rate", "path_m", "profile"}
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from core.tune import LocalPool, RayExecutor, StudyDefinition, StudyRun, parse_s
 
 ROOT = Path(__file__).resolve().parents[1]
 REPORT_KEYS = {"study", "storage", "configurations", "best"}
-CONFIG_KEYS = {"number", "params", "state", "success_rate", "mud_rate", "slope_rate", "path_m"}
+CONFIG_KEYS = {"number", "params", "state", "success_rate", "mud_rate", "slope_rate", "path_m", "profile"}
 
 
 def _tune_args(world: Path, storage: str, *more: str) -> list[str]:

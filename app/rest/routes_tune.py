@@ -70,6 +70,8 @@ class ConfigurationOut(BaseModel):
     mud_rate: float | None
     slope_rate: float | None
     path_m: float | None = Field(description="mean path of the successful trials, m")
+    profile: dict[str, float] | None = Field(
+        None, description="its trials' wall time by part, s (start-up, rendering, physics, engine stages)")
 
 
 class TuneOut(BaseModel):

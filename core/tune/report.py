@@ -50,8 +50,7 @@ def configuration(trial: Any, interrupted: set[int]) -> dict[str, Any]:
     row: dict[str, Any] = {"number": trial.number, "params": dict(trial.params),
                            "state": trial_state(trial, interrupted)}
     row.update({key: None if m is None else getattr(m, key) for key in METRIC_KEYS})
-    if "profile" in trial.user_attrs:
-        row["profile"] = trial.user_attrs["profile"]
+    row["profile"] = trial.user_attrs.get("profile")     # None until it completes (or from an older run)
     return row
 
 
