@@ -126,11 +126,10 @@ def find_g_lnps(lnp_grid: GridPrediction, v_th: float, params: GeometryParams,
 
 
 def fit_sgp(kernel: KernelParams, inputs: np.ndarray, targets: np.ndarray, *, num_inducing: int, inducing: str,
-            engine: EngineParams, gram_dtype: str = "float64") -> SGPR:
-    """An SGP with `kernel` on the engine's device and float type, conditioned on inputs (n, 2) [a, b] rad;
-    `gram_dtype` float32 forms its Kuf Kfu blocks in float32 (the compiled CPU path)."""
+            engine: EngineParams) -> SGPR:
+    """An SGP with `kernel` on the engine's device and float type, conditioned on inputs (n, 2) [a, b] rad."""
     gp = SGPR.from_params(kernel, num_inducing=num_inducing, inducing=inducing, device=engine.device,
-                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter, gram_dtype=gram_dtype)
+                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter)
     return gp.fit(inputs, targets)
 
 

@@ -43,8 +43,7 @@ READS: dict[str, tuple[str, ...]] = {
     "nav_image": ("visual.segmenter",),
     "camera_cloud": ("visual.cloud_r_min_m", "visual.cloud_r_max_m", "visual.cloud_stride"),
     "nav_cloud": (),
-    "n_sgp": ("visual.n_kernel", "visual.n_num_inducing", "visual.n_inducing", "visual.n_gram_dtype", "visual.grid",
-              "engine"),
+    "n_sgp": ("visual.n_kernel", "visual.n_num_inducing", "visual.n_inducing", "visual.grid", "engine"),
     "d_sgp": ("visual.d_kernel", "visual.d_num_inducing", "visual.rho_v_m", "visual.rho_d_m", "visual.grid",
               "engine"),
     "vg_lnps": ("visual.fov_half_azimuth_rad", "visual.lnp_navigability", "visual.nav_rows_threshold",
@@ -187,8 +186,7 @@ def _n_sgp(cam: visual.CameraCloud, values: np.ndarray, cfg: Config) -> tuple[SG
     vis = cfg.visual
     axes, shape = _visual_axes(cfg)
     gp = geometry.fit_sgp(vis.n_kernel, np.stack([cam.azimuth, cam.elevation], axis=1), values,
-                          num_inducing=vis.n_num_inducing, inducing=vis.n_inducing, engine=cfg.engine,
-                          gram_dtype=vis.n_gram_dtype)
+                          num_inducing=vis.n_num_inducing, inducing=vis.n_inducing, engine=cfg.engine)
     mean = gp.predict_mean(grid_points(*axes))
     return gp, GPSummary.of(gp, values.size), GridPrediction(*axes, mean.reshape(shape), None)
 

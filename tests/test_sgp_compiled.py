@@ -114,25 +114,3 @@ def test_background_warm_up_falls_back_to_torch(monkeypatch):
     assert gp._posterior.cross.compiled is None
     monkeypatch.setitem(kernels_cpu._state, "background", False)
     assert SGPR(REFERENCE, num_inducing=50).fit(x, y)._posterior.cross.compiled is not None
-
-
-def test_float32_grams_keep_the_navigability_model(monkeypatch):
-    """gram_dtype float32 (the N-SGP's option): a 0/255 model as the N-SGP's (l = (0.11, 0.15), noise 1, M = 300)
-    stays within 2e-3 of the float64 dense reference, and its sums within 1e-6 of the float64 ones."""
-    rng = np.random.default_rng(4)
-    x = np.column_stack([rng.uniform(-0.55, 0.55, 4000), rng.uniform(-0.4, 0.3, 4000)])
-    y = np.where(np.sin(6 * x[:, 0]) + 3 * x[:, 1] > 0.2, 255.0, 0.0)
-    kernel = RQKernel(lengthscales=(0.11, 0.15), variance=0.7, alpha=10.0)
-    options = {"noise_variance": 1.0, "white_variance": 0.005, "num_inducing": 300}
-    grid = np.stack(np.meshgrid(np.linspace(-0.47, 0.47, 47), np.linspace(-0.37, 0.37, 38), indexing="ij"),
-                    -1).reshape(-1, 2)
-    m0 = _dense_reference(monkeypatch, kernel, x, y, **options).predict_mean(grid)
-    fast = SGPR(kernel, gram_dtype="float32", **options).fit(x, y)
-    full = SGPR(kernel, **options).fit(x, y)
-    assert fast._posterior.cross.gram32
-    c32, c64 = fast._posterior.stats.kuf_kfu, full._posterior.stats.kuf_kfu
-    assert float((c32 - c64).abs().max() / c64.abs().max()) < 1e-6
-    error = np.abs(fast.predict_mean(grid) - m0).max() / np.abs(m0).max()
-    assert error <= 2e-3, error
-    with pytest.raises(ValueError, match="gram_dtype"):
-        SGPR(kernel, gram_dtype="float16")

@@ -89,10 +89,6 @@ class VisualParams(Section):
     n_num_inducing: int = param(300, group="N-SGP", ge=4, le=5000, step=10,
                                 help="Inducing points of the N-SGP (navigability model).")
     n_inducing: InducingMethod = param("stride", group="N-SGP", help="How the N-SGP's inducing points are chosen.")
-    n_gram_dtype: Literal["float64", "float32"] = param(
-        "float64", group="N-SGP",
-        help="Float type of the N-SGP's Kuf Kfu blocks (summed in float64): float32 fits about 1.5x faster on the "
-             "CPU, a relative change of about 1e-7 in the sums (docs/performance.md).")
     nav_threshold: float = param(
         120.0, group="N-SGP", ge=0.0, le=255.0, step=1.0,
         help="Omega_v_th: an N-SGP mean above this (of 0..255) is navigable.")

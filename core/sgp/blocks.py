@@ -69,9 +69,8 @@ class CrossCovariance:
 
     def __init__(self, kernel: RQKernel, z: Tensor, *, tol: float, acc_dtype: torch.dtype = torch.float64,
                  block_elements: int = BLOCK_ELEMENTS, block_extent: float = BLOCK_EXTENT,
-                 compiled: bool | None = None, gram32: bool = False) -> None:
-        """`compiled`: use the compiled kernels (None: on the CPU with float64 sums, where they load); `gram32`:
-        their fit forms each block's kernel values and gram in float32, summed over blocks in float64."""
+                 compiled: bool | None = None) -> None:
+        """`compiled`: use the compiled kernels (None: on the CPU with float64 sums, where they load)."""
         self.kernel = kernel
         self.acc_dtype = acc_dtype  # dtype of the products and sums over the data
         self.scale = 1.0 / (torch.tensor(kernel.lengthscales, dtype=z.dtype, device=z.device)
@@ -94,7 +93,6 @@ class CrossCovariance:
         if compiled and self.compiled is None:
             raise ValueError("compiled kernels need the CPU, float64 sums and numba")
         self._vt = self.v.double().T.contiguous().numpy() if self.compiled is not None else None  # [D, M]
-        self.gram32 = bool(gram32)
 
     @property
     def num_inducing(self) -> int:
@@ -126,8 +124,7 @@ class CrossCovariance:
         if self.compiled is not None:
             with one_blas_thread():
                 gram, kuf_y = self.compiled.fit_stats(u.double().numpy(), y[order].double().numpy(), self._vt,
-                                                      self.axis, self.reach, *self._shape(), self._rows(u),
-                                                      self.gram32)
+                                                      self.axis, self.reach, *self._shape(), self._rows(u))
             return torch.from_numpy(gram), torch.from_numpy(kuf_y)
         return self.products(self._blocks(u, self.acc_dtype), y[order].to(self.acc_dtype))
 

@@ -31,11 +31,10 @@ from numba import types
 from numba.extending import get_cython_function_address
 
 _VP = types.voidptr
-for _name in ("dsyrk", "dgemm", "ssyrk"):
+for _name in ("dsyrk", "dgemm"):
     llvm.add_symbol(f"vgnav_{_name}", get_cython_function_address("scipy.linalg.cython_blas", _name))
 _dsyrk = types.ExternalFunction("vgnav_dsyrk", types.void(*(_VP,) * 10))
 _dgemm = types.ExternalFunction("vgnav_dgemm", types.void(*(_VP,) * 13))
-_ssyrk = types.ExternalFunction("vgnav_ssyrk", types.void(*(_VP,) * 10))
 
 _JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 _N, _T, _L = 78, 84, 76     # ord("N"), ord("T"), ord("L")
@@ -55,20 +54,6 @@ def _syrk_rows(c: np.ndarray, a: np.ndarray) -> None:
     chars[0], chars[1] = _L, _N
     _dsyrk(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, ints[1:].ctypes, one.ctypes, a.ctypes,
            lda.ctypes, one.ctypes, c.ctypes, ints[2:].ctypes)
-
-
-@numba.njit(**_JIT)
-def _syrk_rows32(c: np.ndarray, a: np.ndarray) -> None:
-    """c [w, w] float32 C-contiguous = a^T a for a [rows, w] float32 C-contiguous, upper triangle only."""
-    rows, w = a.shape
-    ints = np.empty(3, np.int32)
-    ints[0], ints[1], ints[2] = w, rows, w
-    one = np.ones(1, np.float32)
-    zero = np.zeros(1, np.float32)
-    chars = np.empty(2, np.uint8)
-    chars[0], chars[1] = _L, _N
-    _ssyrk(chars[0:].ctypes, chars[1:].ctypes, ints[0:].ctypes, ints[1:].ctypes, one.ctypes, a.ctypes,
-           ints[0:].ctypes, zero.ctypes, c.ctypes, ints[2:].ctypes)
 
 
 @numba.njit(**_JIT)
@@ -99,12 +84,12 @@ def _kernel_block(u: np.ndarray, r0: int, r1: int, vt: np.ndarray, lo: int, hi: 
     a loop over one row's columns, which the compiler vectorises."""
     c, w = r1 - r0, hi - lo
     dims = u.shape[1]
-    base = np.empty(w, out.dtype)               # float32 blocks compute in float32 throughout (s2 given so)
+    base = np.empty(w)
     top = 1 << int(math.log2(power)) if power > 0 else 0
     for i in range(c):
         row = out[i]
         for j in range(w):
-            base[j] = 1
+            base[j] = 1.0
         for d in range(dims):
             ud = u[r0 + i, d]
             vd = vt[d, lo:hi]
@@ -148,10 +133,9 @@ def _windows(u: np.ndarray, axis: int, keys: np.ndarray, reach: float, rows: int
 
 @numba.njit(**_JIT)
 def fit_stats(u: np.ndarray, y: np.ndarray, vt: np.ndarray, axis: int, reach: float, s2: float, alpha: float,
-              power: int, rows: int, gram32: bool = False) -> tuple[np.ndarray, np.ndarray]:
+              power: int, rows: int) -> tuple[np.ndarray, np.ndarray]:
     """Kuf Kfu [M, M] and Kuf y [M] (float64) over sorted scaled data u [N, D], y [N] and sorted inducing vt [D, M],
-    pairs beyond `reach` along `axis` taken as zero; blocks of `rows` points. `gram32`: each block's gram in
-    float32 (ssyrk, twice the rate), added to the float64 sum (so rounding does not build up across blocks)."""
+    pairs beyond `reach` along `axis` taken as zero; blocks of `rows` points."""
     m = vt.shape[1]
     keys = np.ascontiguousarray(vt[axis])
     lo, hi = _windows(u, axis, keys, reach, rows)
@@ -160,37 +144,19 @@ def fit_stats(u: np.ndarray, y: np.ndarray, vt: np.ndarray, axis: int, reach: fl
         widest = max(widest, hi[blk] - lo[blk])
     gram = np.zeros((m, m))
     kuf_y = np.zeros(m)
-    scratch = np.empty(rows * max(widest, 1) if not gram32 else 0)
-    scratch32 = np.empty(rows * max(widest, 1) if gram32 else 0, np.float32)
-    block32 = np.empty(widest * widest if gram32 else 0, np.float32)
-    u32 = u.astype(np.float32) if gram32 else np.empty((0, u.shape[1]), np.float32)
-    vt32 = vt.astype(np.float32) if gram32 else np.empty((vt.shape[0], 0), np.float32)
+    scratch = np.empty(rows * max(widest, 1))
     n = u.shape[0]
     for blk in range(lo.size):
         r0, r1, c0, c1 = blk * rows, min(n, blk * rows + rows), lo[blk], hi[blk]
         if c1 <= c0:
             continue
-        width = c1 - c0
-        if gram32:
-            kb32 = scratch32[: (r1 - r0) * width].reshape(r1 - r0, width)
-            _kernel_block(u32, r0, r1, vt32, c0, c1, np.float32(s2), alpha, power, kb32)
-            g32 = block32[: width * width].reshape(width, width)
-            _syrk_rows32(g32, kb32)
-            for i in range(width):
-                for j in range(i, width):
-                    gram[c0 + i, c0 + j] += g32[i, j]
-            for i in range(r1 - r0):
-                yi = y[r0 + i]
-                for j in range(width):
-                    kuf_y[c0 + j] += kb32[i, j] * yi
-        else:
-            kb = scratch[: (r1 - r0) * width].reshape(r1 - r0, width)
-            _kernel_block(u, r0, r1, vt, c0, c1, s2, alpha, power, kb)
-            _syrk_rows(gram[c0:c1, c0:c1], kb)
-            for i in range(r1 - r0):
-                yi = y[r0 + i]
-                for j in range(width):
-                    kuf_y[c0 + j] += kb[i, j] * yi
+        kb = scratch[: (r1 - r0) * (c1 - c0)].reshape(r1 - r0, c1 - c0)
+        _kernel_block(u, r0, r1, vt, c0, c1, s2, alpha, power, kb)
+        _syrk_rows(gram[c0:c1, c0:c1], kb)
+        for i in range(r1 - r0):
+            yi = y[r0 + i]
+            for j in range(c1 - c0):
+                kuf_y[c0 + j] += kb[i, j] * yi
     for i in range(m):            # the upper triangle holds the sums: mirror it
         for j in range(i):
             gram[i, j] = gram[j, i]
@@ -302,7 +268,6 @@ def warm_up() -> float:
     u = np.sort(rng.random((8, 2)), axis=0)
     vt = np.ascontiguousarray(u[::2].T)
     fit_stats(u, np.ones(8), vt, 0, 1.0, 1.0, 10.0, 10, 4)
-    fit_stats(u, np.ones(8), vt, 0, 1.0, 1.0, 10.0, 10, 4, True)
     predictive_sums(u, vt, 0, 1.0, 1.0, 10.0, 10, 4, np.ones(4), np.eye(4))
     predictive_sums(u, vt, 0, 1.0, 1.0, 1.5, 0, 4, np.ones(4), np.zeros((0, 0)))
     kernel_matrix(vt, 1.0, 10.0, 10)

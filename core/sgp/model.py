@@ -76,8 +76,7 @@ class SGPR:
     def __init__(self, kernel: RQKernel, *, noise_variance: float = 1.0, white_variance: float = 0.0,
                  num_inducing: int = 400, inducing: str = "stride", jitter: float = 1e-6,
                  device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32, seed: int = 0,
-                 truncation: float | None = None, compiled: bool | None = None,
-                 gram_dtype: str = "float64") -> None:
+                 truncation: float | None = None, compiled: bool | None = None) -> None:
         """Set up the model (no data yet: call `fit`).
 
         kernel          the RQ kernel (lengthscales in input units, rad for (azimuth, elevation))
@@ -93,12 +92,7 @@ class SGPR:
                         float32, under its own rounding; 1e-12 for float64; 0: every pair)
         compiled        the CPU's compiled kernels (`compiled.py`; None: where they load, False: torch's blocks
                         and the Python selected inversion, the reference)
-        gram_dtype      "float64", or "float32": the compiled fit forms each block's kernel values and its
-                        Kuf Kfu in float32 (twice the rate), the blocks summed in float64 (relative error of
-                        the sum about 1e-7; the torch path ignores it)
         """
-        if gram_dtype not in ("float64", "float32"):
-            raise ValueError(f"gram_dtype must be float64 or float32, not {gram_dtype!r}")
         if inducing not in INDUCING_METHODS:
             raise ValueError(f"inducing must be one of {', '.join(INDUCING_METHODS)}, not {inducing!r}")
         if not jitter >= 0 or num_inducing < 1:
@@ -113,20 +107,19 @@ class SGPR:
         self.seed = int(seed)
         self.truncation = TRUNCATION[self.dtype] if truncation is None else float(truncation)
         self.compiled = compiled
-        self.gram_dtype = gram_dtype
         self._data: TrainingData | None = None  # set by fit
         self._posterior: _Posterior | None = None  # set with the data
 
     @classmethod
     def from_params(cls, kernel: KernelParams, *, num_inducing: int, inducing: str = "stride",
                     device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32,
-                    jitter: float = 1e-6, seed: int = 0, gram_dtype: str = "float64") -> SGPR:
+                    jitter: float = 1e-6, seed: int = 0) -> SGPR:
         """A model from the config's kernel section (lengthscales (azimuth, elevation) rad, s2, alpha, noise)."""
         rq = RQKernel(lengthscales=(kernel.lengthscale_azimuth_rad, kernel.lengthscale_elevation_rad),
                       variance=kernel.variance, alpha=kernel.alpha)
         return cls(rq, noise_variance=kernel.noise_variance, white_variance=kernel.white_variance,
                    num_inducing=num_inducing, inducing=inducing, jitter=jitter, device=device, dtype=dtype,
-                   seed=seed, gram_dtype=gram_dtype)
+                   seed=seed)
 
     # ------------------------------------------------------------------ fit
     def fit(self, x: Any, y: Any, inducing_points: Any = None) -> SGPR:
@@ -166,8 +159,7 @@ class SGPR:
     def _condition(self, data: TrainingData) -> None:
         """Compute the data statistics, the bound's factors and the cached posterior for `data`, and keep both."""
         x, y, z = data
-        cross = CrossCovariance(self.kernel, z, tol=self.truncation, acc_dtype=SUM_DTYPE, compiled=self.compiled,
-                                gram32=self.gram_dtype == "float32")
+        cross = CrossCovariance(self.kernel, z, tol=self.truncation, acc_dtype=SUM_DTYPE, compiled=self.compiled)
         kuf_kfu, kuf_y = cross.stats(x, y)
         stats = bound.DataStats(
             n=len(x), yy=(y.to(SUM_DTYPE) ** 2).sum(),
