@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))   # this checkout's
 
 from core import visual
 from core.config import Config, with_changes
-from core.grids import GridPrediction, grid_axes, grid_points
+from core.grids import GridPrediction, grid_points
 from core.sgp import SGPR, banded
 
 PATHS = ("default", "torch")
@@ -40,8 +40,9 @@ def _fit(result: Any, cfg: Config, path: str) -> np.ndarray:
     """The N-SGP grid mean (rows, cols) of one plan's camera data by one path."""
     vis = cfg.visual
     k = vis.n_kernel
-    x = np.stack([result.camera.azimuth, result.camera.elevation], axis=1)
-    axes = grid_axes(vis.grid)
+    x = getattr(result.camera, "n_inputs", None)       # the N-SGP's inputs (camera-link angles where so set)
+    x = np.stack([result.camera.azimuth, result.camera.elevation], axis=1) if x is None else x
+    axes = (result.n_grid.azimuth, result.n_grid.elevation)      # the plan's own grid
     options = {"noise_variance": k.noise_variance, "white_variance": k.white_variance,
                "num_inducing": vis.n_num_inducing, "inducing": vis.n_inducing, "jitter": cfg.engine.jitter}
     from core.sgp import RQKernel
@@ -60,13 +61,18 @@ def _fit(result: Any, cfg: Config, path: str) -> np.ndarray:
 
 
 def _judge(result: Any, cfg: Config, mean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(strip scores, navigable verdicts) of the plan's G-LNPs on an N-SGP grid mean."""
-    grid = GridPrediction(*grid_axes(cfg.visual.grid), mean, None)
-    lnps = result.g_lnps
-    score = visual.strip_navigability(lnps.azimuth, grid, cfg.visual.nav_threshold,
-                                      cfg.geometry.lnp_grid.azimuth_step_rad)
-    judged = visual.judge_lnps(lnps, nav_score=score, params=cfg.visual, point_test=False)
-    return score, judged.navigable
+    """(strip scores, verdicts) of the plan's G-LNPs on an N-SGP grid mean: the strips the plan used, and its
+    cost case (navigable / non-navigable / outside-fov / undecided) where the engine records one."""
+    grid = GridPrediction(result.n_grid.azimuth, result.n_grid.elevation, mean, None)
+    lnps, judged = result.g_lnps, result.vg_lnps
+    columns = getattr(judged, "strip_columns", None)
+    if columns is None:
+        score = visual.strip_navigability(lnps.azimuth, grid, cfg.visual.nav_threshold,
+                                          cfg.geometry.lnp_grid.azimuth_step_rad)
+        return score, visual.judge_lnps(lnps, nav_score=score, params=cfg.visual, point_test=False).navigable
+    score = visual.strip_scores(columns, grid, cfg.visual.nav_threshold)
+    again = visual.judge_lnps(lnps, nav_score=score, params=cfg.visual, point_test=False, columns=columns)
+    return score, again.costed_as
 
 
 def compare(results: list[tuple[Any, Config]]) -> dict[str, dict[str, float]]:
@@ -87,7 +93,7 @@ def compare(results: list[tuple[Any, Config]]) -> dict[str, dict[str, float]]:
             row["max_abs_mean"] = max(row["max_abs_mean"], float(np.abs(mean - ref).max()))
             row["cells"] += int(((mean > threshold) != (ref > threshold)).sum())
             row["cells_total"] += mean.size
-            row["scores"] += int((np.abs(score - ref_score) > 1e-9).sum())
+            row["scores"] += int((~np.isclose(score, ref_score, rtol=0, atol=1e-9, equal_nan=True)).sum())
             row["verdicts"] += int((verdict != ref_verdict).sum())
             row["lnps"] += len(verdict)
     for row in out.values():
