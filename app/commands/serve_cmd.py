@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     from core.sgp import kernels_cpu
 
     torch.set_flush_denormal(True)
-    kernels_cpu.warm_up_in_background()   # the first frames fit on torch's blocks until the compiled kernels load
+    kernels_cpu.defer()     # the first frames fit on torch's blocks; the compiled kernels load once it serves
     session, state_dir = build_session(args)
     try:
         _serve(args, session, state_dir)
@@ -131,6 +131,9 @@ def _serve(args: argparse.Namespace, session: Session, state_dir: Path) -> None:
                   file=sys.stderr, flush=True)
         if session.state_lock is not None:
             session.state_lock.record(url=handle.url.split("?")[0])
+        from core.sgp import kernels_cpu
+
+        kernels_cpu.warm_up_in_background()
         if args.sim:
             from app.livesim import attach_live_sim
 

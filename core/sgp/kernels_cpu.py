@@ -1,9 +1,10 @@
 """Which CPU kernels the SGPR uses: the compiled ones (`compiled.py`, numba) where they load, else torch's blocks.
 
 `get()` imports and loads them on first use (from numba's on-disk cache: well under a second; a fresh install
-compiles once, seconds). A server that must answer its first frame at once calls `warm_up_in_background()` at
-start: until the kernels are ready, `get()` then answers None without waiting and the fit runs on torch's block
-loop (the same sums, float32 kernel values), so nothing waits on the compiler.
+compiles once, seconds). A server that must answer its first frame at once calls `defer()` before it and
+`warm_up_in_background()` once it serves: until the kernels are ready, `get()` answers None without waiting and
+the fit runs on torch's block loop (the same sums, float32 kernel values), so nothing waits on the compiler, and
+the first frame does not share the cores with it.
 """
 
 from __future__ import annotations
@@ -40,9 +41,14 @@ def get() -> ModuleType | None:
     return _load()
 
 
+def defer() -> None:
+    """From now on `get()` never waits: it serves None until `warm_up_in_background()` has loaded the kernels."""
+    _state["background"] = True
+
+
 def warm_up_in_background() -> threading.Thread:
     """Load (or compile) the kernels in a daemon thread; `get()` serves None until they are ready."""
-    _state["background"] = True
+    defer()
     thread = threading.Thread(target=_load, name="vgnav-kernels", daemon=True)
     thread.start()
     return thread
