@@ -60,6 +60,13 @@ class NoisePool:
         start = int(rng.integers(0, self._values.size - n + 1))
         return self._values[start:start + n]
 
+    def skip(self, rng: np.random.Generator, n: int) -> None:
+        """Advance `rng` exactly as take(rng, n) would, without the values (a product nobody reads)."""
+        if n > self._values.size:
+            rng.standard_normal(n, dtype=np.float32)
+        else:
+            rng.integers(0, self._values.size - n + 1)
+
 _VLP16_ELEVATIONS_DEG = np.arange(-15.0, 16.0, 2.0)
 
 
@@ -79,29 +86,51 @@ class Lidar:
         self.max_range_m = params.lidar_max_range_m
         self.threads = params.raycast_threads
         self._noise = NoisePool(seed=3)
+        self._subsets: dict[int, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
 
-    def scan(self, scene: WorldScene, T_world_lidar: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """(16 C, 3) float32 points in the LiDAR frame (m), ring-major; NaN rows where nothing returns."""
+    def scan(self, scene: WorldScene, T_world_lidar: np.ndarray, rng: np.random.Generator, *,
+             stride: int = 1) -> np.ndarray:
+        """(16 C, 3) float32 points in the LiDAR frame (m), ring-major; NaN rows where nothing returns.
+
+        `stride` > 1 casts only every stride-th column (from the first; the others are NaN rows), for a reader
+        that keeps only those (the occupancy surface's azimuth stride); the noise drawn and the cast columns'
+        points are the same as in the full scan."""
+        rays_dir, columns = self._subset(stride)
         rotation, origin = T_world_lidar[:3, :3].astype(np.float32), T_world_lidar[:3, 3].astype(np.float32)
-        rays = np.empty((len(self.directions), 6), dtype=np.float32)
+        rays = np.empty((len(columns[0]), 6), dtype=np.float32)
         for k in range(3):
             rays[:, k] = origin[k]
-        _rotate_into(rays[:, 3:], self._columns, rotation)
+        _rotate_into(rays[:, 3:], columns, rotation)
         t_hit = scene.cast(rays, self.threads)["t_hit"]
         if self.noise_m > 0:
-            t_hit = t_hit + self._noise.take(rng, t_hit.size) * np.float32(self.noise_m)
+            noise = self._noise.take(rng, len(self.directions))
+            t_hit = t_hit + (noise if rays_dir is None else noise[rays_dir]) * np.float32(self.noise_m)
         t_hit[~(t_hit <= self.max_range_m) | (t_hit <= 0)] = np.nan
-        points = np.empty_like(self.directions)
-        for k, column in enumerate(self._columns):
+        points = np.empty((len(t_hit), 3), dtype=np.float32)
+        for k, column in enumerate(columns):
             np.multiply(column, t_hit, out=points[:, k])
-        return points
+        if rays_dir is None:
+            return points
+        full = np.full_like(self.directions, np.nan)
+        full[rays_dir] = points
+        return full
+
+    def _subset(self, stride: int) -> tuple[np.ndarray | None, tuple[np.ndarray, ...]]:
+        """(row indices of the cast rays or None for all, their direction columns) for a column stride."""
+        if stride <= 1:
+            return None, self._columns
+        cached = self._subsets.get(stride)
+        if cached is None:
+            rows = np.flatnonzero(np.tile(np.arange(self.shape[1]) % stride == 0, self.shape[0]))
+            cached = self._subsets[stride] = (rows, tuple(np.ascontiguousarray(c[rows]) for c in self._columns))
+        return cached
 
 
 @dataclass(frozen=True)
 class CameraImage:
     """One RGB-D render: images aligned pixel for pixel, and the organized cloud in the optical frame."""
 
-    rgb: np.ndarray            # (H, W, 3) uint8
+    rgb: np.ndarray | None     # (H, W, 3) uint8; None when not asked for
     depth: np.ndarray          # (H, W) float32 m, 0 = no return
     labels: np.ndarray         # (H, W) int32 class ids, UNLABELLED for sky
     points: np.ndarray         # (H, W, 3) float32 m, optical frame, NaN = no return
@@ -164,8 +193,9 @@ class Camera:
         return rays
 
     def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
-               rng: np.random.Generator) -> CameraImage:
-        """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4)."""
+               rng: np.random.Generator, *, rgb: bool = True) -> CameraImage:
+        """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4); `rgb=False` leaves the
+        colours out (labels, depth and cloud only) and draws the same noise, so the frame is otherwise the same."""
         h, w = self.size
         rotation, origin = T_world_camera[:3, :3].astype(np.float32), T_world_camera[:3, 3].astype(np.float32)
         rays = self._rays(rotation, origin).reshape(h * w, 6)
@@ -177,9 +207,14 @@ class Camera:
         code = self._codes(scene, world, hit, found, x, y, z)
         labels = np.take(np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
                                   dtype=np.int32), code)
-        rgb = self._colours(code, hit["primitive_normals"], found, x, y, rng)
+        if rgb:
+            colours = self._colours(code, hit["primitive_normals"], found, x, y, rng).reshape(h, w, 3)
+        else:
+            colours = None
+            if self.rgb_noise > 0:
+                self._noise.skip(rng, 3 * code.size)
         depth, points = self._depth(t0, found, rng)
-        return CameraImage(rgb=rgb.reshape(h, w, 3), depth=depth, labels=labels.reshape(h, w), points=points)
+        return CameraImage(rgb=colours, depth=depth, labels=labels.reshape(h, w), points=points)
 
     @staticmethod
     def _codes(scene: WorldScene, world: World, hit: dict[str, np.ndarray], found: np.ndarray, x: np.ndarray,
