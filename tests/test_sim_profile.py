@@ -26,7 +26,9 @@ def test_parts_add_up_to_the_wall(results):
         assert set(PARTS) <= set(p) | {"process_startup", "world_scene"}
         assert all(v >= 0 for v in p.values())
         parts = sum(p.get(k, 0.0) for k in PARTS)
-        assert parts == pytest.approx(p["wall"], rel=1e-6, abs=1e-6)
+        # to_dict rounds each part to the microsecond: the sum of the rounded parts is within half a microsecond
+        # per part of the rounded wall
+        assert parts == pytest.approx(p["wall"], rel=0, abs=0.5e-6 * (len(PARTS) + 1) + 1e-12)
         assert p["engine"] > 0 and p["render_lidar"] > 0 and p["render_camera"] > 0 and p["physics"] > 0
         for stage in ("g_sgp", "g_predict", "n_sgp", "vg_lnps", "plan"):
             assert p[f"engine.{stage}"] > 0, stage
