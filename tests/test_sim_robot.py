@@ -112,8 +112,12 @@ def test_steps_up_to_max_step_are_climbed_higher_ones_block(steps_world, step_m,
     state, blocked = _drive(jackal, start, 1.0, 0.0, 6.0)        # 1 s to 1 m/s, then 1 m/s: x = 3.5 m
     if climbs:                                                     # up the edge at x = 0, over the top, down
         assert not blocked and state.x == pytest.approx(3.5, abs=0.01)
-    else:
-        assert blocked and -0.03 < state.x <= 0.0 and state.v == 0.0
+    else:                                                          # head-on: nothing along the edge to keep
+        assert blocked and -0.03 < state.x <= 0.0 and state.y == pytest.approx(start.y, abs=1e-9)
+        assert state.v == 1.0                                      # slide: the wheels keep turning against it
+        stop = Jackal(steps_world, with_changes(Config(), {"sim.contact": "stop"}).sim)
+        stopped, _ = _drive(stop, start, 1.0, 0.0, 6.0)
+        assert -0.03 < stopped.x <= 0.0 and stopped.v == 0.0      # stop: the step is cancelled, the speed too
     on_top, _ = _drive(jackal, start, 1.0, 0.0, 3.0)              # x = 0.5 m, on the box when it climbed
     assert (float(steps_world.height(on_top.x, on_top.y)) == pytest.approx(step_m, abs=1e-4)) == climbs
     flat = Jackal(steps_world, with_changes(Config(), {"sim.max_step_m": 0.0}).sim)   # the slope rule alone

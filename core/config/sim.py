@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import ClassVar, Literal
 
 from pydantic import model_validator
 
@@ -72,6 +72,11 @@ class SimParams(Section):
                               help="Highest step edge (a box's edge, a kerb) the simulated robot drives up between "
                                    "ground it may drive on: 0.78 x the Jackal's 0.098 m wheel radius, the quasi-"
                                    "static limit of its four driven wheels at friction 0.5 (docs/gazebo.md).")
+    contact: Literal["slide", "stop"] = param(
+        "slide", group="robot",
+        help="What a step into an obstacle, the map edge or too steep ground does: slide keeps its part along the "
+             "face (as Gazebo's contact lets the robot scrape along a wall), stop cancels it (the robot only turns "
+             "on the spot until it heads away).")
     control_rate_hz: float = param(10.0, ge=1.0, le=200.0, step=1.0, unit="Hz", group="robot",
                                    help="Control rate in simulated time: the robot's command is updated, from "
                                         "the latest selected LNP, this often.")

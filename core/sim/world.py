@@ -212,13 +212,29 @@ class World:
         y = self._mc[:, None, 1] + self._msin[:, None] * local[..., 0] + self._mcos[:, None] * local[..., 1]
         return np.stack([x, y], axis=-1)
 
-    def trunk_clearance(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
-        """Horizontal distance (m) from world points to the nearest trunk surface (negative inside)."""
+    def obstacle_clearances(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """(..., K) horizontal distance (m) from world points to each obstacle's footprint (negative inside)."""
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        if len(self.trunk_centers) == 0:
-            return np.full(np.broadcast(x, y).shape, np.inf)
         d = np.hypot(x[..., None] - self.trunk_centers[:, 0], y[..., None] - self.trunk_centers[:, 1])
-        return (d - self.trunk_radii).min(-1)
+        return d - self.trunk_radii
+
+    def trunk_clearance(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Horizontal distance (m) from world points to the nearest obstacle footprint (negative inside; inf
+        without obstacles)."""
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        if len(self.trunk_centers) == 0:
+            return np.full(x.shape, np.inf)
+        return self.obstacle_clearances(x, y).min(-1)
+
+    def obstacle_outlines(self, segments: int = 48) -> list[np.ndarray]:
+        """Each obstacle's footprint seen from above as a (V, 2) counter-clockwise polygon (m): a trunk's circle."""
+        angle = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+        unit = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+        return [c + r * unit for c, r in zip(self.trunk_centers, self.trunk_radii, strict=True)]
+
+    def obstacle_names(self) -> list[str]:
+        """A name for each obstacle, in the order of `obstacle_clearances` (trunk i)."""
+        return [f"trunk {i}" for i in range(len(self.trunk_centers))]
 
     def inside(self, x: np.ndarray | float, y: np.ndarray | float, margin_m: float = 0.0) -> np.ndarray:
         """True where world points lie on the map, at least margin_m from its edge."""

@@ -4,7 +4,8 @@ The ground is the highest of the terrain grid and the tops of the ground-class s
 point: a mud box whose top lies above the terrain is what the robot drives on and the sensors see, and that
 ground is mud where it is the box's top (not the terrain rising through it). Other solids block the robot
 (by their footprint, the convex hull of their vertices seen from above) and are drawn in the tree class.
-Robot, scenarios and the paper's table come from a base world of ours (default: the shipped grass-mud world).
+Robot, scenarios and the paper's table come from a base world of ours (default: the shipped grass-mud world);
+a world with its own scenarios file (NAME.scenarios.yaml beside NAME.world) has those instead, and no table.
 """
 
 from __future__ import annotations
@@ -15,11 +16,13 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
+import yaml
 from scipy.spatial import ConvexHull
 
+from ...errors import ConfigError
 from ..mesh import Mesh, scene_meshes
 from ..world import DEFAULT_WORLD, World, WorldFormat, load_world, register_format
-from ..world_spec import GazeboSourceSpec, WorldSpec
+from ..world_spec import GazeboSourceSpec, WorldSpec, parse_world_spec
 from .importer import ImportedWorld, Solid, import_world
 from .sdf import pose_matrix
 
@@ -27,12 +30,31 @@ _ABOVE_M = 1.0             # the downward rays for ground tops start this far ab
 _TOP_TOL_M = 1e-3          # a hit this close to a ground solid's top is on it
 
 
-def _footprint(solid: Solid) -> tuple[np.ndarray, np.ndarray]:
-    """(E, 2) outward unit normals and (E,) offsets of the convex hull of a solid's vertices in x, y."""
+def _footprint(solid: Solid) -> np.ndarray:
+    """(E, 2) counter-clockwise corners of the convex hull of a solid's vertices seen from above (m): a box's
+    oriented rectangle, a cylinder's polygon."""
     xy = solid.vertices[:, :2]
-    hull = ConvexHull(xy)
-    equations = hull.equations                                  # [E, 3]: n . p + d <= 0 inside
-    return equations[:, :2], equations[:, 2]
+    return xy[ConvexHull(xy).vertices]                          # scipy orders 2-D hull vertices counter-clockwise
+
+
+def polygon_clearances(x: np.ndarray, y: np.ndarray, corners: np.ndarray) -> np.ndarray:
+    """(..., K) exact horizontal distance (m) from points (x, y) (m, matching shapes) to K convex polygons given
+    as (K, E, 2) counter-clockwise corners (a shorter polygon padded by repeating its last corner); negative
+    inside (minus the distance to the nearest edge).
+
+    Outside, the distance to the nearest edge segment: the set within r of a polygon is the polygon inflated
+    by r with rounded corners (what a robot of clearance radius r cannot enter)."""
+    a = corners                                                                 # [K, E, 2]
+    b = np.roll(corners, -1, axis=1)                                            # each edge's far end
+    edge = b - a
+    length2 = np.maximum((edge * edge).sum(-1), 1e-18)                          # [K, E] (padding: 0)
+    px = x[..., None, None] - a[..., 0]                                         # [..., K, E]
+    py = y[..., None, None] - a[..., 1]
+    t = np.clip((px * edge[..., 0] + py * edge[..., 1]) / length2, 0.0, 1.0)
+    to_edge = np.hypot(px - t * edge[..., 0], py - t * edge[..., 1]).min(-1)    # [..., K]
+    # Counter-clockwise: inside when the point lies left of (or on) every edge (padding edges give 0).
+    inside = (edge[..., 0] * py - edge[..., 1] * px >= 0).all(-1)
+    return np.where(inside, -to_edge, to_edge)
 
 
 def _up_axis(solid: Solid) -> tuple[int, np.ndarray]:
@@ -65,8 +87,30 @@ def _patch(solid: Solid) -> dict:
             "top_m": top, **tilt}
 
 
+def scenarios_file(path: str | os.PathLike[str]) -> Path:
+    """Where an SDF world's own scenarios are: NAME.scenarios.yaml beside NAME.world."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.scenarios.yaml")
+
+
+def _own_scenarios(path: str | os.PathLike[str]) -> dict | None:
+    """The `scenarios:` mapping of the world's scenarios file, None without one; ConfigError naming the file."""
+    file = scenarios_file(path)
+    if not file.is_file():
+        return None
+    try:
+        data = yaml.safe_load(file.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{file}: cannot read the scenarios file ({exc})") from None
+    if not isinstance(data, dict) or set(data) != {"scenarios"} or not isinstance(data["scenarios"], dict):
+        raise ConfigError(f"{file}: expected one key, scenarios: a mapping of name -> start, goal, ...")
+    return data["scenarios"]
+
+
 def _spec(imported: ImportedWorld, base: World, source: GazeboSourceSpec) -> WorldSpec:
-    """Our world spec for an imported world: extent, mud footprints and obstacle centres for maps and messages."""
+    """Our world spec for an imported world: extent, mud footprints and obstacle centres for maps and messages;
+    the base world's robot, and its scenarios and paper table unless the world has a scenarios file (then its
+    own scenarios and no paper table)."""
     x0, x1, y0, y1 = (float(np.float32(v)) for v in imported.terrain.bounds)   # as the mesh's float32 vertices
     mud = [s for s in imported.solids if s.cls == "mud"]
     data = base.spec.model_dump(mode="json")
@@ -76,7 +120,11 @@ def _spec(imported: ImportedWorld, base: World, source: GazeboSourceSpec) -> Wor
     data["mud"] = {"class_name": "mud", "patches": [_patch(s) for s in mud],
                    "surface_height_m": max((float(s.vertices[:, 2].max()) for s in mud), default=0.0)}
     data["trees"] = {**data["trees"], "trunks": []}
-    return WorldSpec.model_validate(data)
+    own = _own_scenarios(imported.path)
+    if own is None:
+        return WorldSpec.model_validate(data)
+    data.update(scenarios=own, paper_table_1=None)
+    return parse_world_spec(data, source=str(scenarios_file(imported.path)))
 
 
 class GazeboWorld(World):
@@ -98,14 +146,14 @@ class GazeboWorld(World):
         boxes = [np.concatenate([s.vertices[:, :2].min(0), s.vertices[:, :2].max(0)]) for s in self._ground]
         self._ground_boxes = np.array(boxes).reshape(-1, 4)                            # [G, 4] x0 y0 x1 y1
         self._top = float(max([self.grid.z.max()] + [s.vertices[:, 2].max() for s in imported.solids])) + _ABOVE_M
-        hulls = [_footprint(s) for s in self._blocking]
-        edges = max((len(d) for _, d in hulls), default=1)
-        # [K, E, 3] (normal x, normal y, offset), each hull padded by repeating its last edge (same maximum).
-        self._hulls = np.array([np.pad(np.column_stack([n, d]), ((0, edges - len(d)), (0, 0)), mode="edge")
-                                for n, d in hulls]).reshape(-1, edges, 3)
+        self._outlines = [_footprint(s) for s in self._blocking]
+        edges = max((len(c) for c in self._outlines), default=1)
+        # [K, E, 2] corners, each footprint padded by repeating its last corner (zero-length edges).
+        self._corners = np.array([np.pad(c, ((0, edges - len(c)), (0, 0)), mode="edge")
+                                  for c in self._outlines]).reshape(-1, edges, 2)
         self.trunk_centers = np.array([s.vertices[:, :2].mean(0) for s in self._blocking]).reshape(-1, 2)
         self.trunk_base_z = np.array([s.vertices[:, 2].min() for s in self._blocking], dtype=float)
-        self.trunk_radii = np.array([np.linalg.norm(s.vertices[:, :2] - c, axis=1).max()    # for maps, messages
+        self.trunk_radii = np.array([np.linalg.norm(s.vertices[:, :2] - c, axis=1).max()    # the circle round it
                                      for s, c in zip(self._blocking, self.trunk_centers, strict=True)], dtype=float)
         self.trunk_heights = np.array([np.ptp(s.vertices[:, 2]) for s in self._blocking], dtype=float)
 
@@ -159,16 +207,22 @@ class GazeboWorld(World):
         return mud & (ground <= top + _TOP_TOL_M)
 
     # -- obstacles -----------------------------------------------------------------------------------------
-    def trunk_clearance(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
-        """Horizontal distance (m) from world points to the nearest blocking footprint (negative inside; the
-        largest half-plane distance of each convex hull, exact along its edges, less near its corners)."""
+    def obstacle_clearances(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """(..., K) exact horizontal distance (m) from world points to each blocking solid's footprint, the
+        convex hull of its vertices seen from above (negative inside)."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        if len(self._hulls) == 0:
-            return np.full(x.shape, np.inf)
-        h = self._hulls
-        d = x[..., None, None] * h[..., 0] + y[..., None, None] * h[..., 1] + h[..., 2]     # [..., K, E]
-        return d.max(-1).min(-1)
+        return polygon_clearances(x, y, self._corners)
 
+    def obstacle_outlines(self, segments: int = 48) -> list[np.ndarray]:
+        """Each blocking solid's footprint as (V, 2) counter-clockwise corners (m): a box's oriented rectangle."""
+        return [c.copy() for c in self._outlines]
+
+    def obstacle_names(self) -> list[str]:
+        """The model (and, where it has several, the collision) of each blocking solid."""
+        counts: dict[str, int] = {}
+        for s in self._blocking:
+            counts[s.name] = counts.get(s.name, 0) + 1
+        return [s.name if counts[s.name] == 1 else f"{s.name}/{s.part}" for s in self._blocking]
 
 
 @scene_meshes.register
