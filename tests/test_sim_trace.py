@@ -68,8 +68,9 @@ def test_the_entry_is_found_at_its_plan_and_the_ray_shows_the_patch(muddy):
     assert checked >= entry.plan
     report = format_trace(trace, last=3)
     assert "mud entry 1 at t = " in report and f"during plan {entry.plan} " in report
-    assert len(report.splitlines()) == 1 + 1 + 1 + 3 + 1 + 2                 # trial, entry, header, 3 plans, why
-    assert VERDICTS["goal"] in report and VERDICTS["geometric"] in report
+    assert len(report.splitlines()) == 1 + 1 + 1 + 3 + 1 + 2 + 1             # trial, entry, header, 3 plans, why,
+    assert VERDICTS["goal"] in report and VERDICTS["geometric"] in report     # the contact verdict
+    assert report.splitlines()[-1] == "contact verdict: time limit away from any obstacle (0 contact spells before)"
 
 
 @pytest.fixture

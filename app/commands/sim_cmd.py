@@ -99,8 +99,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--trace", type=int, metavar="I",
                         help="rerun trial I (0-based) of the one --mode alone, exactly as in the full run, and print "
                              "why it entered mud: per mud entry the last --trace-last plans (pose, selected LNP, "
-                             "strip score, cost, the mud on the ground along its direction) and a verdict; with "
-                             "--json every plan's record, the entries and verdicts")
+                             "strip score, cost, the mud on the ground along its direction) and a verdict; then its "
+                             "spells of contact with obstacle faces and a verdict on its end (reached, pressed "
+                             "against the face, shuttles along the face); with --json every plan's record, the "
+                             "entries, the contact and the verdicts")
     parser.add_argument("--trace-last", type=_count, default=5, metavar="K",
                         help="plans shown before each mud entry (default: 5)")
     parser.add_argument("--profile", action="store_true",

@@ -7,6 +7,8 @@ import numpy as np
 import trimesh
 import viser
 
+from core.sim.mesh import obstacle_mesh
+
 from .colors import Scale
 
 TERRAIN_CELL_M = 0.5
@@ -55,14 +57,9 @@ class WorldLayer:
                                    color=MUD_RGB, side="double", cast_shadow=False, receive_shadow=False)
 
     def _add_trunks(self, world) -> None:
-        trunk = trimesh.creation.cylinder(radius=1.0, height=1.0)       # scaled to each trunk's radius and height
-        positions = np.column_stack([world.trunk_centers, world.trunk_base_z + world.trunk_heights / 2])
-        scales = np.column_stack([world.trunk_radii, world.trunk_radii, world.trunk_heights]).astype(np.float32)
-        self.scene.add_batched_meshes_simple(f"{self.root}/trunks", np.asarray(trunk.vertices, np.float32),
-                                             np.asarray(trunk.faces, np.uint32),
-                                             batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (len(positions), 1)),
-                                             batched_positions=positions.astype(np.float32), batched_scales=scales,
-                                             batched_colors=(90, 60, 40), cast_shadow=False, receive_shadow=False)
+        mesh = obstacle_mesh(world)                     # trunks as cylinders, an SDF world's solids as imported
+        self.scene.add_mesh_simple(f"{self.root}/trunks", mesh.vertices, mesh.triangles, color=(90, 60, 40),
+                                   cast_shadow=False, receive_shadow=False)
 
     def show_start(self, x: float, y: float) -> None:
         """Mark the start (world x, y m)."""

@@ -193,6 +193,13 @@ def scene_meshes(world: World, **terrain: float) -> tuple[Mesh, Mesh]:
     return terrain_mesh(world, **terrain), trunk_mesh(world)
 
 
+@singledispatch
+def obstacle_mesh(world: World) -> Mesh:
+    """The world's blocking solids as one mesh (m), for drawing: its trunks' cylinders; a kind of World with
+    solids of its own registers them (core/sim/gazebo: boxes, barrels, meshes as imported)."""
+    return trunk_mesh(world)
+
+
 def build_scene(world: World, *, max_cell_m: float, min_cell_m: float, slope_tol_deg: float,
                 nthreads: int = 0) -> WorldScene:
     """The ray-casting scene of the world: adaptive terrain mesh (see `terrain_mesh`) with its apron, trunks."""

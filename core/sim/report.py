@@ -62,7 +62,7 @@ def write_json(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
 
 def write_map(world: World, results: Sequence[TrialResult], path: str | os.PathLike[str], *,
               cell_m: float = 0.15) -> Path:
-    """A top view: terrain shading, mud, trunks, every trajectory coloured by row, starts and goals."""
+    """A top view: terrain shading, mud, obstacle footprints, every trajectory coloured by row, starts and goals."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,8 +80,8 @@ def write_map(world: World, results: Sequence[TrialResult], path: str | os.PathL
     fig, ax = plt.subplots(figsize=(8, 8), dpi=120)
     ax.imshow(shade, origin="lower", extent=(x0, x1, y0, y1), interpolation="bilinear")
     ax.contour(gx, gy, world.slope_deg(gx, gy), levels=[15.0], colors="#7a0000", linewidths=0.6)
-    for (cx, cy), radius in zip(world.trunk_centers, world.trunk_radii, strict=True):
-        ax.add_patch(plt.Circle((cx, cy), radius, color="#3b2a1a"))
+    for outline in world.obstacle_outlines():                         # each footprint: a trunk's disc, a box's
+        ax.add_patch(plt.Polygon(outline, closed=True, color="#3b2a1a"))  # oriented rectangle
     seen: dict[str, int] = {}
     for result in results:
         label = None if result.row in seen else result.row

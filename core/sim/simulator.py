@@ -45,10 +45,10 @@ def check_pose(world: World, x: float, y: float, what: str) -> None:
         raise ConfigError(f"{what} ({x:.2f}, {y:.2f}) is off the map: the robot needs x in "
                           f"[{x0 + r:.2f}, {x1 - r:.2f}] and y in [{y0 + r:.2f}, {y1 - r:.2f}] m")
     if world.trunk_clearance(x, y) < r:
-        i = int(np.argmin(np.hypot(*(world.trunk_centers - (x, y)).T)))
+        i = int(np.argmin(world.obstacle_clearances(x, y)))
         cx, cy = world.trunk_centers[i]
-        raise ConfigError(f"{what} ({x:.2f}, {y:.2f}) is inside tree {i} at ({cx:.2f}, {cy:.2f}): keep at least "
-                          f"{world.trunk_radii[i] + r:.2f} m from its centre")
+        raise ConfigError(f"{what} ({x:.2f}, {y:.2f}) is inside {world.obstacle_names()[i]} at ({cx:.2f}, {cy:.2f}): "
+                          f"keep the robot's centre at least {r:.2f} m from its footprint")
 
 
 def check_goal(world: World, x: float, y: float) -> None:

@@ -1,4 +1,5 @@
-"""Why a trial entered mud: one trial rerun as `vgnav sim` runs it, every plan recorded beside the world's truth.
+"""Why a trial entered mud, and how it met obstacles: one trial rerun as `vgnav sim` runs it, every plan recorded
+beside the world's truth.
 
 For every plan the trace keeps the robot's pose and whether it stands in mud (the world's own test), the
 selected LNP with the flags, strip score, threshold and cost terms the engine gave it, how many in-FoV LNPs
@@ -7,7 +8,9 @@ horizontal ray from the LiDAR toward the selected point, out to the farther of i
 range (sim.camera_depth_max_m), as mud intervals (from, to) in m from the LiDAR. The camera's own view of
 that strip (|a - a_sel| <= lnp_grid.azimuth_step_rad / 2) is kept too: the nearest and farthest ground it
 saw there and where it saw mud. Each mud entry (the base point stepping from grass onto mud) gets a verdict
-from the plan whose target the robot was tracking then (`VERDICTS` lists them).
+from the plan whose target the robot was tracking then (`VERDICTS` lists them). The trial's spells of contact
+with obstacle faces and a verdict on its end (reached, pressed against the face, shuttles along it) are
+core/sim/contact_trace.py's.
 """
 
 from __future__ import annotations
@@ -21,7 +24,9 @@ import numpy as np
 
 from ..config import Config
 from ..errors import ConfigError
+from .contact_trace import ContactReport, contact_report, format_contact
 from .mesh import WorldScene
+from .robot import Jackal
 from .trials import TrialResult, TrialSpec, run_trial, trial_threads
 from .world import World
 
@@ -104,17 +109,19 @@ class MudEntry:
 
 @dataclass
 class Trace:
-    """A traced trial: its spec and result, one record per plan, the mud entries."""
+    """A traced trial: its spec and result, one record per plan, the mud entries, its contact with obstacles."""
 
     spec: TrialSpec
     result: TrialResult
     plans: list[PlanRecord]
     entries: list[MudEntry]
+    contact: ContactReport | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: the spec, the result (trajectory included), every plan record, the entries."""
+        """JSON-ready: the spec, the result (trajectory included), every plan record, the entries, the contact."""
         return {"spec": asdict(self.spec), "result": self.result.to_dict(), "verdicts": VERDICTS,
-                "plans": [asdict(p) for p in self.plans], "entries": [asdict(e) for e in self.entries]}
+                "plans": [asdict(p) for p in self.plans], "entries": [asdict(e) for e in self.entries],
+                "contact": None if self.contact is None else asdict(self.contact)}
 
 
 def pick_spec(specs: Sequence[TrialSpec], index: int) -> TrialSpec:
@@ -134,7 +141,8 @@ def trace_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene
     with trial_threads(config, config.sim.workers) as cfg:
         trial = run_trial(spec, world, cfg, scene, on_result=lambda i, r: results.append((i, r)))
     plans = [plan_record(i, r, world, step_m=step_m) for i, r in results]
-    return Trace(spec, trial, plans, mud_entries(trial.trajectory, plans, world))
+    contact = contact_report(trial, plans, world, Jackal(world, cfg.sim))
+    return Trace(spec, trial, plans, mud_entries(trial.trajectory, plans, world), contact)
 
 
 def mud_intervals(world: World, origin_xy: Sequence[float], heading_rad: float, reach_m: float,
@@ -314,6 +322,8 @@ def format_trace(trace: Trace, *, last: int = 5) -> str:
             lines.append(f"  from plan {entry.committed_plan} on every selected line crossed mud; there: "
                          f"{entry.committed_verdict}")
             lines.append("  " + format_plan(trace.plans[entry.committed_plan]))
+    if trace.contact is not None:
+        lines += format_contact(trace.contact)
     return "\n".join(lines)
 
 

@@ -233,8 +233,8 @@ class World:
         return [c + r * unit for c, r in zip(self.trunk_centers, self.trunk_radii, strict=True)]
 
     def obstacle_names(self) -> list[str]:
-        """A name for each obstacle, in the order of `obstacle_clearances` (trunk i)."""
-        return [f"trunk {i}" for i in range(len(self.trunk_centers))]
+        """A name for each obstacle, in the order of `obstacle_clearances` (tree i)."""
+        return [f"tree {i}" for i in range(len(self.trunk_centers))]
 
     def inside(self, x: np.ndarray | float, y: np.ndarray | float, margin_m: float = 0.0) -> np.ndarray:
         """True where world points lie on the map, at least margin_m from its edge."""

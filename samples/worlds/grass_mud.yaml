@@ -94,6 +94,10 @@ scenarios:
     start: {x_m: -11.0, y_m: -7.0, yaw_rad: -0.5880026}
     goal: {x_m: 1.0, y_m: -15.0, yaw_rad: -0.5880026}
     note: "a 14.4 m drive of our own, facing the goal, with mud on its straight line: 4.6 m of it in this world (the south-west lobe of the central mud, grass round its tip), 7.4 m in postoffice_with_mud12.world, 9.4 m in the launch layout; no documented settings (reference defaults)"
+  launch_detour:
+    start: {x_m: -13.0, y_m: -7.0, yaw_rad: -1.1777383}
+    goal: {x_m: -4.5, y_m: -27.5, yaw_rad: -1.1777383}
+    note: "the launch world's test of mud avoidance (its paper goal lies inside a mud box): 22.2 m from the central mud's west side to past its south-west lobe, facing the goal; 14.6 m of the straight line is mud in postoffice_with_mud_view.world (from 2.6 m on, in the camera's view from the start), 11.6 m in grass_mud_launch.yaml, none in the mud12 layouts; a mud-free route round the lobe's west side keeps 0.5 m from mud and under 10 deg of slope, 25.5 m (scripts/scenario_route.py); no documented settings (reference defaults)"
 paper_table_1:
   trials_per_method: 15
   columns: [path_m, avg_vmax_mps, avoid_mud, avoid_slope]

@@ -20,7 +20,7 @@ import yaml
 from scipy.spatial import ConvexHull
 
 from ...errors import ConfigError
-from ..mesh import Mesh, scene_meshes
+from ..mesh import Mesh, obstacle_mesh, scene_meshes
 from ..world import DEFAULT_WORLD, World, WorldFormat, load_world, register_format
 from ..world_spec import GazeboSourceSpec, WorldSpec, parse_world_spec
 from .importer import ImportedWorld, Solid, import_world
@@ -231,6 +231,12 @@ def _gazebo_meshes(world: GazeboWorld, **terrain: float) -> tuple[Mesh, Mesh]:
     vertices, triangles = world.grid.mesh()
     return _merge([(vertices, triangles), *((s.vertices, s.triangles) for s in world._ground)]), \
         _merge([(s.vertices, s.triangles) for s in world._blocking])
+
+
+@obstacle_mesh.register
+def _gazebo_obstacles(world: GazeboWorld) -> Mesh:
+    """The blocking solids as imported (a wall's box, not a cylinder round it)."""
+    return _merge([(s.vertices, s.triangles) for s in world._blocking])
 
 
 def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> Mesh:
