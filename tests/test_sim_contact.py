@@ -158,3 +158,23 @@ def test_away_from_obstacles_the_contact_models_agree_to_the_bit(world):
         spec = trial_specs(flat, mode="G", scenario="ahead", trials=1, seed=0, settings=False)[0]
         trajectories.append(run_trials([spec], flat, config)[0].trajectory)
     assert np.array_equal(trajectories[0], trajectories[1]) and len(trajectories[0]) == 41
+
+
+def test_an_edge_higher_than_max_step_is_a_face_too(tmp_path):
+    """A 10 cm high box top (higher than max_step_m, 0.076 m) from x = 0: at 45 deg the robot slides along its
+    edge at v cos 45, its centre stopped at the edge (the height test is at the centre)."""
+    from core.sim.gazebo import load_gazebo_world
+
+    path = tmp_path / "kerb.world"
+    path.write_text("<?xml version='1.0'?><sdf version='1.6'><world name='kerb'><model name='ground'><static>1"
+                    "</static><link name='l'><collision name='c'><geometry><plane><size>20 20</size></plane>"
+                    "</geometry></collision></link></model><model name='mud_box_kerb'><static>1</static>"
+                    "<pose>2 0 0.05 0 0 0</pose><link name='l'><collision name='c'><geometry><box><size>4 12 0.1"
+                    "</size></box></geometry></collision></link></model></world></sdf>")
+    world = load_gazebo_world(path)
+    state, rows = _drive(_jackal(world), RobotState(-1.0, -3.0, math.radians(45), v=1.0), 3.0)
+    assert rows[-1, 2] and -0.02 < state.x <= 0.0
+    speed = np.hypot(*(rows[-1, :2] - rows[-2, :2])) / 0.1
+    assert speed == pytest.approx(math.cos(math.radians(45)), abs=1e-3)
+    stopped, _ = _drive(_jackal(world, "stop"), RobotState(-1.0, -3.0, math.radians(45), v=1.0), 3.0)
+    assert stopped.y < -1.95 and stopped.v == 0.0              # stop: held where it met the edge (y = -2)
