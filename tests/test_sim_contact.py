@@ -178,3 +178,26 @@ def test_an_edge_higher_than_max_step_is_a_face_too(tmp_path):
     assert speed == pytest.approx(math.cos(math.radians(45)), abs=1e-3)
     stopped, _ = _drive(_jackal(world, "stop"), RobotState(-1.0, -3.0, math.radians(45), v=1.0), 3.0)
     assert stopped.y < -1.95 and stopped.v == 0.0              # stop: held where it met the edge (y = -2)
+
+
+def test_the_map_draws_the_wall_s_rectangle_not_the_circle_round_it(wall, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from core.sim.report import draw_footprints, write_map
+
+    fig, ax = plt.subplots()
+    draw_footprints(ax, wall)
+    (patch,) = ax.patches
+    corners = {tuple(np.round(p, 9)) for p in patch.get_xy()}
+    assert corners == {(-0.5, -3.0), (0.5, -3.0), (0.5, 3.0), (-0.5, 3.0)}        # not the 3.04 m disc
+    plt.close(fig)
+    trunks = flat_world(trunks=[(1.0, 2.0)])
+    fig, ax = plt.subplots()
+    draw_footprints(ax, trunks)
+    ring = ax.patches[0].get_xy()
+    assert np.hypot(ring[:, 0] - 1.0, ring[:, 1] - 2.0) == pytest.approx(np.full(len(ring), 0.35))
+    plt.close(fig)
+    assert write_map(wall, [], tmp_path / "map.png", extent=(-5.0, 5.0, -5.0, 5.0)).stat().st_size > 0

@@ -60,9 +60,18 @@ def write_json(data: dict[str, Any], path: str | os.PathLike[str]) -> Path:
     return Path(path)
 
 
+def draw_footprints(ax: Any, world: World) -> None:
+    """Fill each obstacle's footprint (a trunk's disc, a box's oriented rectangle) on a matplotlib Axes (m)."""
+    from matplotlib.patches import Polygon
+
+    for outline in world.obstacle_outlines():
+        ax.add_patch(Polygon(outline, closed=True, color="#3b2a1a"))
+
+
 def write_map(world: World, results: Sequence[TrialResult], path: str | os.PathLike[str], *,
-              cell_m: float = 0.15) -> Path:
-    """A top view: terrain shading, mud, obstacle footprints, every trajectory coloured by row, starts and goals."""
+              cell_m: float = 0.15, extent: tuple[float, float, float, float] | None = None) -> Path:
+    """A top view: terrain shading, mud, obstacle footprints, every trajectory coloured by row, starts and goals;
+    of the whole world, or of `extent` (x_min, x_max, y_min, y_max, m)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -80,8 +89,7 @@ def write_map(world: World, results: Sequence[TrialResult], path: str | os.PathL
     fig, ax = plt.subplots(figsize=(8, 8), dpi=120)
     ax.imshow(shade, origin="lower", extent=(x0, x1, y0, y1), interpolation="bilinear")
     ax.contour(gx, gy, world.slope_deg(gx, gy), levels=[15.0], colors="#7a0000", linewidths=0.6)
-    for outline in world.obstacle_outlines():                         # each footprint: a trunk's disc, a box's
-        ax.add_patch(plt.Polygon(outline, closed=True, color="#3b2a1a"))  # oriented rectangle
+    draw_footprints(ax, world)
     seen: dict[str, int] = {}
     for result in results:
         label = None if result.row in seen else result.row
@@ -94,7 +102,8 @@ def write_map(world: World, results: Sequence[TrialResult], path: str | os.PathL
     for start, goal in {(r.start[:2], r.goal) for r in results}:
         ax.plot(*start, "o", color="white", markeredgecolor="black", markersize=5)
         ax.plot(*goal, "*", color="gold", markeredgecolor="black", markersize=14)
-    ax.set(xlim=(x0, x1), ylim=(y0, y1), xlabel="x [m]", ylabel="y [m]",
+    shown = (x0, x1, y0, y1) if extent is None else extent
+    ax.set(xlim=shown[:2], ylim=shown[2:], xlabel="x [m]", ylabel="y [m]",
            title=f"{world.spec.name}: trajectories (mud brown, slope > 15 deg outlined, x = stuck)")
     if results:
         ax.legend(loc="upper right", fontsize=8)
