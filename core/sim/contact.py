@@ -27,26 +27,39 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from .robot import Jackal
 
-Contact = Callable[["Jackal", float, float, float, float, str], "tuple[float, float] | None"]
+class Body(Protocol):
+    """What the contact rules ask of the robot (core/sim/robot.py `Jackal`): its world and its tests."""
+
+    world: Any
+
+    def free(self, x: float, y: float) -> bool:
+        """True when the robot at (x, y) (m) keeps its clearance to obstacles and the map edge."""
+
+    def clearance(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray | float:
+        """Its clearance (m) at (x, y) (m): negative where `free` is False."""
+
+    def blocker(self, x0: float, y0: float, x1: float, y1: float) -> str:
+        """What blocks the substep (x0, y0) -> (x1, y1) (m): "obstacle", "slope", "edge" or ""."""
+
+
+Contact = Callable[[Body, float, float, float, float, str], "tuple[float, float] | None"]
 
 _GRADIENT_STEP_M = 1e-5        # central differences of the clearance
 _PUSH_OUT_M = 1e-9             # a pushed-out point lands this far outside the clearance
 _CIRCLE = np.linspace(0.0, 2 * math.pi, 16, endpoint=False)
 
 
-def stop(robot: Jackal, x: float, y: float, nx: float, ny: float, what: str) -> tuple[float, float] | None:
+def stop(robot: Body, x: float, y: float, nx: float, ny: float, what: str) -> tuple[float, float] | None:
     """The blocked substep is cancelled (None: the robot stays at (x, y) and its speed drops to 0)."""
     return None
 
 
-def slide(robot: Jackal, x: float, y: float, nx: float, ny: float, what: str) -> tuple[float, float] | None:
+def slide(robot: Body, x: float, y: float, nx: float, ny: float, what: str) -> tuple[float, float] | None:
     """Where the substep (x, y) -> (nx, ny) (m), blocked by `what` ("obstacle", "edge" or "slope"), ends when it
     keeps its tangential part; None when that is blocked too or it met a slope (see the module docstring)."""
     if what == "slope":
@@ -68,14 +81,14 @@ def slide(robot: Jackal, x: float, y: float, nx: float, ny: float, what: str) ->
     return float(qx), float(qy)
 
 
-def clearance_normal(robot: Jackal, x: float, y: float) -> tuple[float, float] | None:
+def clearance_normal(robot: Body, x: float, y: float) -> tuple[float, float] | None:
     """Unit gradient of the robot's clearance (obstacles and the map edge) at (x, y) (m); None where it is flat."""
     h = _GRADIENT_STEP_M
     c = robot.clearance(np.array([x + h, x - h, x, x]), np.array([y, y, y + h, y - h]))
     return _unit((c[0] - c[1]) / (2 * h), (c[2] - c[3]) / (2 * h))
 
 
-def ground_normal(robot: Jackal, x: float, y: float, nx: float, ny: float) -> tuple[float, float] | None:
+def ground_normal(robot: Body, x: float, y: float, nx: float, ny: float) -> tuple[float, float] | None:
     """Unit downhill direction of the ground round the step (x, y) -> (nx, ny) (m): minus the first harmonic of
     its height on a circle round the step's middle; None on ground level all round."""
     radius = max(math.hypot(nx - x, ny - y), 0.01)

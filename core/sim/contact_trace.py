@@ -17,16 +17,25 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from .contact import clearance_normal
 from .robot import Jackal
+from .world import World
 
 if TYPE_CHECKING:
-    from .trace import PlanRecord
     from .trials import TrialResult
+
+
+class Plan(Protocol):
+    """What the verdict reads of a plan (core/sim/trace.py `PlanRecord`): when, where, and the selected ray."""
+
+    time_s: float
+    x_m: float
+    y_m: float
+    heading_deg: float | None       # world heading from the LiDAR toward the selected point; None: no selection
 
 CONTACT_TOL_M = 0.03       # a substep (2 cm) and a little: the robot is at its clearance
 GAP_S = 1.0                # contact periods this close together are one spell
@@ -84,7 +93,7 @@ def _reversals(positions: np.ndarray) -> int:
     return count
 
 
-def _nearest(world, jackal: Jackal, x: float, y: float) -> str:
+def _nearest(world: World, jackal: Jackal, x: float, y: float) -> str:
     x0, x1, y0, y1 = world.bounds
     edge = min(x - x0, x1 - x, y - y0, y1 - y)
     names = world.obstacle_names()
@@ -95,7 +104,7 @@ def _nearest(world, jackal: Jackal, x: float, y: float) -> str:
     return names[k] if clearances[k] <= edge else "map edge"
 
 
-def contact_spells(result: TrialResult, plans: Sequence[PlanRecord], world, jackal: Jackal) -> list[ContactSpell]:
+def contact_spells(result: TrialResult, plans: Sequence[Plan], world: World, jackal: Jackal) -> list[ContactSpell]:
     """The contact spells of a trial (its trajectory rows t, x, y, yaw) with the plans made during each."""
     t, xy = result.trajectory[:, 0], result.trajectory[:, 1:3]
     touching = np.flatnonzero(np.asarray(jackal.clearance(xy[:, 0], xy[:, 1])) < CONTACT_TOL_M)
@@ -125,7 +134,7 @@ def contact_spells(result: TrialResult, plans: Sequence[PlanRecord], world, jack
     return spells
 
 
-def contact_report(result: TrialResult, plans: Sequence[PlanRecord], world, jackal: Jackal) -> ContactReport:
+def contact_report(result: TrialResult, plans: Sequence[Plan], world: World, jackal: Jackal) -> ContactReport:
     """The spells of a trial and the verdict on how it ended (see the module docstring)."""
     spells = contact_spells(result, plans, world, jackal)
     end = float(result.trajectory[-1, 0])
