@@ -75,7 +75,7 @@ def occupancy_surface(points: np.ndarray, params: GeometryParams, *,
         where = (f"between r_min = {params.r_min_m} m and rho_g = {params.rho_g_m} m" if params.far_points == "free"
                  else f"beyond r_min = {params.r_min_m} m")
         raise EngineError(f"no LiDAR points {where} ({n_finite} finite points{nearest}): nothing to fit the G-SGP to")
-    a, b, omega = azimuth[keep], elevation[keep], params.rho_g_m - rng[keep]
+    a, b, omega = _rounded(azimuth[keep], elevation[keep], params.rho_g_m - rng[keep], params.input_decimals)
     margin = params.seam_margin_rad
     low, high = a < -np.pi + margin, a > np.pi - margin
     seam_a = np.concatenate([a[low] + 2 * np.pi, a[high] - 2 * np.pi])
@@ -83,6 +83,15 @@ def occupancy_surface(points: np.ndarray, params: GeometryParams, *,
         azimuth=np.concatenate([a, seam_a]), elevation=np.concatenate([b, b[low], b[high]]),
         occupancy=np.concatenate([omega, omega[low], omega[high]]), points=points[keep].astype(np.float32),
         n_raw=n_raw, n_finite=n_finite, n_seam=int(seam_a.size))
+
+
+def _rounded(azimuth: np.ndarray, elevation: np.ndarray, omega: np.ndarray,
+             decimals: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(a, b, Omega) rounded as the node rounds its (theta, polar, rho_g - r): b through its polar angle pi/2 - b."""
+    if decimals >= 16:
+        return azimuth, elevation, omega
+    polar = np.round(np.pi / 2 - elevation, decimals)
+    return np.round(azimuth, decimals), np.pi / 2 - polar, np.round(omega, decimals)
 
 
 def variance_threshold(threshold_grid: GridPrediction, params: GeometryParams) -> float:
@@ -105,19 +114,45 @@ def lowest_free_rows(free: np.ndarray) -> np.ndarray:
     return np.where((highest_occupied >= 0) & (row < rows), row, -1)
 
 
+# The node's G-LNP tests (vg_nav_node.py, gpf_cond1..4) over its 7-row column, lowest elevation first, 1 = free:
+# each free pattern and the row whose elevation its LNP takes. Any other column, or one with a variance exactly at
+# V_th (neither 0 nor 1 in the node), holds no LNP.
+NODE_LNP_PATTERNS: dict[tuple[int, ...], int] = {
+    (0, 0, 0, 1, 1, 1, 1): 2,      # cond1: the highest occupied row
+    (0, 0, 1, 1, 1, 1, 1): 3,      # cond2 (= cond4): one above the lowest free row
+    (1, 0, 1, 1, 1, 1, 1): 2,      # cond3: the lowest free row above the occupied one
+}
+
+
+def node_pattern_rows(var: np.ndarray, v_th: float) -> np.ndarray:
+    """Per column of a (7, cols) variance grid (rows lowest first): the row of its node-pattern LNP, -1 for none."""
+    free, decided = var > v_th, var != v_th
+    row = np.full(var.shape[1], -1)
+    for pattern, at in NODE_LNP_PATTERNS.items():
+        match = np.all(free == np.array(pattern, bool)[:, None], axis=0) & decided.all(axis=0)
+        row[match] = at
+    return row
+
+
 def find_g_lnps(lnp_grid: GridPrediction, v_th: float, params: GeometryParams,
                 T_world_lidar: np.ndarray) -> tuple[LNPSet, np.ndarray, np.ndarray]:
-    """G-LNPs from the predicted variance on the LNP grid; also the free mask and each column's free row.
+    """G-LNPs from the predicted variance on the LNP grid; also the free mask and each column's LNP row.
 
-    Returns (lnps, free (rows, cols) bool, row per column (-1: none)); LNP range is the fixed sub-goal
-    distance or rho_g - mean at the LNP, per `params.lnp_range`.
+    Returns (lnps, free (rows, cols) bool, row per column (-1: none)); `params.lnp_rule` says which columns hold
+    an LNP and at which row; LNP range is the fixed sub-goal distance or rho_g - mean there, per `params.lnp_range`.
     """
     free = lnp_grid.var > v_th
-    row = lowest_free_rows(free)
-    cols = np.flatnonzero(row >= 0)
-    elevation = lnp_grid.elevation[row[cols]]
-    safe = (elevation >= params.b_min_s_rad) & (elevation <= params.b_max_s_rad)
-    cols, elevation = cols[safe], elevation[safe]
+    if params.lnp_rule == "node_patterns":
+        row = node_pattern_rows(lnp_grid.var, v_th)
+        cols = np.flatnonzero(row >= 0)
+        elevation = lnp_grid.elevation[row[cols]]
+    else:
+        row = lowest_free_rows(free)
+        cols = np.flatnonzero(row >= 0)
+        elevation = lnp_grid.elevation[row[cols]]
+        safe = (elevation >= params.b_min_s_rad) & (elevation <= params.b_max_s_rad)
+        cols, elevation = cols[safe], elevation[safe]
+        row = np.where(np.isin(np.arange(row.size), cols), row, -1)
     if params.lnp_range == "fixed":
         rho = np.full(cols.size, params.subgoal_distance_m)
     else:

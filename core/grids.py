@@ -8,20 +8,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import AngleGrid, VisualGrid
+from .config.geometry import step_count
 
 
 def _steps(start: float, stop: float, step: float) -> np.ndarray:
-    count = int(math.floor((stop - start) / step + 1e-6)) + 1
-    return start + step * np.arange(max(count, 1))
+    return start + step * np.arange(step_count(start, stop, step))
 
 
 def grid_axes(grid: AngleGrid | VisualGrid) -> tuple[np.ndarray, np.ndarray]:
     """Azimuths (columns) and elevations (rows, lowest first) of a grid, in rad."""
     if isinstance(grid, VisualGrid):
-        half = grid.azimuth_half_width_rad
-        azimuth = _steps(-half, half, grid.azimuth_step_rad)
+        half, step = grid.azimuth_half_width_rad, grid.azimuth_step_rad
+        # exclusive: numpy's arange(-w, w, step), as the node builds its grid (47 columns for 0.47 / 0.02)
+        azimuth = _steps(-half, half, step) if grid.azimuth_end == "inclusive" else np.arange(-half, half, step)
     else:
-        count = int(math.ceil(2 * math.pi / grid.azimuth_step_rad - 1e-9))
+        count = max(int(math.ceil((grid.azimuth_end_rad + math.pi) / grid.azimuth_step_rad - 1e-9)), 1)
         azimuth = -math.pi + grid.azimuth_step_rad * np.arange(count)
     elevation = _steps(grid.elevation_min_rad, grid.elevation_max_rad, grid.elevation_step_rad)
     return azimuth, elevation

@@ -27,6 +27,12 @@ class LNPSet:
     in_fov: np.ndarray             # (k,) bool: inside the camera's field of view
     navigable: np.ndarray          # (k,) bool: visually navigable (True outside the FoV or without camera)
     nav_score: np.ndarray          # (k,) navigable rows of the strip, or N-SGP mean (point test); NaN if none
+    # (k, 2) int64 [first, stop): the N-SGP grid columns (indices into FrameResult.n_grid.azimuth) whose navigable
+    # row counts make each LNP's strip score; [0, 0) outside the FoV, with the point test, and for G- and V-LNPs
+    strip_columns: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    # (k,) str: the C_vg case that costs each VG-LNP ('navigable', 'non-navigable', 'outside-fov' or 'undecided' =
+    # cost 0, the node's score at its threshold); empty: taken from in_fov and navigable (see `cost_case`)
+    costed_as: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
     term_dst: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised d_tg
     term_dir: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised |a|
     term_elv: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised |b|
@@ -39,6 +45,11 @@ class LNPSet:
     def with_(self, **changes: object) -> LNPSet:
         """A copy with some fields replaced."""
         return replace(self, **changes)
+
+    @property
+    def cost_case(self) -> np.ndarray:
+        """(k,) str: the C_vg case of each LNP: `costed_as` when the visual side set it, else its status."""
+        return self.costed_as if self.costed_as.size == len(self) else self.status
 
     @property
     def status(self) -> np.ndarray:
@@ -54,7 +65,7 @@ def make_lnps(kind: Literal["G", "VG", "V"], azimuth: np.ndarray, elevation: np.
     k = azimuth.size
     return LNPSet(kind=kind, azimuth=azimuth, elevation=elevation, rho=rho, xyz_lidar=xyz,
                   xyz_world=apply(T_world_lidar, xyz), in_fov=np.zeros(k, bool), navigable=np.ones(k, bool),
-                  nav_score=np.full(k, np.nan))
+                  nav_score=np.full(k, np.nan), strip_columns=np.zeros((k, 2), np.int64))
 
 
 @dataclass(frozen=True)

@@ -33,24 +33,26 @@ from .threads import resolve_threads, usable_cores
 # Config parts each stage reads (dotted paths); the cache key hashes exactly these.
 READS: dict[str, tuple[str, ...]] = {
     "occupancy": ("geometry.rho_g_m", "geometry.far_points", "geometry.r_min_m", "geometry.azimuth_stride",
-                  "geometry.seam_margin_rad"),
+                  "geometry.seam_margin_rad", "geometry.input_decimals"),
     "g_sgp": ("geometry.kernel", "geometry.num_inducing", "geometry.inducing", "geometry.fit",
               "geometry.fit_every_frame", "engine"),
     "g_predict": ("geometry.surface_grid", "geometry.threshold_grid", "geometry.lnp_grid"),
     "g_lnps": ("geometry.var_threshold_mode", "geometry.var_km", "geometry.var_kv", "geometry.var_abs",
                "geometry.b_min_s_rad", "geometry.b_max_s_rad", "geometry.lnp_range", "geometry.subgoal_distance_m",
-               "geometry.rho_g_m"),
-    "nav_image": ("visual.segmenter",),
-    "camera_cloud": ("visual.cloud_r_min_m", "visual.cloud_r_max_m", "visual.cloud_stride"),
+               "geometry.rho_g_m", "geometry.lnp_rule"),
+    "nav_image": ("visual.segmenter", "visual.image_downsample"),
+    "camera_cloud": ("visual.cloud_r_min_m", "visual.cloud_r_max_m", "visual.cloud_stride", "visual.image_downsample",
+                     "visual.angle_frame", "visual.cloud_range_origin"),
     "nav_cloud": (),
     "n_sgp": ("visual.n_kernel", "visual.n_num_inducing", "visual.n_inducing", "visual.grid", "engine"),
     "d_sgp": ("visual.d_kernel", "visual.d_num_inducing", "visual.rho_v_m", "visual.rho_d_m", "visual.grid",
               "engine"),
     "vg_lnps": ("visual.fov_half_azimuth_rad", "visual.lnp_navigability", "visual.nav_rows_threshold",
-                "visual.nav_threshold", "geometry.lnp_grid"),
+                "visual.nav_threshold", "geometry.lnp_grid", "visual.strip_columns", "visual.strip_width_columns",
+                "visual.full_strip_as_outside_fov", "visual.score_at_threshold", "visual.angle_frame"),
     "v_lnps": ("visual.fov_half_azimuth_rad", "visual.v_lnp_candidates", "visual.nav_threshold",
                "visual.d_var_threshold", "visual.rho_v_m", "visual.rho_d_m", "geometry.b_min_s_rad",
-               "geometry.b_max_s_rad", "geometry.lnp_grid"),
+               "geometry.b_max_s_rad", "geometry.lnp_grid", "visual.angle_frame"),
     "plan": ("planner", "motion", "visual.fov_half_azimuth_rad", "visual.nav_rows_threshold",
              "visual.nav_threshold", "geometry.lnp_grid", "geometry.rho_g_m", "visual.rho_d_m"),
 }
@@ -111,7 +113,7 @@ class Pipeline:
                 vis = future.result() if future is not None else None
             if future is None and "camera_cloud" in needed:
                 vis = _visual_chain(run, frame, cfg, need_n, need_d)
-        occ, g_summary, (surface, thr_grid, lnp_grid), (v_th, g_lnps, free) = geo
+        occ, g_gp, g_summary, (surface, thr_grid, lnp_grid), (v_th, g_lnps, free) = geo
         if g_summary.num_inducing < cfg.geometry.num_inducing:
             warnings.append(f"G-SGP: only {g_summary.num_data} points, so {g_summary.num_inducing} inducing "
                             f"points instead of {cfg.geometry.num_inducing}")
@@ -121,7 +123,7 @@ class Pipeline:
         if vis is not None:
             _take_visual(result, vis)
             _judge(run, result, vis.get("n_gp"), with_v="v_lnps" in needed)
-        plan = run.stage("plan", lambda: _plan(result, mode))
+        plan = run.stage("plan", lambda: _plan(result, mode, g_gp))
         result.g_lnps, result.vg_lnps, result.v_lnps, result.lnps, result.selected, result.command, \
             result.goal_xy = plan
         result.timings, result.recomputed = run.timings, run.recomputed
@@ -137,7 +139,7 @@ def _geometry_chain(run: StageRun, frame: Frame, cfg: Config) -> tuple:
         frame.lidar_points, geo, organized_shape=frame.meta.get("lidar_shape")))
     g_gp, g_summary = run.stage("g_sgp", lambda: _g_sgp(occ, cfg))
     grids = run.stage("g_predict", lambda: _g_predict(g_gp, cfg))
-    return occ, g_summary, grids, run.stage("g_lnps", lambda: _g_lnps(grids, frame, cfg))
+    return occ, g_gp, g_summary, grids, run.stage("g_lnps", lambda: _g_lnps(grids, frame, cfg))
 
 
 def _g_sgp(occ: geometry.OccupancySurface, cfg: Config) -> tuple[SGPR, GPSummary]:
@@ -169,7 +171,8 @@ def _visual_chain(run: StageRun, frame: Frame, cfg: Config, need_n: bool, need_d
     if cam.azimuth.size == 0:
         raise FrameError(f"no camera points between {vis.cloud_r_min_m} m and {vis.cloud_r_max_m} m")
     if need_n:
-        nav = out["nav_image"] = run.stage("nav_image", lambda: visual.navigability_image(frame, vis.segmenter))
+        nav = out["nav_image"] = run.stage("nav_image", lambda: visual.navigability_image(
+            frame, vis.segmenter, downsample=vis.image_downsample))
         values = out["nav_values"] = run.stage("nav_cloud", lambda: visual.navigability_values(cam, nav))
         out["n_gp"], out["n_summary"], out["n_grid"] = run.stage("n_sgp", lambda: _n_sgp(cam, values, cfg))
     if need_d:
@@ -185,8 +188,8 @@ def _visual_axes(cfg: Config) -> tuple[tuple[np.ndarray, np.ndarray], tuple[int,
 def _n_sgp(cam: visual.CameraCloud, values: np.ndarray, cfg: Config) -> tuple[SGPR, GPSummary, GridPrediction]:
     vis = cfg.visual
     axes, shape = _visual_axes(cfg)
-    gp = geometry.fit_sgp(vis.n_kernel, np.stack([cam.azimuth, cam.elevation], axis=1), values,
-                          num_inducing=vis.n_num_inducing, inducing=vis.n_inducing, engine=cfg.engine)
+    gp = geometry.fit_sgp(vis.n_kernel, cam.n_inputs, values, num_inducing=vis.n_num_inducing,
+                          inducing=vis.n_inducing, engine=cfg.engine)
     mean = gp.predict_mean(grid_points(*axes))
     return gp, GPSummary.of(gp, values.size), GridPrediction(*axes, mean.reshape(shape), None)
 
@@ -224,42 +227,59 @@ def _judge(run: StageRun, result: FrameResult, n_gp: SGPR | None, *, with_v: boo
     if n_gp is not None:
         result.vg_lnps = run.stage("vg_lnps", lambda: _vg_lnps(result, n_gp))
     if with_v:
-        result.v_lnps = run.stage("v_lnps", lambda: _v_lnps(result))
+        result.v_lnps = run.stage("v_lnps", lambda: _v_lnps(result, n_gp))
 
 
 def _vg_lnps(result: FrameResult, n_gp: SGPR) -> LNPSet:
-    vis, lnps = result.config.visual, result.g_lnps
+    """The G-LNPs judged: by the N-SGP at the LNP (point) or by the strip of grid columns each is given."""
+    vis, lnps, frame = result.config.visual, result.g_lnps, result.frame
     if vis.lnp_navigability == "point":
-        score = n_gp.predict_mean(np.stack([lnps.azimuth, lnps.elevation], axis=1)) if len(lnps) else np.zeros(0)
+        score = n_gp.predict_mean(visual.lnp_angles(lnps, frame, vis.angle_frame)) if len(lnps) else np.zeros(0)
         return visual.judge_lnps(lnps, nav_score=score, params=vis, point_test=True)
-    score = visual.strip_navigability(lnps.azimuth, result.n_grid, vis.nav_threshold,
-                                      result.config.geometry.lnp_grid.azimuth_step_rad)
-    return visual.judge_lnps(lnps, nav_score=score, params=vis, point_test=False)
+    in_fov = np.abs(lnps.azimuth) < vis.fov_half_azimuth_rad
+    own = vis.strip_columns == "own_azimuth"
+    azimuth = visual.lnp_angles(lnps, frame, vis.angle_frame)[:, 0] if own and len(lnps) else lnps.azimuth
+    columns = visual.strip_columns(azimuth, in_fov, result.n_grid.azimuth, params=vis,
+                                   lnp_grid_azimuth=result.lnp_grid.azimuth,
+                                   strip_width_rad=result.config.geometry.lnp_grid.azimuth_step_rad)
+    score = visual.strip_scores(columns, result.n_grid, vis.nav_threshold)
+    return visual.judge_lnps(lnps, nav_score=score, params=vis, point_test=False, columns=columns)
 
 
-def _v_lnps(result: FrameResult) -> LNPSet:
+def _v_lnps(result: FrameResult, n_gp: SGPR | None) -> LNPSet:
+    """V-LNPs on the D-SGP; outside the LiDAR frame their N-SGP score is predicted at their own angles."""
     cfg = result.config
     if result.d_grid is None:
         return LNPSet("V", *(np.zeros(0),) * 3, np.zeros((0, 3)), np.zeros((0, 3)),
                       np.zeros(0, bool), np.zeros(0, bool), np.zeros(0))
     azimuths = grid_axes(cfg.geometry.lnp_grid)[0]
-    return visual.find_v_lnps(result.d_grid, result.n_grid, azimuths=azimuths, geometry=cfg.geometry,
+    lnps = visual.find_v_lnps(result.d_grid, result.n_grid, azimuths=azimuths, geometry=cfg.geometry,
                               params=cfg.visual, T_world_lidar=result.frame.T_world_lidar)
+    if cfg.visual.angle_frame == "lidar" or n_gp is None or len(lnps) == 0:
+        return lnps
+    score = n_gp.predict_mean(visual.lnp_angles(lnps, result.frame, cfg.visual.angle_frame))
+    return lnps.with_(navigable=score > cfg.visual.nav_threshold, nav_score=score)
 
 
 # --------------------------------------------------------------------- plan
-def _plan(result: FrameResult, mode: Mode) -> tuple:
+def _plan(result: FrameResult, mode: Mode, g_gp: SGPR) -> tuple:
     """Every LNP set costed for the goal, the mode's selection (goal mode first) and its motion command."""
     cfg, frame = result.config, result.frame
     p = cfg.planner
     goal_xy = planner.resolve_goal(frame.goal, p)
-    costed = {name: _costed(getattr(result, name), goal_xy, p) for name in LNP_SETS}
+    T_plan = planner.plan_transform(frame.pose, frame.T_base_lidar, p)
+    costed = {name: _costed(getattr(result, name), goal_xy, p, T_plan) for name in LNP_SETS}
     lnps = costed[mode.lnps]
-    selection = planner.goal_selection(goal_xy, frame.T_world_lidar, float(frame.pose[2, 3]),
-                                       by_depth=mode.goal_by_depth, by_camera=mode.needs_camera, config=cfg,
-                                       surface=result.surface, n_grid=result.n_grid)
+    if p.goal_free_range == "gsgp":
+        def g_mean_at(a: float, b: float) -> float:
+            return float(g_gp.predict_mean(np.array([[a, b]]))[0])
+    else:
+        g_mean_at = result.surface.mean_at
+    selection = planner.goal_selection(goal_xy, T_plan, float(frame.pose[2, 3]), by_depth=mode.goal_by_depth,
+                                       by_camera=mode.needs_camera, config=cfg, g_mean_at=g_mean_at,
+                                       n_grid=result.n_grid, lnp_count=len(lnps))
     if selection is None:
-        selection = planner.select_lnp(lnps)
+        selection = planner.select_lnp(lnps, tie_break=p.tie_break)
     if selection.kind in ("lnp", "goal"):
         command = planner.motion_command(selection.rho, selection.azimuth, cfg.motion)
     else:
@@ -267,8 +287,9 @@ def _plan(result: FrameResult, mode: Mode) -> tuple:
     return costed["g_lnps"], costed["vg_lnps"], costed["v_lnps"], lnps, selection, command, goal_xy
 
 
-def _costed(lnps: LNPSet | None, goal_xy: np.ndarray, params: PlannerParams) -> LNPSet | None:
+def _costed(lnps: LNPSet | None, goal_xy: np.ndarray, params: PlannerParams,
+            T_plan: np.ndarray) -> LNPSet | None:
     """C_g for the goal, then the cost of the mode whose LNPs these are (C_g, C_vg or C_v)."""
     if lnps is None:
         return None
-    return mode_named(lnps.kind).cost(planner.goal_cost(lnps, goal_xy, params), params)
+    return mode_named(lnps.kind).cost(planner.goal_cost(lnps, goal_xy, params, T_world_lidar=T_plan), params)

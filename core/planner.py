@@ -1,17 +1,20 @@
 """LNP selection and motion (paper II-C, II-D): C_g, C_v, C_vg, the goal, goal mode, argmin, the motion law.
 
-C_g(g_i) = k_dst d_tg + k_dir |a_i| + k_elv |b_i| with d_tg = rho_i + |goal - g_i^W| (world x, y), each term
-normalised over the LNP set to [0, 1] (divided by its max as the reference, or min-max); when the weights
-sum above 1, C_g is divided by their sum, so that C_g <= 1 and the mask value 1 stays the largest cost.
-C_v = C_g if navigable else 1. C_vg: see `core.config.c_vg_rule`, the help of planner.k_nav.
-The selected LNP minimises the mode's cost (ties broken by C_g). Goal mode heads straight to the goal when
-the way to it is clear, as the mode judges it (`core.modes`). Motion: v = k_a rho* - k_b |a*|,
-w = k_c a*, clipped to the robot's limits.
+C_g(g_i) = k_dst d_tg + k_dir |a_i| + k_elv |b_i| with d_tg = |goal - g_i^W| (world x, y; the node's sub-goal
+distance) or rho_i + |goal - g_i^W| (the paper's), each term normalised over the LNP set to [0, 1] (divided by its
+max as the reference, or min-max); optionally divided by the weights' sum when it exceeds 1
+(planner.scale_by_weight_sum), so that the mask value 1 stays the largest cost.
+C_v = C_g if navigable else 1. C_vg: see `core.config.c_vg_rule`, the help of planner.k_nav; a VG-LNP's case is
+its `cost_case` (the node also costs a score at its threshold 0). The selected LNP minimises the mode's cost
+(ties: the first, as the node's argmin, or the least C_g). Goal mode heads straight to the goal when the way to it
+is clear, as the mode judges it (`core.modes`). Motion: v = k_a rho* - k_b |a*|, w = k_c a*, clipped to the
+robot's limits.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,6 +22,7 @@ from . import visual
 from .config import Config, MotionParams, PlannerParams
 from .grids import GridPrediction
 from .lnp import Command, LNPSet, Selection
+from .transforms import apply, planar
 
 
 def _normalise(values: np.ndarray, how: str) -> np.ndarray:
@@ -31,15 +35,27 @@ def _normalise(values: np.ndarray, how: str) -> np.ndarray:
     return values / top if top > 0 else np.zeros_like(values)
 
 
-def goal_cost(lnps: LNPSet, goal_xy: np.ndarray, params: PlannerParams) -> LNPSet:
-    """Fill C_g and its normalised terms for every LNP; `goal_xy` is the world goal (m)."""
-    d_tg = lnps.rho + np.hypot(*(goal_xy[:, None] - lnps.xyz_world[:, :2].T))
+def goal_cost(lnps: LNPSet, goal_xy: np.ndarray, params: PlannerParams, *,
+              T_world_lidar: np.ndarray | None = None) -> LNPSet:
+    """Fill C_g and its normalised terms for every LNP; `goal_xy` is the world goal (m), `T_world_lidar` places the
+    LNPs in the world for the distance term (default: their own xyz_world; the planner's `plan_transform`)."""
+    world = lnps.xyz_world if T_world_lidar is None else apply(T_world_lidar, lnps.xyz_lidar)
+    d_tg = np.hypot(*(goal_xy[:, None] - world[:, :2].T))
+    if params.distance_term == "rho_plus_distance":
+        d_tg = lnps.rho + d_tg
     term_dst = _normalise(d_tg, params.normalisation)
     term_dir = _normalise(np.abs(lnps.azimuth), params.normalisation)
     term_elv = _normalise(np.abs(lnps.elevation), params.normalisation)
     weights = params.k_dst + params.k_dir + params.k_elv
-    c_g = (params.k_dst * term_dst + params.k_dir * term_dir + params.k_elv * term_elv) / max(1.0, weights)
+    scale = max(1.0, weights) if params.scale_by_weight_sum else 1.0
+    c_g = (params.k_dst * term_dst + params.k_dir * term_dir + params.k_elv * term_elv) / scale
     return lnps.with_(term_dst=term_dst, term_dir=term_dir, term_elv=term_elv, c_g=c_g, cost=c_g)
+
+
+def plan_transform(pose: np.ndarray, T_base_lidar: np.ndarray, params: PlannerParams) -> np.ndarray:
+    """World <- LiDAR as the planner uses it: with planar_pose the robot's x, y and yaw alone (the node's 2-D
+    transform, z and tilt dropped), else the full pose."""
+    return (planar(pose) if params.planar_pose else pose) @ T_base_lidar
 
 
 def cost_g(lnps: LNPSet, params: PlannerParams) -> LNPSet:
@@ -53,18 +69,21 @@ def cost_v(lnps: LNPSet, params: PlannerParams) -> LNPSet:
 
 
 def cost_vg(lnps: LNPSet, params: PlannerParams) -> LNPSet:
-    """VG-LNPs costed with C_vg, the rule `core.config.c_vg_rule` states (the help of planner.k_nav)."""
-    cost = np.where(~lnps.in_fov, params.k_nav * lnps.c_g,
-                    np.where(lnps.navigable, (1.0 - params.k_nav) * lnps.c_g, 1.0))
+    """VG-LNPs costed with C_vg by their cost_case, the rule `core.config.c_vg_rule` states (the help of
+    planner.k_nav); an 'undecided' case (the node's score at its threshold) costs 0."""
+    case = lnps.cost_case
+    cost = np.select([case == "outside-fov", case == "navigable", case == "undecided"],
+                     [params.k_nav * lnps.c_g, (1.0 - params.k_nav) * lnps.c_g, np.zeros(len(lnps))], 1.0)
     return lnps.with_(cost=cost)
 
 
-def select_lnp(lnps: LNPSet) -> Selection:
-    """The LNP of least cost (ties broken by C_g, then by index), or kind 'none' for an empty set."""
+def select_lnp(lnps: LNPSet, *, tie_break: str = "first") -> Selection:
+    """The LNP of least cost (ties: the first by index, or with tie_break "c_g" the least C_g, then the first), or
+    kind 'none' for an empty set."""
     if len(lnps) == 0:
         return Selection("none", None, 0.0, 0.0, 0.0, np.full(3, np.nan), math.inf, "no LNP in any direction")
-    order = np.lexsort((np.arange(len(lnps)), lnps.c_g, lnps.cost))
-    i = int(order[0])
+    keys = (np.arange(len(lnps)), lnps.c_g, lnps.cost) if tie_break == "c_g" else (np.arange(len(lnps)), lnps.cost)
+    i = int(np.lexsort(keys)[0])
     status = lnps.status[i] if lnps.kind != "G" else "geometric"
     return Selection("lnp", i, float(lnps.azimuth[i]), float(lnps.elevation[i]), float(lnps.rho[i]),
                      lnps.xyz_world[i].copy(), float(lnps.cost[i]),
@@ -86,14 +105,16 @@ def resolve_goal(frame_goal: np.ndarray | None, params: PlannerParams) -> np.nda
 
 
 def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: float, *, by_depth: bool,
-                   by_camera: bool, config: Config, surface: GridPrediction,
-                   n_grid: GridPrediction | None) -> Selection | None:
+                   by_camera: bool, config: Config, g_mean_at: Callable[[float, float], float],
+                   n_grid: GridPrediction | None, lnp_count: int) -> Selection | None:
     """'reached' within the goal tolerance, 'goal' in goal mode when the way is clear, else None (pick an LNP).
 
     The way is clear when the goal is nearer than the free range the G-SGP predicts in its direction
-    (rho_g - S_mu_g), or `by_depth`, in the camera's view and nearer than rho_d; `by_camera` also asks the
-    goal's azimuth strip to be visually navigable. `height_m` is the world z of the goal (m), `surface` the
-    G-SGP mean on the display grid, `n_grid` the N-SGP mean (None without one).
+    (rho_g - g_mean_at(a_goal, 0)), or `by_depth`, in the camera's view and nearer than rho_d; with `by_camera` and
+    planner.goal_mode_camera_check the goal's azimuth strip must also be visually navigable. With
+    planner.goal_mode_needs_lnp goal mode waits for `lnp_count` > 0, as the node. `T_world_lidar` (the planner's
+    `plan_transform`) gives the goal's azimuth (rad) and distance (m); `height_m` is the world z of the goal (m),
+    `n_grid` the N-SGP mean (None without one).
     """
     p, vis = config.planner, config.visual
     a_goal, d_goal = goal_in_lidar(goal_xy, T_world_lidar)
@@ -101,17 +122,17 @@ def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: flo
     if d_goal <= p.goal_tolerance_m:
         return Selection("reached", None, a_goal, 0.0, d_goal, goal_world, 0.0,
                          f"goal within {p.goal_tolerance_m} m")
-    if not p.goal_mode:
+    if not p.goal_mode or (p.goal_mode_needs_lnp and lnp_count == 0):
         return None
     in_fov = abs(a_goal) < vis.fov_half_azimuth_rad
     if by_depth:
         clear = in_fov and d_goal <= vis.rho_d_m
         reason = "goal in view, nearer than rho_d"
     else:
-        free_range = config.geometry.rho_g_m - surface.mean_at(a_goal, 0.0)
+        free_range = config.geometry.rho_g_m - g_mean_at(a_goal, 0.0)
         clear = d_goal < free_range
         reason = f"goal nearer ({d_goal:.2f} m) than the free range {free_range:.2f} m in its direction"
-    if clear and by_camera and in_fov and n_grid is not None:
+    if clear and by_camera and p.goal_mode_camera_check and in_fov and n_grid is not None:
         rows = visual.strip_navigability(np.array([a_goal]), n_grid, vis.nav_threshold,
                                          config.geometry.lnp_grid.azimuth_step_rad)
         clear = bool(rows[0] > vis.nav_rows_threshold)

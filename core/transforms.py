@@ -51,6 +51,13 @@ def pose_2d(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
     return make_transform(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), (x, y, z))
 
 
+def planar(transform: np.ndarray) -> np.ndarray:
+    """The 4 x 4 transform with its translation and its yaw alone (roll and pitch dropped), as a 2-D pose."""
+    yaw = np.arctan2(transform[1, 0], transform[0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return make_transform(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), transform[:3, 3])
+
+
 def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """Rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll) (rad)."""
     cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)

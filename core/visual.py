@@ -20,7 +20,7 @@ from .errors import FrameError
 from .frame import Frame
 from .grids import GridPrediction
 from .lnp import LNPSet, make_lnps
-from .transforms import apply, to_spherical
+from .transforms import R_LINK_OPTICAL, apply, make_transform, to_spherical
 
 NAVIGABLE = 255
 
@@ -34,8 +34,9 @@ class NavImage:
     unknown_classes: tuple[str, ...]
 
 
-def navigability_image(frame: Frame, params: SegmenterParams) -> NavImage:
-    """I_nav from the frame's label image and navigable classes, or from an RGB / HSV range test."""
+def navigability_image(frame: Frame, params: SegmenterParams, *, downsample: int = 1) -> NavImage:
+    """I_nav from the frame's label image and navigable classes, or from an RGB / HSV range test, made on every
+    `downsample`-th row and column of the images (the node segments its sync node's halved image)."""
     method = params.method
     if method == "auto":
         method = "labels" if frame.labels is not None else "rgb_range"
@@ -46,17 +47,21 @@ def navigability_image(frame: Frame, params: SegmenterParams) -> NavImage:
         wanted = set(params.navigable_classes)
         lut = np.zeros(len(names) + 1, np.uint8)
         lut[[i for i, name in enumerate(names) if name in wanted]] = NAVIGABLE
-        ids = np.where((frame.labels >= 0) & (frame.labels < len(names)), frame.labels, len(names))
+        labels = frame.labels[::downsample, ::downsample]
+        ids = np.where((labels >= 0) & (labels < len(names)), labels, len(names))
         unknown = tuple(sorted(wanted - set(names)))
         return NavImage(lut[ids], "labels", unknown)
     if frame.rgb is None:
         raise FrameError(f"segmenter '{method}' needs an RGB image; this frame has none")
+    rgb = np.ascontiguousarray(frame.rgb[::downsample, ::downsample])
     if method == "rgb_range":
-        low = (params.min_red, params.min_green, params.min_blue)
-        high = (params.max_red, params.max_green, params.max_blue)
-        mask = cv2.inRange(np.ascontiguousarray(frame.rgb), low, high)
+        # channels of the image are R, G, B; the node's segmenter tests them against (blue, green, red) limits
+        first, last = ("blue", "red") if params.red_blue_swapped else ("red", "blue")
+        low = (getattr(params, f"min_{first}"), params.min_green, getattr(params, f"min_{last}"))
+        high = (getattr(params, f"max_{first}"), params.max_green, getattr(params, f"max_{last}"))
+        mask = cv2.inRange(rgb, low, high)
     else:
-        hsv = cv2.cvtColor(np.ascontiguousarray(frame.rgb), cv2.COLOR_RGB2HSV)
+        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         low = (params.min_hue, params.min_saturation, params.min_value)
         high = (params.max_hue, params.max_saturation, params.max_value)
         mask = cv2.inRange(hsv, low, high)
@@ -68,34 +73,60 @@ def navigability_image(frame: Frame, params: SegmenterParams) -> NavImage:
 
 @dataclass(frozen=True)
 class CameraCloud:
-    """The camera's valid points in the LiDAR frame, after the range filter and stride."""
+    """The camera's valid points, after the downsample, the range filter and the stride."""
 
     points: np.ndarray     # (n, 3) m, LiDAR frame
-    azimuth: np.ndarray    # (n,) rad
-    elevation: np.ndarray  # (n,) rad
-    rng: np.ndarray        # (n,) m
-    pixels: np.ndarray     # (n,) flat pixel index into the (H, W) image
+    azimuth: np.ndarray    # (n,) rad, LiDAR frame (the D-SGP's inputs)
+    elevation: np.ndarray  # (n,) rad, LiDAR frame
+    rng: np.ndarray        # (n,) m, from the LiDAR
+    pixels: np.ndarray     # (n,) flat pixel index into the downsampled (H / k, W / k) image (NavImage's size)
     n_valid: int           # points inside the range filter before the stride
+    n_inputs: np.ndarray   # (n, 2) [a, b] rad: the N-SGP's inputs, in the frame visual.angle_frame names
+
+
+def angle_frame_transform(frame: Frame, angle_frame: str) -> np.ndarray:
+    """(4, 4) angle frame <- LiDAR: identity for "lidar"; for "camera_link" the camera's body frame (x forward, y left,
+    z up; origin at the camera), in which the node takes the N-SGP's angles."""
+    if angle_frame == "lidar":
+        return np.eye(4)
+    return make_transform(R_LINK_OPTICAL) @ np.linalg.inv(frame.T_lidar_camera)
+
+
+def lnp_angles(lnps: LNPSet, frame: Frame, angle_frame: str) -> np.ndarray:
+    """(k, 2) [a, b] rad of each LNP's point seen from the N-SGP's angle frame (its own angles in "lidar")."""
+    if angle_frame == "lidar":
+        return np.stack([lnps.azimuth, lnps.elevation], axis=1)
+    azimuth, elevation, _ = to_spherical(apply(angle_frame_transform(frame, angle_frame), lnps.xyz_lidar))
+    return np.stack([azimuth, elevation], axis=1)
 
 
 def camera_cloud(frame: Frame, params: VisualParams) -> CameraCloud:
-    """Camera points in the LiDAR frame with r_min < r < r_max, every k-th (as the reference)."""
+    """Camera points (every image_downsample-th row and column) with r_min < r < r_max from the camera or the LiDAR,
+    every cloud_stride-th (as the node)."""
     cloud = frame.camera_cloud()
     if cloud is None:
         raise FrameError("frame has no camera cloud (neither an organized cloud nor depth + intrinsics)")
-    flat = cloud.reshape(-1, 3)
+    step = params.image_downsample
+    flat = np.ascontiguousarray(cloud[::step, ::step]).reshape(-1, 3)
     finite = np.flatnonzero(np.isfinite(flat @ np.ones(3, flat.dtype)))   # a NaN/Inf in x, y or z spoils the sum
     p = flat[finite]
     T = frame.T_lidar_camera
-    # |R p + t|^2 = |p|^2 + 2 (R^T t) . p + |t|^2: the LiDAR-frame range without transforming every point
-    rt = (T[:3, :3].T @ T[:3, 3]).astype(np.float32)
-    r2 = np.einsum("ij,ij->i", p, p) + 2.0 * (p @ rt) + np.float32(T[:3, 3] @ T[:3, 3])
+    r2 = np.einsum("ij,ij->i", p, p)
+    if params.cloud_range_origin == "lidar":
+        # |R p + t|^2 = |p|^2 + 2 (R^T t) . p + |t|^2: the LiDAR-frame range without transforming every point
+        rt = (T[:3, :3].T @ T[:3, 3]).astype(np.float32)
+        r2 = r2 + 2.0 * (p @ rt) + np.float32(T[:3, 3] @ T[:3, 3])
     keep = np.flatnonzero((r2 > params.cloud_r_min_m ** 2) & (r2 < params.cloud_r_max_m ** 2))
     n_valid = int(keep.size)
     keep = keep[::params.cloud_stride]
     points = apply(T, p[keep].astype(np.float64))
     azimuth, elevation, rng = to_spherical(points)
-    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], n_valid)
+    if params.angle_frame == "lidar":
+        inputs = np.stack([azimuth, elevation], axis=1)
+    else:
+        link_a, link_b, _ = to_spherical(p[keep].astype(np.float64) @ R_LINK_OPTICAL.T)
+        inputs = np.stack([link_a, link_b], axis=1)
+    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], n_valid, inputs)
 
 
 def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
@@ -103,28 +134,81 @@ def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
     return nav.image.ravel()[cloud.pixels].astype(np.float64)
 
 
+NODE_FOV_MARKER = 38.0   # the score the node gives LNPs outside the FoV (its grid's row count) and costs as such
+
+
+def strip_columns(azimuth: np.ndarray, in_fov: np.ndarray, columns: np.ndarray, *, params: VisualParams,
+                  lnp_grid_azimuth: np.ndarray, strip_width_rad: float) -> np.ndarray:
+    """(k, 2) int [first, stop) N-SGP grid columns of each LNP's strip; [0, 0) outside the FoV.
+
+    `azimuth` (k,) rad: each LNP's direction in the grid's frame (own_azimuth) or its LNP-grid azimuth
+    (node_order); `columns` (cols,) rad: the N-SGP grid's column azimuths. node_order: the LNP at the i-th in-FoV
+    azimuth of `lnp_grid_azimuth` (counted whether or not it holds an LNP) gets [w i, min(w i + w, cols)) with
+    w = strip_width_columns; own_azimuth: the columns within strip_width_rad / 2 of its azimuth (the nearest
+    column when none is).
+    """
+    k, cols = azimuth.size, columns.size
+    out = np.zeros((k, 2), dtype=np.int64)
+    if params.strip_columns == "node_order":
+        grid = lnp_grid_azimuth[np.abs(lnp_grid_azimuth) < params.fov_half_azimuth_rad]       # ascending
+        if grid.size:
+            order = np.argmin(np.abs(grid[None, :] - azimuth[:, None]), axis=1)             # (k,)
+            width = params.strip_width_columns
+            out[:, 0] = np.minimum(width * order, cols)
+            out[:, 1] = np.minimum(width * (order + 1), cols)
+    else:
+        out = _near_columns(azimuth, columns, strip_width_rad)
+    out[~in_fov] = 0
+    return out
+
+
+def _near_columns(azimuth: np.ndarray, columns: np.ndarray, width_rad: float) -> np.ndarray:
+    """(k, 2) [first, stop) of the (sorted) columns within width / 2 of each azimuth, else the nearest column."""
+    distance = np.abs(columns[None, :] - azimuth[:, None])                                  # (k, cols)
+    in_strip = distance <= width_rad / 2 + 1e-9
+    nearest = np.argmin(distance, axis=1)
+    has = in_strip.any(axis=1)
+    first = np.where(has, np.argmax(in_strip, axis=1), nearest)
+    stop = np.where(has, columns.size - np.argmax(in_strip[:, ::-1], axis=1), nearest + 1)
+    return np.stack([first, stop], axis=1).astype(np.int64)
+
+
+def strip_scores(columns: np.ndarray, n_grid: GridPrediction, nav_threshold: float) -> np.ndarray:
+    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of rows whose
+    N-SGP mean exceeds `nav_threshold` (of 0..255); NaN for an empty strip."""
+    navigable_rows = (n_grid.mean > nav_threshold).sum(axis=0).astype(np.float64)             # (cols,)
+    total = np.concatenate([[0.0], np.cumsum(navigable_rows)])
+    width = (columns[:, 1] - columns[:, 0]).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(width > 0, (total[columns[:, 1]] - total[columns[:, 0]]) / width, np.nan)
+
+
 def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_threshold: float,
                        strip_width_rad: float) -> np.ndarray:
-    """Per direction a_i (rad): mean over the N-SGP grid columns in its strip of the number of navigable rows.
+    """Per direction a_i (rad): mean over the N-SGP grid columns within strip_width / 2 of it of the number of
+    navigable rows (a direction beyond the grid's edge takes the nearest column)."""
+    return strip_scores(_near_columns(azimuths, n_grid.azimuth, strip_width_rad), n_grid, nav_threshold)
 
-    The strip is |column azimuth - a_i| <= strip_width / 2 (rad); a direction beyond the grid's edge takes the
-    nearest column. A row is navigable where the N-SGP mean exceeds `nav_threshold` (of 0..255).
+
+def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, point_test: bool,
+               columns: np.ndarray | None = None) -> LNPSet:
+    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns) set from the N-SGP.
+
+    navigable = score above the threshold; costed_as follows the node's rule (see full_strip_as_outside_fov and
+    score_at_threshold): a score neither above nor below the threshold is "undecided" (cost 0) or "non-navigable".
     """
-    navigable_rows = (n_grid.mean > nav_threshold).sum(axis=0).astype(np.float64)          # (cols,)
-    distance = np.abs(n_grid.azimuth[None, :] - azimuths[:, None])                          # (k, cols)
-    in_strip = distance <= strip_width_rad / 2 + 1e-9
-    nearest = np.argmin(distance, axis=1)
-    in_strip[np.arange(azimuths.size), nearest] |= ~in_strip.any(axis=1)
-    return (in_strip * navigable_rows[None, :]).sum(axis=1) / in_strip.sum(axis=1)
-
-
-def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, point_test: bool) -> LNPSet:
-    """VG-LNPs: the G-LNPs with in_fov, navigable and nav_score set from the N-SGP."""
     in_fov = np.abs(lnps.azimuth) < params.fov_half_azimuth_rad
     threshold = params.nav_threshold if point_test else params.nav_rows_threshold
-    navigable = np.where(in_fov, nav_score > threshold, True)
-    return lnps.with_(kind="VG", in_fov=in_fov, navigable=navigable,
-                      nav_score=np.where(in_fov, nav_score, np.nan))
+    above, below = nav_score > threshold, nav_score < threshold
+    neither = "undecided" if params.score_at_threshold == "zero_cost" else "non-navigable"
+    costed = np.where(above, "navigable", np.where(below, "non-navigable", neither)).astype(object)
+    if not point_test and params.full_strip_as_outside_fov:
+        costed[nav_score == NODE_FOV_MARKER] = "outside-fov"
+    costed[~in_fov] = "outside-fov"
+    columns = np.zeros((len(lnps), 2), np.int64) if columns is None else columns
+    return lnps.with_(kind="VG", in_fov=in_fov, navigable=np.where(in_fov, above, True),
+                      nav_score=np.where(in_fov, nav_score, np.nan), costed_as=costed.astype(str),
+                      strip_columns=columns)
 
 
 def find_v_lnps(d_grid: GridPrediction, n_grid: GridPrediction, *, azimuths: np.ndarray,

@@ -27,7 +27,8 @@ from core.config import (
 
 def test_reference_defaults():
     c = Config()
-    assert c.geometry.rho_g_m == 8.0 and c.geometry.azimuth_stride == 3 and c.geometry.num_inducing == 400
+    assert c.geometry.rho_g_m == 8.0 and c.geometry.azimuth_stride == 1 and c.geometry.num_inducing == 400
+    assert c.ros.pcl_skip == 3             # the node reads pcl_skp = 3 but never applies it
     assert (c.geometry.var_km, c.geometry.var_kv, c.geometry.subgoal_distance_m) == (0.5, 0.03, 5.0)
     k = c.geometry.kernel
     assert (k.lengthscale_azimuth_rad, k.lengthscale_elevation_rad, k.variance, k.alpha) == (0.09, 0.11, 0.7, 10.0)
@@ -163,9 +164,11 @@ def test_salvage_keeps_every_valid_value_and_names_each_bad_one(tmp_path):
     path = tmp_path / "saved.yaml"
     path.write_text("version: 9\nplanner: {k_nav: 0.77}\nmotion: 5\n"
                     "sensors: {class_names: [grass, 3, null]}\n"
-                    "geometry: {var_km: 0.7, lnp_grid: {elevation_min_rad: 0.2, elevation_max_rad: -1.0}}\n")
+                    "geometry: {var_km: 0.7, lnp_rule: lowest_free, "
+                    "lnp_grid: {elevation_min_rad: 0.2, elevation_max_rad: -1.0}}\n")
     config, problems = salvage_config(path)
     assert config == with_changes(Config(), {"planner.k_nav": 0.77, "geometry.var_km": 0.7,
+                                             "geometry.lnp_rule": "lowest_free",
                                              "geometry.lnp_grid.elevation_min_rad": 0.2})
     assert len(problems) == 4 and all(p.startswith(f"{path}: ") for p in problems)   # one line per bad value
     named = "\n".join(problems)

@@ -30,7 +30,7 @@ def _error(text: str, **kwargs: object) -> str:
     ("oc_srfc_rds: eight\n", ["oc_srfc_rds (geometry.rho_g_m) = 'eight': expected a number"]),
     ("oc_srfc_rds: true\n", ["oc_srfc_rds (geometry.rho_g_m) = True: expected a number"]),
     ("oc_srfc_rds: '8'\n", ["oc_srfc_rds (geometry.rho_g_m) = '8': expected a number"]),
-    ("pcl_skp: 2.5\n", ["pcl_skp (geometry.azimuth_stride) = 2.5: expected an integer"]),
+    ("pcl_skp: 2.5\n", ["pcl_skp (ros.pcl_skip) = 2.5: expected an integer"]),
     ("gmtry_nav_mode: 2\n", ["gmtry_nav_mode (planner.mode) = 2: expected true/false (or 0/1)"]),
     ("velodyne_frame: 3\n", ["velodyne_frame (ros.lidar_frame) = 3: expected a string"]),
     ("k_nav: .nan\n", ["k_nav (planner.k_nav) = nan: expected a finite number"]),

@@ -8,7 +8,6 @@ import pytest
 from core.config import Config, with_changes
 from core.errors import EngineError, FrameError
 from core.frame import Frame
-from core.grids import grid_axes
 from core.pipeline import Pipeline
 from core.synthetic import Scene, make_frame
 
@@ -26,9 +25,13 @@ def test_features_block_their_directions(frame):
     a = r.g_lnps.azimuth
     assert _near(a, -0.3, 0.3)                      # flat ground ahead is navigable
     assert not _near(a, -0.95, -0.75)               # the wall
-    assert not _near(a, 1.0, 1.7)                   # the 30 deg slope (steeper than b_max_s)
-    assert not _near(a, 2.9, 3.2) and not _near(a, -3.2, -2.9)   # the ditch behind, across the seam
-    assert np.all((r.g_lnps.elevation >= -0.08) & (r.g_lnps.elevation <= 0.12))
+    assert not _near(a, 1.0, 1.7)                   # the 30 deg slope (the node's patterns reject it)
+    assert set(np.round(r.g_lnps.elevation, 4)) <= {-0.0292, 0.0708}    # the node's two LNP rows
+    # The ditch behind: the node fits every return, and the ground seen beyond the ditch (past rho_g = 8 m, 40 m
+    # LiDAR) reads as occupied low rows, so it holds LNPs; with returns past rho_g dropped it holds none.
+    assert _near(a, 2.9, 3.2) or _near(a, -3.2, -2.9)
+    free = _run(frame, **{"planner.mode": "G", "geometry.far_points": "free"})
+    assert not _near(free.g_lnps.azimuth, 2.9, 3.2) and not _near(free.g_lnps.azimuth, -3.2, -2.9)
 
 
 def test_wall_straight_ahead_leaves_no_lnp_ahead():
@@ -45,8 +48,9 @@ def test_slope_ahead_steeper_than_bound_leaves_none_but_gentle_slope_does():
 
 
 def test_mud_ahead_vg_avoids_while_g_drives_on(frame):
-    g = _run(frame, **{"planner.mode": "G"})
-    vg = _run(frame, **{"planner.mode": "VG"})
+    # goal mode aside (see test_goal_mode_heads_into_visible_mud): which LNP each mode picks
+    g = _run(frame, **{"planner.mode": "G", "planner.goal_mode": False})
+    vg = _run(frame, **{"planner.mode": "VG", "planner.goal_mode": False})
     scene: Scene = frame.meta["scene"]
     assert abs(g.selected.azimuth) < 0.15
     assert scene.labels(*g.selected.xyz_world[:2]) == 1             # G-Nav heads into the mud
@@ -64,8 +68,8 @@ def test_without_mud_vg_goes_straight(frame_no_mud):
 
 def test_k_nav_above_half_prefers_visible_navigable():
     side_goal = make_frame(Scene(mud_ahead=False), goal=(3.0, -8.0))   # the goal lies right, outside the FoV
-    half = _run(side_goal, **{"planner.mode": "VG", "planner.k_nav": 0.5})
-    high = _run(side_goal, **{"planner.mode": "VG", "planner.k_nav": 0.9})
+    half = _run(side_goal, **{"planner.mode": "VG", "planner.k_nav": 0.5, "planner.goal_mode": False})
+    high = _run(side_goal, **{"planner.mode": "VG", "planner.k_nav": 0.9, "planner.goal_mode": False})
     assert half.vg_lnps.status[half.selected.index] == "outside-fov"
     lnps = half.vg_lnps
     inside, outside = lnps.in_fov & lnps.navigable, ~lnps.in_fov
@@ -81,7 +85,7 @@ def test_variance_threshold_follows_formula(frame):
     var = r.threshold_grid.var.astype(np.float64)
     assert r.v_th == pytest.approx(0.7 * var.mean() + 0.2 * var.var(ddof=1), rel=1e-6)
     np.testing.assert_array_equal(r.free, r.lnp_grid.var > r.v_th)
-    assert r.threshold_grid.shape == (len(grid_axes(Config().geometry.threshold_grid)[1]), 63)
+    assert r.threshold_grid.shape == (8, 64)        # the node's vlp_gp_grid: arange(-pi, pi + 0.02, 0.1)
 
 
 def test_k_nav_change_recomputes_only_the_planner(frame):
@@ -110,12 +114,25 @@ def test_goal_mode_and_reached(frame_no_mud):
     assert r.selected.kind == "goal" and r.selected.rho == pytest.approx(3.0, abs=0.01)
     reached = _run(make_frame(Scene(mud_ahead=False), goal=(0.3, 0.0)))
     assert reached.selected.kind == "reached" and (reached.command.v, reached.command.w) == (0.0, 0.0)
-    behind_wall = _run(make_frame(yaw=-0.85, goal=(3.7 + 2.0, -4.5)), **{"planner.mode": "G"})
-    assert behind_wall.selected.kind == "lnp"       # the wall hides the goal: no goal mode
+    behind_wall = make_frame(yaw=-0.85, goal=(3.7 + 2.0, -4.5))
+    # the node fits every return: the terrain seen past the wall makes the free range 8.4 m > the goal's 7.26 m
+    assert _run(behind_wall, **{"planner.mode": "G"}).selected.kind == "goal"
+    walled = _run(behind_wall, **{"planner.mode": "G", "geometry.far_points": "free"})
+    assert walled.selected.kind == "lnp"            # returns past rho_g dropped: the wall hides the goal
+
+
+def test_goal_mode_heads_into_visible_mud(frame):
+    # The node's goal mode does not look: the goal 10 m ahead past the mud strip is nearer than the free range, so
+    # VG-Nav heads straight at it; asking the goal's strip to be navigable (the previous reading) picks an LNP.
+    node = _run(frame, **{"planner.mode": "VG"})
+    assert node.selected.kind == "goal" and node.selected.azimuth == pytest.approx(0.0, abs=1e-9)
+    assert np.all(node.vg_lnps.status[np.abs(node.vg_lnps.azimuth) < 0.15] == "non-navigable")
+    looking = _run(frame, **{"planner.mode": "VG", "planner.goal_mode_camera_check": True})
+    assert looking.selected.kind == "lnp"
 
 
 def test_no_camera_falls_back_to_g():
-    r = _run(make_frame(camera=False), **{"planner.mode": "VG"})
+    r = _run(make_frame(camera=False), **{"planner.mode": "VG", "planner.goal_mode": False})
     assert r.mode_used == "G" and any("no camera" in w for w in r.warnings)
     assert r.selected.kind == "lnp"
 
@@ -126,9 +143,12 @@ def test_unknown_classes_are_reported(frame):
 
 
 def test_rgb_segmenter_matches_labels_on_synthetic_colours(frame):
-    r = _run(frame, **{"visual.segmenter.method": "rgb_range", "visual.segmenter.close_px": 0})
-    truth = np.where(frame.labels == 0, 255, 0)
-    valid = np.isfinite(frame.depth)
+    # the synthetic grass (196, 222, 142) is chosen for the limits tested on their own channels (the correction)
+    r = _run(frame, **{"visual.segmenter.method": "rgb_range", "visual.segmenter.close_px": 0,
+                       "visual.segmenter.red_blue_swapped": False})
+    truth = np.where(frame.labels == 0, 255, 0)[::2, ::2]          # the node's halved image
+    valid = np.isfinite(frame.depth)[::2, ::2]
+    assert r.nav_image.image.shape == (120, 160)
     assert (r.nav_image.image[valid] == truth[valid]).mean() > 0.98
 
 
@@ -142,6 +162,6 @@ def test_bad_frames():
     with pytest.raises(FrameError, match="no finite points"):
         _run(Frame(np.full((10, 3), np.nan, np.float32)))
     with pytest.raises(EngineError, match="rho_g"):
-        _run(Frame(np.array([[30.0, 0.0, 0.0]], np.float32)))
+        _run(Frame(np.array([[30.0, 0.0, 0.0]], np.float32)), **{"geometry.far_points": "free"})
     with pytest.raises(FrameError, match="differs"):
         Frame(np.zeros((3, 3)), camera_points=np.zeros((4, 5, 3)), labels=np.zeros((4, 6)), class_names=["a"])

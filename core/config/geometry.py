@@ -16,6 +16,8 @@ class AngleGrid(Section):
 
     azimuth_step_rad: float = param(0.1, ge=0.005, le=1.0, step=0.005, unit="rad",
                                     help="Azimuth spacing of the grid; columns start at a = -pi.")
+    azimuth_end_rad: float = param(math.pi, ge=-math.pi, le=2 * math.pi, step=0.01, unit="rad",
+                                   help="Columns run from -pi up to, not including, this (pi: once round).")
     elevation_min_rad: float = param(-0.2292, ge=-1.5, le=1.5, step=0.01, unit="rad",
                                      help="Lowest grid elevation b (negative looks down).")
     elevation_max_rad: float = param(0.3708, ge=-1.5, le=1.5, step=0.01, unit="rad",
@@ -31,6 +33,19 @@ class AngleGrid(Section):
         return self
 
 
+NODE_LNP_ROWS = 7   # the node's G-LNP column: polar 1.8 .. 1.2 by 0.1
+
+
+def step_count(start: float, stop: float, step: float) -> int:
+    """How many values start, start + step, .. reach up to stop, both ends included (a 1e-6 step of slack)."""
+    return max(int(math.floor((stop - start) / step + 1e-6)) + 1, 1)
+
+
+def grid_rows(grid: AngleGrid) -> int:
+    """The number of elevation rows of a grid (lowest first, every step up to the highest)."""
+    return step_count(grid.elevation_min_rad, grid.elevation_max_rad, grid.elevation_step_rad)
+
+
 def _lnp_grid() -> AngleGrid:
     # The reference's LNP grid: a = -pi + 0.1 k; polar 1.8 .. 1.2 in 0.1 steps, i.e. b = pi/2 - polar.
     return AngleGrid(azimuth_step_rad=0.1, elevation_min_rad=round(math.pi / 2 - 1.8, 4),
@@ -38,9 +53,10 @@ def _lnp_grid() -> AngleGrid:
 
 
 def _threshold_grid() -> AngleGrid:
-    # The reference's navigation grid for the variance statistics: polar pi/2-0.1618 .. pi/2+0.2018, 0.05.
-    return AngleGrid(azimuth_step_rad=0.1, elevation_min_rad=-0.1882, elevation_max_rad=0.1618,
-                     elevation_step_rad=0.05)
+    # The reference's navigation grid for the variance statistics (vlp_gp_grid): azimuth np.arange(-pi, pi + 0.02,
+    # 0.1), i.e. 64 columns, one past pi; polar pi/2-0.1618 .. pi/2+0.2018 by 0.05.
+    return AngleGrid(azimuth_step_rad=0.1, azimuth_end_rad=math.pi + 0.02, elevation_min_rad=-0.1882,
+                     elevation_max_rad=0.1618, elevation_step_rad=0.05)
 
 
 def _surface_grid() -> AngleGrid:
@@ -61,20 +77,28 @@ class GeometryParams(Section):
         help="rho_g, radius of the occupancy surface S_g: points nearer than rho_g become occupancy "
              "Omega = rho_g - r; what happens to points beyond it is far_points.")
     far_points: Literal["free", "data"] = param(
-        "free", group="S_g: occupancy surface",
-        help="LiDAR returns beyond rho_g: free = dropped, so only ground and obstacles nearer than rho_g "
-             "make space occupied; data = kept with a negative occupancy Omega = rho_g - r, as the "
-             "reference node does (it fits every return), so returns from distant terrain lower the "
-             "variance too and fewer directions read as free.")
+        "data", group="S_g: occupancy surface",
+        help="LiDAR returns beyond rho_g: data = kept with a negative occupancy Omega = rho_g - r, as the node "
+             "does (it fits every return; default), so returns from distant terrain lower the variance too and "
+             "fewer directions read as free; free = dropped (the previous reading), so only ground and obstacles "
+             "nearer than rho_g make space occupied.")
     r_min_m: float = param(
-        0.3, group="S_g: occupancy surface", ge=0.0, le=10.0, step=0.05, unit="m",
-        help="Points nearer than this are dropped (the robot's own body, sensor noise at the housing).")
+        0.0, group="S_g: occupancy surface", ge=0.0, le=10.0, step=0.05, unit="m",
+        help="Points nearer than this are dropped (the robot's own body, sensor noise at the housing): 0 = the "
+             "node, which keeps every return (default); 0.3 m was the previous reading.")
     azimuth_stride: int = param(
-        3, group="S_g: occupancy surface", ge=1, le=100, step=1, ros1="pcl_skp",
-        help="Keep every k-th azimuth column of the scan (the reference's pcl_skp down-sampling).")
+        1, group="S_g: occupancy surface", ge=1, le=100, step=1,
+        help="Keep every k-th azimuth column of the scan: 1 = the node (default). The node reads pcl_skp (3) but "
+             "never applies it (its downsample_pcl is not called), so the robot file's pcl_skp is ros.pcl_skp, "
+             "not this; 3 was the previous reading.")
     seam_margin_rad: float = param(
-        0.3, group="S_g: occupancy surface", ge=0.0, le=1.5, step=0.05, unit="rad",
-        help="Points within this of a = +-pi are copied across the seam so the surface is continuous.")
+        0.0, group="S_g: occupancy surface", ge=0.0, le=1.5, step=0.05, unit="rad",
+        help="Points within this of a = +-pi are copied across the seam so the surface is continuous: 0 = none, "
+             "as the node (default); 0.3 rad was the previous reading.")
+    input_decimals: int = param(
+        4, group="S_g: occupancy surface", ge=0, le=16, step=1,
+        help="The G-SGP's inputs (a, b) and targets Omega rounded to this many decimals: 4 = the node (it rounds "
+             "its spherical coordinates, np.round(.., 4); default), 16 = not rounded (the previous reading).")
     num_inducing: int = param(
         400, group="G-SGP", ge=4, le=5000, step=10, ros1="gp_nav_indpts_sz",
         help="M, the number of G-SGP inducing points (cost grows as n M^2).")
@@ -107,6 +131,13 @@ class GeometryParams(Section):
     var_abs: float = param(
         0.5, group="Free space: V_th", ge=0.0, le=1e5, step=0.01,
         help="Absolute threshold V_th on predicted variance (used when var_threshold_mode is absolute).")
+    lnp_rule: Literal["node_patterns", "lowest_free"] = param(
+        "node_patterns", group="G-LNPs",
+        help="Which LNP-grid columns hold a G-LNP, and at which elevation: node_patterns = the node's four exact "
+             "patterns of its 7-row column, lowest row first, 1 = free: [0,0,0,1,1,1,1] -> row 2, "
+             "[0,0,1,1,1,1,1] -> row 3, [1,0,1,1,1,1,1] -> row 2 (needs a 7-row LNP grid; the safe elevations "
+             "b_min_s, b_max_s do not apply; default); lowest_free = the lowest free cell with only free cells "
+             "above and an occupied one below, inside [b_min_s, b_max_s] (the paper's reading, the previous one).")
     b_min_s_rad: float = param(
         -0.08, group="G-LNPs", ge=-1.5, le=1.5, step=0.01, unit="rad",
         help="b_min_s, lowest safe elevation of a G-LNP: free space starting lower means a drop ahead.")
@@ -128,4 +159,8 @@ class GeometryParams(Section):
             raise ValueError(f"b_max_s_rad ({self.b_max_s_rad}) must be >= b_min_s_rad ({self.b_min_s_rad})")
         if self.r_min_m >= self.rho_g_m:
             raise ValueError(f"r_min_m ({self.r_min_m}) must be < rho_g_m ({self.rho_g_m})")
+        rows = grid_rows(self.lnp_grid)
+        if self.lnp_rule == "node_patterns" and rows != NODE_LNP_ROWS:
+            raise ValueError(f"lnp_rule node_patterns reads a {NODE_LNP_ROWS}-row LNP grid, this lnp_grid has {rows} "
+                             "rows (use lowest_free, or the node's grid)")
         return self

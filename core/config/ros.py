@@ -16,6 +16,9 @@ _UNUSED = "carried to the robot unchanged; the workbench does not use it"
 class RosNodeParams(Section):
     """The reference node's remaining parameters, passed through to exports."""
 
+    pcl_skip: int = param(3, ge=1, le=100, step=1, ros1="pcl_skp",
+                          help="LiDAR azimuth down-sampling the node reads (pcl_skp) but never applies (its "
+                               f"downsample_pcl is not called; geometry.azimuth_stride is ours); {_UNUSED}.")
     observation_rate_hz: float = param(0.0, ge=0.0, le=1000.0, step=0.5, unit="Hz", ros1="proj_lfrq",
                                        help=f"Optional slow-down of the observation rate (proj_lfrq); {_UNUSED}.")
     lidar_frame: str = param("velodyne", ros1="velodyne_frame", help=f"LiDAR tf frame (velodyne_frame); {_UNUSED}.")

@@ -39,13 +39,20 @@ class SegmenterParams(Section):
     max_value: float = param(255.0, ge=0, le=255, step=1, help="HSV range segmenter: highest value.")
     close_px: int = param(4, ge=0, le=31, step=1, unit="px",
                           help="Morphological closing of the range mask (the reference's 4 x 4 kernel); 0 = off.")
+    red_blue_swapped: bool = param(
+        True, help="RGB range test with the red and blue limits exchanged, as the node runs it (its sync node sends "
+                   "RGB bytes labelled bgr8, so rgb_seg tests the red limits on the blue channel and the blue limits "
+                   "on the red one): on = the node (default), off = the correction, each limit on its own channel.")
 
 
 class VisualGrid(Section):
-    """The N-SGP prediction grid over the camera view, in LiDAR-frame angles."""
+    """The N-SGP prediction grid over the camera view, in the angles of `visual.angle_frame`."""
 
     azimuth_half_width_rad: float = param(0.47, gt=0.0, le=math.pi, step=0.01, unit="rad",
                                           help="Grid covers azimuth -w .. +w (the reference's 0.47 rad).")
+    azimuth_end: Literal["exclusive", "inclusive"] = param(
+        "exclusive", help="exclusive: columns -w, -w + step, .. below +w, as the node's np.arange (47 columns, "
+                          "-0.47 .. 0.45; default); inclusive: +w too (48 columns, the previous reading).")
     azimuth_step_rad: float = param(0.02, ge=0.002, le=0.5, step=0.002, unit="rad",
                                     help="Azimuth spacing of the N-SGP grid (columns).")
     elevation_min_rad: float = param(round(math.pi / 2 - 1.94, 4), ge=-1.5, le=1.5, step=0.01, unit="rad",
@@ -76,13 +83,26 @@ class VisualParams(Section):
         "Camera FoV and LNP navigability": True}
 
     segmenter: SegmenterParams = section(SegmenterParams, help="Navigability image.", group="Segmenter")
+    image_downsample: int = param(
+        2, group="Navigability cloud", ge=1, le=16, step=1,
+        help="Keep every k-th row and column of the camera image and organized cloud before segmenting: 2 = the "
+             "node (its sync node halves both, [::2, ::2]; default), 1 = the full image (the previous reading).")
+    angle_frame: Literal["camera_link", "lidar"] = param(
+        "camera_link", group="Navigability cloud",
+        help="Frame of the (a, b) angles the N-SGP is fitted and predicted in: camera_link = the node (the camera's "
+             "body frame, x forward, origin at the camera; default), lidar = the LiDAR frame (the previous "
+             "reading). LNP directions are LiDAR angles either way.")
+    cloud_range_origin: Literal["camera", "lidar"] = param(
+        "camera", group="Navigability cloud",
+        help="Where cloud_r_min_m / cloud_r_max_m are measured from: camera = the node (default), lidar = the "
+             "previous reading.")
     cloud_r_min_m: float = param(0.4, group="Navigability cloud", ge=0.0, le=50.0, step=0.1, unit="m",
                                  help="Navigability cloud: camera points nearer than this are dropped.")
     cloud_r_max_m: float = param(
-        8.0, group="Navigability cloud", gt=0.0, le=200.0, step=0.5, unit="m",
-        help="Navigability cloud: camera points farther than this are dropped. The reference node filters at 20 m, "
-             "but its simulated RealSense cut its cloud at 8 m (pointCloudCutoffMax), so the strip test counted "
-             "the ground up to 8 m only; 8 m keeps that meaning.")
+        20.0, group="Navigability cloud", gt=0.0, le=200.0, step=0.5, unit="m",
+        help="Navigability cloud: camera points farther than this are dropped: 20 m = the node (default). Its "
+             "simulated RealSense cuts its cloud at 8 m itself (pointCloudCutoffMax); 8 m from the LiDAR was the "
+             "previous reading.")
     cloud_stride: int = param(10, group="Navigability cloud", ge=1, le=1000, step=1,
                               help="Keep every k-th valid camera point for the visual SGPs (the reference's 10).")
     n_kernel: KernelParams = section(_n_kernel, help="N-SGP kernel and noise.", group="N-SGP", short="N")
@@ -118,6 +138,26 @@ class VisualParams(Section):
         "strip", group="Camera FoV and LNP navigability",
         help="Navigability of an LNP: the N-SGP grid columns in its azimuth strip (reference) or "
              "the N-SGP mean at the LNP itself (the paper's literal reading).")
+    strip_columns: Literal["node_order", "own_azimuth"] = param(
+        "node_order", group="Camera FoV and LNP navigability",
+        help="Which N-SGP grid columns an in-FoV LNP's strip holds: node_order = the node (the i-th in-FoV "
+             "azimuth of the LNP grid, counted whether or not it holds an LNP, gets columns "
+             "[w i, w i + w) with w = strip_width_columns; default), own_azimuth = the columns within half an LNP "
+             "grid step of the LNP's own azimuth (the previous reading).")
+    strip_width_columns: int = param(
+        4, group="Camera FoV and LNP navigability", ge=1, le=100, step=1,
+        help="Columns per strip in node_order (the node's 4).")
+    full_strip_as_outside_fov: bool = param(
+        True, group="Camera FoV and LNP navigability",
+        help="The node marks LNPs outside the FoV with the score 38 and costs every score of 38 as outside the "
+             "FoV, so an in-FoV strip whose 38 rows are all navigable is costed k_nav C_g: on = the node "
+             "(default), off = the correction ((1 - k_nav) C_g, as navigable).")
+    score_at_threshold: Literal["zero_cost", "non_navigable"] = param(
+        "zero_cost", group="Camera FoV and LNP navigability",
+        help="An LNP whose score is neither above nor below the threshold (exactly equal, or no score: a "
+             "node_order strip past the grid's last column): zero_cost = the node (its cost array starts at 0 "
+             "and neither test sets it, so the LNP costs 0 and wins; default), non_navigable = the correction "
+             "(cost 1). With 4-column strips scores are multiples of 0.25, so 16.5 occurs.")
     nav_rows_threshold: float = param(
         16.5, group="Camera FoV and LNP navigability", ge=0.0, le=1000.0, step=0.5, ros1="v_nvgblti_th",
         help="Strip test: an LNP is navigable when its strip's columns have on average more navigable "
