@@ -55,6 +55,26 @@ def test_presets_save_load_diff_reset_and_downloads(bench):
     session.wait(timeout=60)
 
 
+def test_built_in_presets_come_first_read_only_and_keep_tuned_values(bench):
+    handle, session, state = bench
+    presets = handle.workbench.panels.presets
+    assert presets.presets.options[:2] == ("reference (built-in)", "before_issue22 (built-in)")
+    session.update({"planner.k_nav": 0.8})
+    presets.load("before_issue22")
+    assert session.config.visual.strip_columns == "own_azimuth" and session.config.planner.k_nav == 0.8
+    presets.show(session.config)
+    assert "Procedure: preset before_issue22, not the node's." in presets.diff.content
+    presets.save("reference")                                               # a built-in name: refused
+    assert "built-in preset (read-only)" in handle.workbench.panels.status._error_text
+    assert not (state / "presets" / "reference.yaml").exists()
+    presets.load("reference")
+    presets.show(session.config)
+    assert "Procedure: the node's (preset reference)." in presets.diff.content and session.config.planner.k_nav == 0.8
+    assert session.undo() and session.config.visual.strip_columns == "own_azimuth"      # each load is undoable
+    session.reset()
+    session.wait(timeout=60)
+
+
 def test_recording_plays_back_offline(bench, tmp_path):
     handle, session, _ = bench
     recorder = Recorder(handle.server, tmp_path)

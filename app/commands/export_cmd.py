@@ -24,7 +24,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "export", help="write the config as a robot parameter file",
         description="Write a config as a robot parameter file (stdout unless -o): --config FILE, else the "
                     "workbench's saved config in the state directory, else the reference defaults; stderr says "
-                    "which. Parameters the target has no key for are listed in the file's header comment.")
+                    "which. Parameters the target has no key for are listed in the file's header comment; stderr "
+                    "warns when the config is not the node's procedure (the robot runs the node's) and names the "
+                    "other values without a key that differ from the node's.")
     add_config_options(parser, "our config YAML to export")
     parser.add_argument("--format", required=True, choices=FORMATS, help=FORMAT_HELP)
     parser.add_argument("--node", default=DEFAULT_NODE, metavar="NAME",
@@ -34,17 +36,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def add_config_options(parser: argparse.ArgumentParser, what: str) -> None:
-    """Add --config, --defaults and --state-dir: which config a command acts on (see `chosen_config`)."""
+    """Add --config, --defaults, --preset and --state-dir: which config a command acts on (see `chosen_config`)."""
+    from app.commands.preset_opt import add_preset_option
     from app.commands.serve_cmd import STATE_DIR_HELP
 
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--config", metavar="CONFIG",
                        help=f"{what} (default: the workbench's saved config in the state directory, when it has one)")
     group.add_argument("--defaults", action="store_true", help="use the reference defaults, not the saved config")
+    add_preset_option(parser)
     parser.add_argument("--state-dir", metavar="STATE_DIR", help=STATE_DIR_HELP)
 
 
 def chosen_config(args: argparse.Namespace) -> tuple[Config, str]:
+    """(config, what it is) for --config / --defaults / the saved config in --state-dir / the reference defaults,
+    with --preset's procedure over it (`app.commands.preset_opt`)."""
+    from app.commands.preset_opt import with_preset
+
+    config, name = _base_config(args)
+    if getattr(args, "preset", None):
+        return with_preset(config, args), f"{name} with preset {args.preset}"
+    return config, name
+
+
+def _base_config(args: argparse.Namespace) -> tuple[Config, str]:
     """(config, what it is) for --config / --defaults / the saved config in --state-dir / the reference defaults.
 
     An invalid value in the saved config takes its default and is named on stderr, as `vgnav serve` does; an
@@ -87,12 +102,17 @@ def write_output(path: str | None, text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Export; notes on lossy conversions and the summary go to stderr."""
-    from core.export import export_config
+    from app.commands.preset_opt import procedure_note
+    from core.export import export_config, uncarried_changes
 
     config, name = chosen_config(args)
     exported = export_config(config, args.format, node=args.node)
     for note in exported.notes:
         print(f"vgnav export: warning: {note}", file=sys.stderr)
+    if args.format != "config":
+        for note in (procedure_note(config), uncarried_changes(config, exported)):
+            if note:
+                print(f"vgnav export: warning: {note}", file=sys.stderr)
     write_output(args.output, exported.text)
     print(f"vgnav export: exported {name}", file=sys.stderr)
     if args.output:

@@ -8,6 +8,8 @@ import statistics
 import sys
 from typing import Any
 
+from app.commands.preset_opt import add_preset_option, with_preset
+
 MODES = ("G", "V", "VG")
 
 
@@ -41,6 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--mode", choices=MODES, default=None,
                         help="navigation mode: G (geometry), V (visual), VG (joint); default: the config's")
     parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
+    add_preset_option(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -98,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
     from core.io import open_source
     from core.pipeline import Pipeline
 
-    config = load_config(args.config) if args.config else Config()
+    config = with_preset(load_config(args.config) if args.config else Config(), args)
     if args.mode:
         config = with_changes(config, {"planner.mode": args.mode})
     source = open_source(args.source, config=config)

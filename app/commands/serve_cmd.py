@@ -8,6 +8,7 @@ import threading
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from app.commands.preset_opt import add_preset_option, procedure_note, with_preset
 from app.commands.topic_args import add_topic_args, named_topics
 from app.state_dir import default_state_dir
 
@@ -37,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="port to try first (default 8080; when busy, the next free one is used and said)")
     parser.add_argument("--strict-port", action="store_true", help="fail when --port is busy instead of moving on")
     parser.add_argument("--config", metavar="FILE", help="config YAML to start from (instead of the autosaved one)")
+    add_preset_option(parser)
     parser.add_argument("--sim", metavar="SCENARIO", help="drive the simulator live instead of a source "
                                                           "(e.g. paper_hsg)")
     parser.add_argument("--world", metavar="FILE", help="with --sim: the world, ours (.yaml) or a Gazebo SDF world "
@@ -62,7 +64,7 @@ def build_session(args: argparse.Namespace):
     from app.session import Session
     from app.state_dir import CONFIG_FILE, StateDirLock, restore_state
     from app.workbench import open_path
-    from core.config import load_config
+    from core.config import Config, load_config
 
     if getattr(args, "connect", None):
         from core.errors import VGNavError
@@ -79,7 +81,12 @@ def build_session(args: argparse.Namespace):
     if restored.kept is not None:
         print(f"vgnav serve: kept the saved config as {restored.kept}; the next change rewrites "
               f"{state_dir / CONFIG_FILE} with the values in use", file=sys.stderr)
-    config = load_config(args.config) if args.config else restored.config
+    config = load_config(args.config) if args.config else restored.config       # None: the reference defaults
+    if args.preset:
+        config = with_preset(config or Config(), args)
+    note = procedure_note(config) if config is not None else None
+    if note:
+        print(f"vgnav serve: note: {note}", file=sys.stderr)
     state = restored.state
     if args.sim:
         from app.livesim import LiveSource

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from app.commands.preset_opt import add_preset_option, with_preset
 from core.sim.profiles import SENSOR_PROFILES
 
 
@@ -68,6 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="parallel trial processes (default: the config's, 1)")
     parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
+    add_preset_option(parser)
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one parameter, e.g. --set planner.k_nav=0.7 (repeatable)")
     parser.add_argument("--world", metavar="FILE",
@@ -193,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
     from core.sim.trials import run_trials, trial_specs
     from core.sim.world import load_world
 
-    config = load_config(args.config) if args.config else Config()
+    config = with_preset(load_config(args.config) if args.config else Config(), args)
     profile = {k: v for k, v in sensor_profile(args.sensors or "ours").items() if k not in diff_from_defaults(config)}
     config = with_changes(config, profile) if profile else config
     if args.set:

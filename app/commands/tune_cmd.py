@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .preset_opt import add_preset_option, with_preset
 from .sim_cmd import _setting
 
 SAMPLERS = ("grid", "random", "tpe")        # literal so that --help imports no engine code (tests check them)
@@ -57,6 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="study name (default: mode, scenarios and a hash of the definition)")
     parser.add_argument("--config", metavar="FILE", help="our config YAML the values are set in (default: reference "
                                                          "defaults)")
+    add_preset_option(parser)
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one base parameter, e.g. --set sim.time_limit_s=60 (repeatable)")
     parser.add_argument("--show", action="store_true", help="read the study (--study) and print it; run nothing")
@@ -158,7 +160,7 @@ def _run_study(args: argparse.Namespace) -> int:
 
     if args.ray:
         import_ray()                        # without Ray, say how to install it before a study is made
-    config = load_config(args.config) if args.config else Config()
+    config = with_preset(load_config(args.config) if args.config else Config(), args)
     if args.set:
         config = with_changes(config, dict(args.set))
     definition = StudyDefinition(scenarios=tuple(args.scenario or ["paper_hsg"]), mode=args.mode,

@@ -29,7 +29,7 @@ from core.export import export_config as export_text
 
 from ..results_json import ResultOut
 from ..session import AutosaveError, Session
-from . import routes_data, routes_live, routes_tune
+from . import routes_data, routes_live, routes_presets, routes_tune
 from .context import Api, HealthOut
 from .errors import ApiError, ErrorOut, FieldError, config_validation_error, install_error_handlers
 from .guard import LOOPBACK_HOSTS, Guard
@@ -284,6 +284,7 @@ def create_app(session: Session, *, token: str | None = None, data_dir: str | Pa
     _exchange_routes(app, api)
     routes_data.add_routes(app, api)
     routes_live.add_routes(app, api)
+    routes_presets.add_routes(app, api)
     state_dir = getattr(session, "state_dir", None)
     tune_dir = Path(state_dir) / "tune" if state_dir is not None else data / ".tune"
     routes_tune.add_routes(app, api, routes_tune.TuneService(tune_dir, tune_storage))

@@ -26,8 +26,10 @@ from .ros2 import DEFAULT_NODE, check_node_name, export_ros2, import_ros2, is_ro
 
 __all__ = [
     "DEFAULT_NODE", "FORMATS", "Exported", "Format", "Imported", "KeyMap", "detect_format", "export_config",
-    "import_config", "import_file", "reference_keys",
+    "import_config", "import_file", "reference_keys", "uncarried_changes",
 ]
+
+METHOD_SECTIONS = ("geometry", "visual", "planner", "motion")   # what the robot's node computes with
 
 
 def reference_keys(fmt: Format = "ros1") -> tuple[KeyMap, ...]:
@@ -99,3 +101,22 @@ def import_file(path: str | os.PathLike[str], *, fmt: Format | None = None, base
     except UnicodeDecodeError:
         raise ConfigError(f"{path}: not a text file (not UTF-8)") from None
     return import_config(text, fmt=fmt, base=base, node=node, source=str(path))
+
+
+def uncarried_changes(config: Config, exported: Exported) -> str | None:
+    """One line naming the method's values (geometry, visual, planner, motion) that `exported` has no key for and
+    that differ from the reference defaults, the node's own fixed values (procedure options aside: see
+    `core.presets.procedure_diff`); None when there is none. Only for the node's files (ros1, ros2)."""
+    from ..config import get_path
+    from ..presets import procedure_paths
+
+    if exported.format not in ("ros1", "ros2"):
+        return None
+    skip = set(procedure_paths()) | {m.path for m in segmenter_keys()}
+    defaults = Config()
+    changed = [path for path in exported.not_carried if path.split(".", 1)[0] in METHOD_SECTIONS
+               and path not in skip and get_path(config, path) != get_path(defaults, path)]
+    if not changed:
+        return None
+    values = ", ".join(f"{path} = {get_path(config, path)!r} (node: {get_path(defaults, path)!r})" for path in changed)
+    return f"the node has no key for these, so the robot runs its own values: {values}"
