@@ -20,6 +20,7 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))            # this checkout's engine, not an installed one
 # the shared folder beside the checkout (or beside the folder of a worktree, as /work/wt/NAME)
 SHARED = next((p / "shared" for p in (ROOT.parent, ROOT.parent.parent) if (p / "shared").is_dir()), ROOT / "shared")
 WORLD = SHARED / "worlds" / "grass_mud" / "gazebo" / "postoffice_with_mud12.world"
@@ -91,11 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", default="reference", help="the engine's preset (default: reference)")
     parser.add_argument("--gpflow", type=Path, default=GPFLOW, help=f"Python with GPflow (default: {GPFLOW})")
     parser.add_argument("--tolerance", type=float, default=0.25, help="largest difference allowed (rows)")
+    parser.add_argument("--save", type=Path, metavar="DIR", help="also save the plan's frame to DIR (our .npz)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
 
     plan, result, entry = plan_result(args.world, sensors=args.sensors, trial=args.trial, plan=args.plan,
                                       preset=args.preset)
+    if args.save:
+        from core.io import save_sequence
+
+        save_sequence([result.frame], args.save)
     with tempfile.TemporaryDirectory() as tmp:
         inputs = Path(tmp) / "inputs.npz"
         node_inputs(result, inputs)
