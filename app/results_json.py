@@ -33,6 +33,9 @@ class LNPOut(BaseModel):
     navigable: bool
     status: str = Field(description="'navigable', 'non-navigable' or 'outside-fov'")
     nav_score: Num = Field(description="navigable rows of the strip, or the N-SGP mean (point test); null if none")
+    strip_columns: list[int] = Field(description="[first, stop) N-SGP grid columns of the strip; [0, 0) for none")
+    costed_as: str = Field(description="the C_vg case that costed it: 'navigable', 'non-navigable', 'outside-fov' "
+                                       "or 'undecided' (cost 0: the node's score at its threshold)")
     c_g: Num = Field(description="go-to-goal cost C_g")
     cost: Num = Field(description="the mode's cost: C_g, C_v or C_vg")
     term_dst: Num
@@ -142,14 +145,16 @@ def _column(values: np.ndarray, i: int) -> float | None:
 
 def lnps_to_dict(lnps: LNPSet) -> dict[str, Any]:
     """An LNPSet as {"kind", "count", "lnps": [...]}, one object per LNP."""
-    status = lnps.status
+    status, case = lnps.status, lnps.cost_case
+    columns = lnps.strip_columns if lnps.strip_columns.shape == (len(lnps), 2) else np.zeros((len(lnps), 2), int)
     items = []
     for i in range(len(lnps)):
         items.append({
             "index": i, "azimuth": float(lnps.azimuth[i]), "elevation": float(lnps.elevation[i]),
             "rho": float(lnps.rho[i]), "xyz_world": [float(v) for v in lnps.xyz_world[i]],
             "in_fov": bool(lnps.in_fov[i]), "navigable": bool(lnps.navigable[i]), "status": str(status[i]),
-            "nav_score": _column(lnps.nav_score, i), "c_g": _column(lnps.c_g, i), "cost": _column(lnps.cost, i),
+            "nav_score": _column(lnps.nav_score, i), "strip_columns": [int(c) for c in columns[i]],
+            "costed_as": str(case[i]), "c_g": _column(lnps.c_g, i), "cost": _column(lnps.cost, i),
             "term_dst": _column(lnps.term_dst, i), "term_dir": _column(lnps.term_dir, i),
             "term_elv": _column(lnps.term_elv, i),
         })
