@@ -104,10 +104,10 @@ def test_the_cli_trace_prints_every_plan_as_json(vgnav, capsys, tmp_path, muddy)
 
 
 def _record(*, in_fov=True, navigable=True, along=((1.0, 3.0),), camera=(0.9, 7.5), camera_mud=(1.0, 3.0),
-            kind="VG") -> PlanRecord:
+            kind="VG", score=18.0, costed_as="") -> PlanRecord:
     chosen = Chosen("lnp", kind, azimuth_deg=0.0, elevation_deg=4.1, range_m=5.0, distance_m=5.0, in_fov=in_fov,
-                    navigable=navigable, nav_score=18.0 if in_fov else None, threshold=16.5, rows=30, cost=0.2,
-                    c_g=0.4, term_dst=0.5, term_dir=0.0, term_elv=1.0, best_in_fov_cost=0.3)
+                    navigable=navigable, nav_score=score if in_fov else None, threshold=16.5, rows=30, cost=0.2,
+                    c_g=0.4, term_dst=0.5, term_dir=0.0, term_elv=1.0, best_in_fov_cost=0.3, costed_as=costed_as)
     return PlanRecord(0, 0.0, 0.0, 0.0, 0.0, False, chosen, 5, 6, 40, (0.0, 0.0), 0.0, 10.0, list(along), *camera,
                       camera_mud)
 
@@ -115,6 +115,8 @@ def _record(*, in_fov=True, navigable=True, along=((1.0, 3.0),), camera=(0.9, 7.
 @pytest.mark.parametrize(("record", "category", "figures"), [
     (_record(in_fov=False), "outside_fov", "cost 0.200 vs best navigable in-FoV LNP cost 0.300"),
     (_record(navigable=False), "non_navigable", "score 18.0 > 16.5 of 30 rows"),
+    (_record(navigable=False, score=16.5, costed_as="undecided"), "at_threshold",
+     "score 16.5 <= 16.5 of 30 rows, mud on its line 1.0-3.0 m"),
     (_record(), "strip_passed", "mud 1.0-3.0 m (score 18.0 > 16.5 of 30 rows; camera saw mud 1.0-3.0 m)"),
     (_record(along=((0.3, 2.0),), camera_mud=None), "unseen_near", "(0.9 m) and no mud seen in the strip"),
     (_record(along=((0.3, 2.0),)), "strip_passed", "camera saw mud 1.0-3.0 m"),     # seen farther: not unseen

@@ -39,6 +39,7 @@ VERDICTS = {
     "geometric": "G-Nav: a geometric LNP, no visual test",
     "outside_fov": "selected LNP outside the camera FoV (outside-FoV cost won)",
     "non_navigable": "no navigable LNP: a non-navigable in-FoV LNP (cost 1) won",
+    "at_threshold": "a strip scored exactly at the threshold: the node's cost 0 won (visual.score_at_threshold)",
     "unseen_near": "mud nearer than the camera's nearest seen ground",   # and none seen farther in the strip
     "strip_passed": "strip test passed a strip with mud",
     "off_line": "the selected line is mud-free to its LNP; the robot entered mud off it",
@@ -66,6 +67,7 @@ class Chosen:
     term_dir: float | None
     term_elv: float | None
     best_in_fov_cost: float | None  # the least cost of a navigable in-FoV LNP, None when there is none
+    costed_as: str = ""             # the C_vg case that costed it (LNPSet.costed_as); "" for the goal and G-LNPs
 
 
 @dataclass(frozen=True)
@@ -200,7 +202,8 @@ def _chosen(result: FrameResult) -> Chosen | None:
                   rows=None if point or result.n_grid is None else int(result.n_grid.mean.shape[0]),
                   c_g=float(lnps.c_g[i]), term_dst=float(lnps.term_dst[i]), term_dir=float(lnps.term_dir[i]),
                   term_elv=float(lnps.term_elv[i]),
-                  best_in_fov_cost=float(lnps.cost[usable].min()) if usable.any() else None)
+                  best_in_fov_cost=float(lnps.cost[usable].min()) if usable.any() else None,
+                  costed_as=str(lnps.costed_as[i]) if lnps.costed_as.size == len(lnps) else "")
 
 
 def _camera_strip(result: FrameResult, azimuth: float) -> tuple[float | None, float | None,
@@ -266,6 +269,8 @@ def verdict(plan: PlanRecord | None, entry_xy: Sequence[float]) -> tuple[str, st
             f"best navigable in-FoV LNP cost {c.best_in_fov_cost:.3f}"
         return "outside_fov", (f"{VERDICTS['outside_fov']}: a = {c.azimuth_deg:.1f} deg, cost {c.cost:.3f} vs "
                                f"{rival}; mud on its line {mud_text}")
+    if c.costed_as == "undecided":
+        return "at_threshold", f"{VERDICTS['at_threshold']}: score {_score_of(c)}, mud on its line {mud_text}"
     if not c.navigable:
         return "non_navigable", f"{VERDICTS['non_navigable']}: score {_score_of(c)}"
     if not on_line:
