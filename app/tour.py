@@ -59,10 +59,12 @@ def _raw(r: FrameResult) -> str:
 
 def _occupancy(r: FrameResult) -> str:
     o, g = r.occupancy, r.config.geometry
-    return (f"Each point with r_min < r < rho_g becomes (a_i, b_i) with occupancy **Omega_i = rho_g - r_i** "
+    which = "r_min < r < rho_g" if g.far_points == "free" else "r > r_min (every return, as the node)"
+    seam = "points near a = +-pi are copied across the seam" if g.seam_margin_rad > 0 else \
+        "nothing is copied across a = +-pi"
+    return (f"Each point with {which} becomes (a_i, b_i) with occupancy **Omega_i = rho_g - r_i** "
             f"(rho_g = {g.rho_g_m:g} m); directions with no such point are *free space*. "
-            f"{every(g.azimuth_stride, 'azimuth column').capitalize()} is kept, and points near a = +-pi are "
-            f"copied across the seam.\n\n"
+            f"{every(g.azimuth_stride, 'azimuth column').capitalize()} is kept, and {seam}.\n\n"
             f"This frame: **n_g = {o.n_kept:,}** of {o.n_raw:,} points (+{o.n_seam} seam copies).")
 
 

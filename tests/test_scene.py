@@ -136,10 +136,11 @@ def test_nearest_on_ray_picks_the_point_the_ray_passes():
 def test_lnp_details_name_every_cost_term(drawn):
     _, _, _, first, _ = drawn
     lnps = first.vg_lnps
-    text = describe_lnp(lnps, first.selected.index, selected=True, mode="VG")
+    index = int(np.argmin(lnps.cost))           # the LNP of least C_vg (the node's goal mode may have won the plan)
+    text = describe_lnp(lnps, index, selected=True, mode="VG")
     for word in ("a (azimuth)", "rho", "d_tg term", "C_g", "cost (C_vg)", "status", "selected"):
         assert word in text
-    assert f"{lnps.c_g[first.selected.index]:.3f}" in text
+    assert f"{lnps.c_g[index]:.3f}" in text
 
 
 def test_threshold_crossings_interpolate_hand_case():

@@ -27,8 +27,13 @@ def _spec(world, mode):
     return trial_specs(world, mode=mode, scenario="ahead", trials=1, seed=0, settings=False)[0]
 
 
+# With every return fitted (the node), the flat ground's far returns put the goal 10 m ahead inside the free range from
+# the first plan, so goal mode drives the whole trial; these tests trace LNP choices: returns past rho_g dropped.
+FREE = {"geometry__far_points": "free"}
+
+
 def test_the_traced_trial_is_the_trial_run_trials_runs(muddy):
-    config = quick_config(sim__time_limit_s=2.0)
+    config = quick_config(sim__time_limit_s=2.0, **FREE)
     spec = _spec(muddy, "VG")
     trace = trace_trial(spec, muddy, config)
     alone = run_trials([spec], muddy, config)[0]
@@ -43,7 +48,7 @@ def test_the_traced_trial_is_the_trial_run_trials_runs(muddy):
 
 
 def test_the_entry_is_found_at_its_plan_and_the_ray_shows_the_patch(muddy):
-    config = quick_config(sim__time_limit_s=6.0)
+    config = quick_config(sim__time_limit_s=6.0, **FREE)
     trace = trace_trial(_spec(muddy, "G"), muddy, config)
     xy = trace.result.trajectory[:, 1:3]
     inside = (xy[:, 0] >= -2.0) & (xy[:, 0] <= 0.0) & (np.abs(xy[:, 1]) <= 2.0)

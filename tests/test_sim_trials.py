@@ -118,7 +118,8 @@ def test_a_robot_penned_in_by_trunks_ends_stuck_at_the_timeout():
     result = _one(flat_world(trunks=ring(FLAT_START[:2], 1.1, 10)), config)
     assert result.outcome == "stuck" and result.stuck and not result.success
     assert result.time_s == pytest.approx(3.0) and result.trajectory.shape == (31, 4)
-    assert result.plans == 15 and 0.0 < result.path_m < 0.83
+    # the node's patterns find no G-LNP among the trunks, and without one it tries no goal mode: the robot stays
+    assert result.plans == result.no_lnp_plans == 15 and result.path_m == 0.0
 
 
 def _fake(row, mode, i, success, mud, slope, path=25.0, stuck=False):

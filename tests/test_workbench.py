@@ -27,10 +27,10 @@ from core.synthetic import Scene, make_frame
 
 @pytest.fixture(scope="module")
 def bench(frame, frame_no_mud, tmp_path_factory):
-    """A workbench on three frames: default scene, no mud, and one every point of which is out of range."""
-    far = np.array([[30.0, y, 0.0] for y in np.linspace(-2, 2, 50)], np.float32)
+    """A workbench on three frames: default scene, no mud, and one with no finite point (the engine fails on it)."""
+    broken = np.full((50, 3), np.nan, np.float32)
     state = tmp_path_factory.mktemp("state")
-    session = Session([frame, frame_no_mud, Frame(far)], source_name="test", state_dir=state)
+    session = Session([frame, frame_no_mud, Frame(broken)], source_name="test", state_dir=state)
     handle = start_workbench(session, port=0)
     session.wait(timeout=120)
     until(lambda: handle.workbench.draws >= 1)
@@ -163,7 +163,7 @@ def test_engine_failure_keeps_the_last_good_result(bench):
     good = session.result
     session.select_frame(2)
     update = session.wait(timeout=60)
-    assert "rho_g" in update.error and update.result is good
+    assert "no finite points" in update.error and update.result is good
     until(lambda: "Engine:" in handle.workbench.panels.status._error_text)
     assert 'data-state="error"' in handle.workbench.panels.status.status.content
     session.select_frame(0)
@@ -273,7 +273,9 @@ def test_tour_says_the_inducing_count_asked_and_used_in_plain_english(frame):
     assert f"**M = {used}** inducing points (M = 100 asked" in text and f"every {ordinal(n // 100)} point" in text
     exact = Pipeline(Config()).run(frame, with_changes(Config(), {"geometry.inducing": "kmeans"}))
     assert "**M = 400** inducing points for n" in STEPS[2].text(exact)
-    assert "Every 3rd azimuth column is kept" in STEPS[1].text(result)
+    assert "Every azimuth column is kept" in STEPS[1].text(result)                 # the node strides none
+    strided = Pipeline(Config()).run(frame, with_changes(Config(), {"geometry.azimuth_stride": 3}))
+    assert "Every 3rd azimuth column is kept" in STEPS[1].text(strided)
     assert [ordinal(k) for k in (1, 2, 3, 4, 11, 12, 13, 21, 22, 23, 101, 111, 112)] == \
         ["1st", "2nd", "3rd", "4th", "11th", "12th", "13th", "21st", "22nd", "23rd", "101st", "111th", "112th"]
     assert every(1, "point") == "every point"

@@ -82,7 +82,7 @@ def build_session(args: argparse.Namespace):
         print(f"vgnav serve: kept the saved config as {restored.kept}; the next change rewrites "
               f"{state_dir / CONFIG_FILE} with the values in use", file=sys.stderr)
     config = load_config(args.config) if args.config else restored.config       # None: the reference defaults
-    if args.preset:
+    if getattr(args, "preset", None):
         config = with_preset(config or Config(), args)
     note = procedure_note(config) if config is not None else None
     if note:
