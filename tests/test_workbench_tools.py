@@ -73,6 +73,11 @@ def test_built_in_presets_come_first_read_only_and_keep_tuned_values(bench):
     assert session.undo() and session.config.visual.strip_columns == "own_azimuth"      # each load is undoable
     session.reset()
     session.wait(timeout=60)
+    status = handle.workbench.panels.status
+    until(lambda: status._state == "ok" and status._generation == session.generation)
+    generation = session.generation
+    presets.load("reference")                        # the procedure in force: nothing to run, the badge stays ok
+    assert session.generation == generation and status._state == "ok"
 
 
 def test_recording_plays_back_offline(bench, tmp_path):

@@ -176,9 +176,11 @@ class PresetsPanel:
             self.diff.content = f'{procedure}<div data-testid="diff" style="font-size:0.75em;color:#777">All ' \
                                 'parameters at the reference defaults.</div>'
         else:
-            rows = "".join(f"<tr><td>{html.escape(path)}</td><td>{html.escape(repr(old))}</td>"
-                           f"<td><b>{html.escape(repr(new))}</b></td></tr>" for path, (old, new) in diff.items())
-            self.diff.content = (f'{procedure}<table data-testid="diff" style="font-size:0.72em;width:100%"><tr>'
+            cell = '<td style="overflow-wrap:anywhere">'      # long paths and values wrap inside the panel
+            rows = "".join(f"<tr>{cell}{html.escape(path)}</td>{cell}{html.escape(repr(old))}</td>"
+                           f"{cell}<b>{html.escape(repr(new))}</b></td></tr>" for path, (old, new) in diff.items())
+            self.diff.content = (f'{procedure}<table data-testid="diff" style="font-size:0.72em;width:100%;'
+                                 f'table-layout:fixed"><col style="width:52%"><col><col><tr>'
                                  f'<th align="left">changed</th><th align="left">default</th>'
                                  f'<th align="left">now</th></tr>{rows}</table>')
         options = tuple(f"{path} = {new!r}" for path, (_, new) in diff.items()) or ("(none)",)

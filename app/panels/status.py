@@ -52,8 +52,11 @@ class StatusPanel:
 
     # ---------------------------------------------------------------- status
     def pending(self, generation: int) -> None:
-        """A change was scheduled: show the badge as computing."""
+        """A change was scheduled: show the badge as computing (not for a generation already shown: a change to an
+        equal config, e.g. loading the preset in force, schedules no run)."""
         with self._lock:
+            if self._result is not None and generation <= self._generation:
+                return
             self._state = "computing"
             self._render(generation)
 
