@@ -14,8 +14,9 @@ from .transforms import apply, from_spherical
 class LNPSet:
     """A set of k LNPs g_i = (a_i, b_i, rho_i) in the LiDAR frame, with the flags and costs of each.
 
-    `in_fov`/`navigable`/`nav_score` are filled by the visual side (VG and V), `c_g`, `cost` and the
-    normalised terms by the planner. `cost` is the mode's cost (C_g, C_v or C_vg).
+    `in_fov`/`navigable`/`nav_score` are filled by the visual side (VG and V), the strip's supported rows by the
+    VG strip test (empty otherwise, NaN outside the FoV), `c_g`, `cost` and the normalised terms by the planner.
+    `cost` is the mode's cost (C_g, C_v or C_vg).
     """
 
     kind: Literal["G", "VG", "V"]
@@ -33,6 +34,8 @@ class LNPSet:
     # (k,) str: the C_vg case that costs each VG-LNP ('navigable', 'non-navigable', 'outside-fov' or 'undecided' =
     # cost 0, the node's score at its threshold); empty: taken from in_fov and navigable (see `cost_case`)
     costed_as: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
+    supported_rows: np.ndarray = field(default_factory=lambda: np.zeros(0))      # (k,) strip rows with camera data
+    supported_nav_rows: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (k,) of those, navigable
     term_dst: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised d_tg
     term_dir: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised |a|
     term_elv: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised |b|

@@ -49,7 +49,8 @@ READS: dict[str, tuple[str, ...]] = {
               "engine"),
     "vg_lnps": ("visual.fov_half_azimuth_rad", "visual.lnp_navigability", "visual.nav_rows_threshold",
                 "visual.nav_threshold", "geometry.lnp_grid", "visual.strip_columns", "visual.strip_width_columns",
-                "visual.full_strip_as_outside_fov", "visual.score_at_threshold", "visual.angle_frame"),
+                "visual.full_strip_as_outside_fov", "visual.score_at_threshold", "visual.angle_frame",
+                "visual.support_radius_rad"),
     "v_lnps": ("visual.fov_half_azimuth_rad", "visual.v_lnp_candidates", "visual.nav_threshold",
                "visual.d_var_threshold", "visual.rho_v_m", "visual.rho_d_m", "geometry.b_min_s_rad",
                "geometry.b_max_s_rad", "geometry.lnp_grid", "visual.angle_frame"),
@@ -174,7 +175,8 @@ def _visual_chain(run: StageRun, frame: Frame, cfg: Config, need_n: bool, need_d
         nav = out["nav_image"] = run.stage("nav_image", lambda: visual.navigability_image(
             frame, vis.segmenter, downsample=vis.image_downsample))
         values = out["nav_values"] = run.stage("nav_cloud", lambda: visual.navigability_values(cam, nav))
-        out["n_gp"], out["n_summary"], out["n_grid"] = run.stage("n_sgp", lambda: _n_sgp(cam, values, cfg))
+        out["n_gp"], out["n_summary"], out["n_grid"], out["n_support"] = run.stage(
+            "n_sgp", lambda: _n_sgp(cam, values, cfg))
     if need_d:
         out["d_summary"], out["d_grid"] = run.stage("d_sgp", lambda: _d_sgp(cam, cfg))
     return out
@@ -185,13 +187,16 @@ def _visual_axes(cfg: Config) -> tuple[tuple[np.ndarray, np.ndarray], tuple[int,
     return axes, (axes[1].size, axes[0].size)
 
 
-def _n_sgp(cam: visual.CameraCloud, values: np.ndarray, cfg: Config) -> tuple[SGPR, GPSummary, GridPrediction]:
+def _n_sgp(cam: visual.CameraCloud, values: np.ndarray,
+           cfg: Config) -> tuple[SGPR, GPSummary, GridPrediction, visual.CameraSupport]:
+    """The N-SGP fitted on the navigability cloud, its mean on the visual grid and its inputs' angular support."""
     vis = cfg.visual
     axes, shape = _visual_axes(cfg)
     gp = geometry.fit_sgp(vis.n_kernel, cam.n_inputs, values, num_inducing=vis.n_num_inducing,
                           inducing=vis.n_inducing, engine=cfg.engine)
     mean = gp.predict_mean(grid_points(*axes))
-    return gp, GPSummary.of(gp, values.size), GridPrediction(*axes, mean.reshape(shape), None)
+    return (gp, GPSummary.of(gp, values.size), GridPrediction(*axes, mean.reshape(shape), None),
+            visual.camera_support(cam.n_inputs, *axes))
 
 
 def _d_sgp(cam: visual.CameraCloud, cfg: Config) -> tuple[GPSummary, GridPrediction] | tuple[None, None]:
@@ -213,6 +218,7 @@ def _take_visual(result: FrameResult, vis_out: dict[str, Any]) -> None:
     result.camera = vis_out["camera"]
     result.nav_image, result.nav_values = vis_out.get("nav_image"), vis_out.get("nav_values")
     result.n_gp, result.n_grid = vis_out.get("n_summary"), vis_out.get("n_grid")
+    result.n_support = vis_out.get("n_support")
     result.d_gp, result.d_grid = vis_out.get("d_summary"), vis_out.get("d_grid")
     if result.nav_image is not None and result.nav_image.unknown_classes:
         result.warnings.append(f"navigable classes not in this frame: {', '.join(result.nav_image.unknown_classes)}"
@@ -242,8 +248,11 @@ def _vg_lnps(result: FrameResult, n_gp: SGPR) -> LNPSet:
     columns = visual.strip_columns(azimuth, in_fov, result.n_grid.azimuth, params=vis,
                                    lnp_grid_azimuth=result.lnp_grid.azimuth,
                                    strip_width_rad=result.config.geometry.lnp_grid.azimuth_step_rad)
-    score = visual.strip_scores(columns, result.n_grid, vis.nav_threshold)
-    return visual.judge_lnps(lnps, nav_score=score, params=vis, point_test=False, columns=columns)
+    navigable = result.n_grid.mean > vis.nav_threshold
+    supported = result.n_support.supported(vis.support_radius_rad)
+    return visual.judge_lnps(lnps, nav_score=visual.strip_rows(columns, navigable), params=vis, point_test=False,
+                             columns=columns, supported_rows=visual.strip_rows(columns, supported),
+                             supported_nav_rows=visual.strip_rows(columns, navigable & supported))
 
 
 def _v_lnps(result: FrameResult, n_gp: SGPR | None) -> LNPSet:

@@ -59,6 +59,7 @@ class FrameResult:
     nav_values: np.ndarray | None = None       # (n,) iota of each camera point
     n_gp: GPSummary | None = None
     n_grid: GridPrediction | None = None       # N-SGP mean on the visual grid (var None)
+    n_support: visual.CameraSupport | None = None   # the N-SGP inputs' angular support on that grid
     d_gp: GPSummary | None = None
     d_grid: GridPrediction | None = None       # D-SGP on the visual grid: mean rho_v - r, var
     vg_lnps: LNPSet | None = None              # the G-LNPs judged by the N-SGP, costed with C_vg

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .config import GeometryParams, SegmenterParams, VisualParams
 from .errors import FrameError
@@ -135,6 +136,31 @@ def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
 
 
 NODE_FOV_MARKER = 38.0   # the score the node gives LNPs outside the FoV (its grid's row count) and costs as such
+SUPPORT_SEARCH_RAD = 0.25   # the nearest-input search stops at this angle (rad): cells farther get inf
+
+
+@dataclass(frozen=True)
+class CameraSupport:
+    """The camera data's angular support on the N-SGP grid: how far each cell lies from the N-SGP's inputs."""
+
+    azimuth: np.ndarray     # (cols,) rad, the grid's columns
+    elevation: np.ndarray   # (rows,) rad, lowest first
+    distance: np.ndarray    # (rows, cols) rad to the nearest training input in (a, b); inf beyond SUPPORT_SEARCH_RAD
+
+    def supported(self, radius_rad: float) -> np.ndarray:
+        """(rows, cols) bool: a training input lies within `radius_rad` (rad) of the cell."""
+        return self.distance <= radius_rad
+
+
+def camera_support(inputs: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray) -> CameraSupport:
+    """The support of the training inputs (n, 2) [a, b] rad on the grid with these axes (rad)."""
+    aa, bb = np.meshgrid(azimuth, elevation)
+    cells = np.stack([aa.ravel(), bb.ravel()], axis=1)
+    if inputs.shape[0] == 0:
+        return CameraSupport(azimuth, elevation, np.full(aa.shape, np.inf))
+    tree = cKDTree(inputs, balanced_tree=False, compact_nodes=False)   # cheaper to build; one query follows
+    distance, _ = tree.query(cells, distance_upper_bound=SUPPORT_SEARCH_RAD)
+    return CameraSupport(azimuth, elevation, distance.reshape(aa.shape))
 
 
 def strip_columns(azimuth: np.ndarray, in_fov: np.ndarray, columns: np.ndarray, *, params: VisualParams,
@@ -173,14 +199,20 @@ def _near_columns(azimuth: np.ndarray, columns: np.ndarray, width_rad: float) ->
     return np.stack([first, stop], axis=1).astype(np.int64)
 
 
-def strip_scores(columns: np.ndarray, n_grid: GridPrediction, nav_threshold: float) -> np.ndarray:
-    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of rows whose
-    N-SGP mean exceeds `nav_threshold` (of 0..255); NaN for an empty strip."""
-    navigable_rows = (n_grid.mean > nav_threshold).sum(axis=0).astype(np.float64)             # (cols,)
-    total = np.concatenate([[0.0], np.cumsum(navigable_rows)])
+def strip_rows(columns: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of True `cells`
+    (rows, cols) in each; NaN for an empty strip."""
+    per_column = cells.sum(axis=0).astype(np.float64)                                       # (cols,)
+    total = np.concatenate([[0.0], np.cumsum(per_column)])
     width = (columns[:, 1] - columns[:, 0]).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(width > 0, (total[columns[:, 1]] - total[columns[:, 0]]) / width, np.nan)
+
+
+def strip_scores(columns: np.ndarray, n_grid: GridPrediction, nav_threshold: float) -> np.ndarray:
+    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of rows whose
+    N-SGP mean exceeds `nav_threshold` (of 0..255); NaN for an empty strip."""
+    return strip_rows(columns, n_grid.mean > nav_threshold)
 
 
 def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_threshold: float,
@@ -191,8 +223,10 @@ def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_thresho
 
 
 def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, point_test: bool,
-               columns: np.ndarray | None = None) -> LNPSet:
-    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns) set from the N-SGP.
+               columns: np.ndarray | None = None, supported_rows: np.ndarray | None = None,
+               supported_nav_rows: np.ndarray | None = None) -> LNPSet:
+    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns, and the strip's
+    camera-supported rows and the navigable ones among them, NaN outside the FoV) set from the N-SGP.
 
     navigable = score above the threshold; costed_as follows the node's rule (see full_strip_as_outside_fov and
     score_at_threshold): a score neither above nor below the threshold is "undecided" (cost 0) or "non-navigable".
@@ -206,9 +240,11 @@ def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, poi
         costed[nav_score == NODE_FOV_MARKER] = "outside-fov"
     costed[~in_fov] = "outside-fov"
     columns = np.zeros((len(lnps), 2), np.int64) if columns is None else columns
+    counts = {name: np.where(in_fov, rows, np.nan) for name, rows in
+              (("supported_rows", supported_rows), ("supported_nav_rows", supported_nav_rows)) if rows is not None}
     return lnps.with_(kind="VG", in_fov=in_fov, navigable=np.where(in_fov, above, True),
                       nav_score=np.where(in_fov, nav_score, np.nan), costed_as=costed.astype(str),
-                      strip_columns=columns)
+                      strip_columns=columns, **counts)
 
 
 def find_v_lnps(d_grid: GridPrediction, n_grid: GridPrediction, *, azimuths: np.ndarray,

@@ -44,6 +44,8 @@ def test_the_traced_trial_is_the_trial_run_trials_runs(muddy):
     assert (first.x_m, first.y_m, first.time_s) == (-6.0, 0.0, 0.0) and not first.in_mud
     assert first.chosen is not None and first.chosen.lnp_kind == "VG" and first.chosen.threshold == 16.5
     assert first.in_fov_navigable + first.in_fov_blocked > 0 and first.camera_from_m is not None
+    c = first.chosen                                                 # the strip's camera-backed rows beside its score
+    assert 0 < c.supported_rows <= c.rows and c.supported_nav_rows <= min(c.supported_rows, c.nav_score) + 1e-9
     json.dumps(trace.to_dict(), allow_nan=False)                     # the --json record is strict JSON
 
 
@@ -75,6 +77,7 @@ def test_the_entry_is_found_at_its_plan_and_the_ray_shows_the_patch(muddy):
     assert "mud entry 1 at t = " in report and f"during plan {entry.plan} " in report
     assert len(report.splitlines()) == 1 + 1 + 1 + 3 + 1 + 2 + 1             # trial, entry, header, 3 plans, why,
     assert VERDICTS["goal"] in report and VERDICTS["geometric"] in report     # the contact verdict
+    assert "score/thr   sup  snav" in report.splitlines()[2]                 # G-Nav: no strip, '-' in the column
     assert report.splitlines()[-1] == "contact verdict: time limit away from any obstacle (0 contact spells before)"
 
 
@@ -111,7 +114,8 @@ def test_the_cli_trace_prints_every_plan_as_json(vgnav, capsys, tmp_path, muddy)
 def _record(*, in_fov=True, navigable=True, along=((1.0, 3.0),), camera=(0.9, 7.5), camera_mud=(1.0, 3.0),
             kind="VG", score=18.0, costed_as="") -> PlanRecord:
     chosen = Chosen("lnp", kind, azimuth_deg=0.0, elevation_deg=4.1, range_m=5.0, distance_m=5.0, in_fov=in_fov,
-                    navigable=navigable, nav_score=score if in_fov else None, threshold=16.5, rows=30, cost=0.2,
+                    navigable=navigable, nav_score=score if in_fov else None, threshold=16.5, rows=30,
+                    supported_rows=12.0 if in_fov else None, supported_nav_rows=3.5 if in_fov else None, cost=0.2,
                     c_g=0.4, term_dst=0.5, term_dir=0.0, term_elv=1.0, best_in_fov_cost=0.3, costed_as=costed_as)
     return PlanRecord(0, 0.0, 0.0, 0.0, 0.0, False, chosen, 5, 6, 40, (0.0, 0.0), 0.0, 10.0, list(along), *camera,
                       camera_mud)
@@ -119,10 +123,11 @@ def _record(*, in_fov=True, navigable=True, along=((1.0, 3.0),), camera=(0.9, 7.
 
 @pytest.mark.parametrize(("record", "category", "figures"), [
     (_record(in_fov=False), "outside_fov", "cost 0.200 vs best navigable in-FoV LNP cost 0.300"),
-    (_record(navigable=False), "non_navigable", "score 18.0 > 16.5 of 30 rows"),
+    (_record(navigable=False), "non_navigable", "score 18.0 > 16.5 of 30 rows, 12.0 supported (3.5 navigable)"),
     (_record(navigable=False, score=16.5, costed_as="undecided"), "at_threshold",
-     "score 16.5 <= 16.5 of 30 rows, mud on its line 1.0-3.0 m"),
-    (_record(), "strip_passed", "mud 1.0-3.0 m (score 18.0 > 16.5 of 30 rows; camera saw mud 1.0-3.0 m)"),
+     "score 16.5 <= 16.5 of 30 rows, 12.0 supported (3.5 navigable), mud on its line 1.0-3.0 m"),
+    (_record(), "strip_passed",
+     "mud 1.0-3.0 m (score 18.0 > 16.5 of 30 rows, 12.0 supported (3.5 navigable); camera saw mud 1.0-3.0 m)"),
     (_record(along=((0.3, 2.0),), camera_mud=None), "unseen_near", "(0.9 m) and no mud seen in the strip"),
     (_record(along=((0.3, 2.0),)), "strip_passed", "camera saw mud 1.0-3.0 m"),     # seen farther: not unseen
     (_record(along=((6.0, 8.0),)), "off_line", "(1.00 m beside it"),                # mud only past the LNP

@@ -51,3 +51,41 @@ def test_v_lnps_farthest_keeps_one_per_column():
     assert np.round(lnps.rho, 3).tolist() == [7.5, 7.5, 7.0]
     assert lnps.navigable.all()                 # the mud cell is nearer than each column's farthest
 
+
+
+def test_camera_support_is_the_angle_to_the_nearest_input_by_hand():
+    inputs = np.array([[0.0, 0.0], [0.1, 0.0]])
+    azimuth, elevation = np.array([-0.1, 0.0, 0.05, 0.3, 0.5]), np.array([0.0, 0.04])
+    support = visual.camera_support(inputs, azimuth, elevation)
+    flat = np.array([0.1, 0.0, 0.05, 0.2, np.inf])           # 0.5 rad lies 0.4 rad away: past the search's 0.25
+    assert support.distance.shape == (2, 5)
+    assert np.allclose(support.distance[0], flat)
+    assert np.allclose(support.distance[1, :4], np.hypot(flat[:4], 0.04)) and np.isinf(support.distance[1, 4])
+    assert support.supported(0.05).tolist() == [[False, True, True, False, False], [False, True, False, False, False]]
+    assert not visual.camera_support(np.zeros((0, 2)), azimuth, elevation).supported(1.0).any()
+
+
+def test_strip_rows_average_the_true_cells_of_each_strips_columns():
+    cells = np.array([[1, 1, 0, 1], [1, 0, 0, 1], [0, 0, 0, 1]], bool)                 # per column: 2, 1, 0, 3
+    columns = np.array([[0, 2], [1, 3], [3, 4], [2, 2]])                                 # [first, stop)
+    rows = visual.strip_rows(columns, cells)
+    assert rows[:3].tolist() == [1.5, 0.5, 3.0] and np.isnan(rows[3])                  # an empty strip: NaN
+
+
+def test_vg_strips_count_their_camera_supported_rows():
+    from core.pipeline import Pipeline
+    from core.synthetic import make_frame
+
+    frame = make_frame()
+    near = with_changes(Config(), {"visual.cloud_r_max_m": 4.0})
+    full, cut = Pipeline(Config()).run(frame), Pipeline(near).run(frame)
+    for result in (full, cut):
+        lnps, rows = result.vg_lnps, result.n_grid.shape[0]
+        fov = lnps.in_fov
+        assert fov.any() and (~fov).any()
+        assert np.isnan(lnps.supported_rows[~fov]).all() and np.isnan(lnps.supported_nav_rows[~fov]).all()
+        assert (lnps.supported_rows[fov] > 0).all() and (lnps.supported_rows[fov] < rows).all()   # sky: no data
+        assert (lnps.supported_nav_rows[fov] <= np.minimum(lnps.supported_rows, lnps.nav_score)[fov] + 1e-9).all()
+    # no camera point beyond 4 m: the rows of the far ground lose their support in every strip
+    assert (cut.vg_lnps.supported_rows[cut.vg_lnps.in_fov] < full.vg_lnps.supported_rows[full.vg_lnps.in_fov]).all()
+    assert cut.n_support.supported(0.03).sum() < full.n_support.supported(0.03).sum()

@@ -2,7 +2,8 @@
 beside the world's truth.
 
 For every plan the trace keeps the robot's pose and whether it stands in mud (the world's own test), the
-selected LNP with the flags, strip score, threshold and cost terms the engine gave it, how many in-FoV LNPs
+selected LNP with the flags, strip score (with the rows of it the camera's data supports), threshold and cost
+terms the engine gave it, how many in-FoV LNPs
 were navigable, and the truth along the selected direction: the world sampled every `step_m` (m) on a
 horizontal ray from the LiDAR toward the selected point, out to the farther of its distance and the camera's
 range (sim.camera_depth_max_m), as mud intervals (from, to) in m from the LiDAR. The camera's own view of
@@ -24,6 +25,8 @@ import numpy as np
 
 from ..config import Config
 from ..errors import ConfigError
+from ..line_evidence import Line
+from .along import truth_along
 from .contact_trace import ContactReport, contact_report, format_contact
 from .mesh import WorldScene
 from .robot import Jackal
@@ -61,6 +64,8 @@ class Chosen:
     nav_score: float | None         # strip score (rows) or N-SGP mean (point test); None outside the FoV
     threshold: float | None         # what the score was judged against
     rows: int | None                # N-SGP grid rows a strip score counts out of (None: point test or none)
+    supported_rows: float | None    # of those, rows with camera data (visual.support_radius_rad), strip mean
+    supported_nav_rows: float | None    # of the supported rows, navigable ones
     cost: float
     c_g: float | None
     term_dst: float | None
@@ -150,10 +155,8 @@ def trace_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene
 def mud_intervals(world: World, origin_xy: Sequence[float], heading_rad: float, reach_m: float,
                   step_m: float) -> list[tuple[float, float]]:
     """Mud intervals (from, to) in m along a horizontal ray from origin_xy (m) at heading_rad (world), to reach_m."""
-    s = np.arange(0.0, reach_m + step_m / 2, step_m)                                   # (n,) m
-    mud = np.asarray(world.in_mud(origin_xy[0] + s * math.cos(heading_rad), origin_xy[1] + s * math.sin(heading_rad)))
-    edges = np.flatnonzero(np.diff(np.concatenate([[False], mud, [False]]).astype(np.int8)))
-    return [(round(float(s[a]), 3), round(float(s[b - 1]), 3)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    line = Line((float(origin_xy[0]), float(origin_xy[1])), 0.0, heading_rad, reach_m, step_m)
+    return [(a, b) for a, b, _ in truth_along(world, line, high_slope_deg=math.inf).intervals(of="mud")]
 
 
 def plan_record(index: int, result: FrameResult, world: World, *, step_m: float = 0.05) -> PlanRecord:
@@ -190,7 +193,8 @@ def _chosen(result: FrameResult) -> Chosen | None:
                   range_m=sel.rho, distance_m=distance, cost=sel.cost)
     if sel.kind == "goal" or lnps is None or sel.index is None:
         return Chosen("goal", "", **angles, in_fov=False, navigable=True, nav_score=None, threshold=None, rows=None,
-                      c_g=None, term_dst=None, term_dir=None, term_elv=None, best_in_fov_cost=None)
+                      supported_rows=None, supported_nav_rows=None, c_g=None, term_dst=None, term_dir=None,
+                      term_elv=None, best_in_fov_cost=None)
     i = sel.index
     usable = lnps.in_fov & lnps.navigable
     point = cfg.visual.lnp_navigability == "point" or lnps.kind == "V"
@@ -200,10 +204,17 @@ def _chosen(result: FrameResult) -> Chosen | None:
                   threshold=None if lnps.kind == "G" else
                   cfg.visual.nav_threshold if point else cfg.visual.nav_rows_threshold,
                   rows=None if point or result.n_grid is None else int(result.n_grid.mean.shape[0]),
+                  supported_rows=_finite(lnps.supported_rows, i),
+                  supported_nav_rows=_finite(lnps.supported_nav_rows, i),
                   c_g=float(lnps.c_g[i]), term_dst=float(lnps.term_dst[i]), term_dir=float(lnps.term_dir[i]),
                   term_elv=float(lnps.term_elv[i]),
                   best_in_fov_cost=float(lnps.cost[usable].min()) if usable.any() else None,
                   costed_as=str(lnps.costed_as[i]) if lnps.costed_as.size == len(lnps) else "")
+
+
+def _finite(values: np.ndarray, i: int) -> float | None:
+    """values[i] as a float, None where the set has no such column or the value is NaN."""
+    return float(values[i]) if values.size > i and np.isfinite(values[i]) else None
 
 
 def _camera_strip(result: FrameResult, azimuth: float) -> tuple[float | None, float | None,
@@ -299,7 +310,17 @@ def _score(c: Chosen) -> str:
 
 
 def _score_of(c: Chosen) -> str:
-    return _score(c) + ("" if c.rows is None or c.nav_score is None else f" of {c.rows} rows")
+    text = _score(c) + ("" if c.rows is None or c.nav_score is None else f" of {c.rows} rows")
+    return text if c.supported_rows is None else f"{text}, {_supported(c)}"
+
+
+def _supported(c: Chosen) -> str:
+    """'12.0 supported (4.0 navigable)': the strip's rows with camera data and the navigable ones among them."""
+    return f"{c.supported_rows:.1f} supported ({c.supported_nav_rows:.1f} navigable)"
+
+
+def _supported_column(c: Chosen) -> str:
+    return "-" if c.supported_rows is None else f"{c.supported_rows:4.1f} {c.supported_nav_rows:4.1f}"
 
 
 def _off_line_m(plan: PlanRecord, entry_xy: Sequence[float]) -> float:
@@ -318,8 +339,8 @@ def format_trace(trace: Trace, *, last: int = 5) -> str:
     for n, entry in enumerate(trace.entries, start=1):
         lines.append(f"mud entry {n} at t = {entry.time_s:.2f} s, ({entry.x_m:.2f}, {entry.y_m:.2f}), during plan "
                      f"{entry.plan} (tracking plan {entry.held_plan}'s target):")
-        lines.append("  plan  t s    x      y     yaw  mud | sel  a deg  b deg  r m  fov nav  score/thr    cost   "
-                     "nav/not/out | mud on the ray (m)      cam sees (m)")
+        lines.append("  plan  t s    x      y     yaw  mud | sel  a deg  b deg  r m  fov nav  score/thr   sup  snav"
+                     "   cost   nav/not/out | mud on the ray (m)      cam sees (m)")
         for plan in trace.plans[max(0, entry.plan - last + 1):entry.plan + 1]:
             lines.append("  " + format_plan(plan))
         lines.append(f"  verdict: {entry.verdict}")
@@ -344,6 +365,6 @@ def format_plan(plan: PlanRecord) -> str:
     if plan.camera_mud_m is not None:
         seen += f" mud {plan.camera_mud_m[0]:.1f}-{plan.camera_mud_m[1]:.1f}"
     return head + (f"{c.lnp_kind or c.kind:<4} {c.azimuth_deg:5.1f} {c.elevation_deg:6.1f} {c.range_m:4.1f} "
-                   f"{_flags(c)} {_score(c):<11} "
+                   f"{_flags(c)} {_score(c):<11} {_supported_column(c):<9} "
                    f"{c.cost:6.3f}  {plan.in_fov_navigable:3d}/{plan.in_fov_blocked:3d}/{plan.outside_fov:3d} | "
                    f"{mud:<22} {seen}")
