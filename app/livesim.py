@@ -279,6 +279,8 @@ def attach_live_sim(workbench, scenario: str) -> LiveSim:
     world_layer = WorldLayer(server.scene, source.simulator.world, high_slope_deg=session.config.sim.high_slope_deg)
     world_layer.show_start(*source.simulator.start[:2])
     workbench.scene.grid.visible = False
+    workbench.scene.set_world(source.simulator.world, high_slope_deg=session.config.sim.high_slope_deg)
+    workbench.redraw()                 # the line to the selected LNP shows the world's truth along it
     with panels.tabs.add_tab("Simulation"):
         panel = SimPanel(server.gui, live, panels.params.add)
     panels.params.sync(session.config)

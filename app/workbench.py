@@ -32,7 +32,7 @@ from core.errors import VGNavError
 from .live import live_link
 from .panels import Panels
 from .rest.guard import AccessRule, loopback_origins
-from .scene import WorkbenchScene
+from .scene import FOLLOW_PICK, WorkbenchScene
 from .session import Session, Update
 from .source_paths import confine_source
 from .viser_shim import guard_requests, replace_message_handler
@@ -123,6 +123,17 @@ class Workbench:
             except Exception:
                 log.exception("drawing result %s failed", update.generation)
 
+    def redraw(self) -> None:
+        """Draw the last result again with the layers' legends (after a change of what the scene shows, such as a
+        simulated world handed to it)."""
+        with self._lock:
+            result = self.scene.result
+            if result is None:
+                return
+            with self.server.atomic():
+                self.panels.layers.show(result, self.scene.redraw())
+            self.server.flush()
+
     def _open_source(self, path: str) -> tuple[Any, str]:
         """Open path: 'sample' or a source in the data folder (the REST API's rule), as (source, name)."""
         return open_path(path if path == "sample" else str(confine_source(path, self.data_dir)), self.session.config)
@@ -136,6 +147,8 @@ class Workbench:
 
     def _picked(self, text: str, client: viser.ClientHandle | None) -> None:
         self.panels.layers.show_pick(text)
+        if self.scene.result is not None:      # the layers that follow the click have new legends
+            self.panels.layers.show(self.scene.result, list(FOLLOW_PICK))
 
     def on_close(self, callback) -> None:
         """Call `callback()` when the workbench closes (attached drivers such as the live simulation)."""

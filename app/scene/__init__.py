@@ -4,13 +4,16 @@
     sent = scene.draw(result)        # the layers that were re-sent (the others were unchanged)
 
 Scene paths mirror the data: /robot, /lidar/raw, /geometry/{occupancy,inducing,mean,variance}, /lnp/{g,vg,v,
-selected}, /camera/{rgb,nav,n_sgp,d_sgp,view}, /world/goal. The groups /lidar, /geometry, /lnp and /camera sit
-at the frame's world <- LiDAR pose, so their data is sent in the LiDAR frame and only the group pose changes
-when the robot moves. Each layer has one parent node: a visibility toggle is one assignment.
+selected,line}, /camera/{rgb,nav,n_sgp,strips,d_sgp,view}, /world/goal. The groups /lidar, /geometry, /lnp and
+/camera sit at the frame's world <- LiDAR pose, so their data is sent in the LiDAR frame and only the group pose changes
+when the robot moves. Each layer has one parent node: a visibility toggle is one assignment. A click on an LNP
+sets `View.picked`; the layers that follow it (`FOLLOW_PICK`) redraw at once. `set_world` hands a simulated world
+to the layers that show its truth (`Layer.uses_world`).
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -23,16 +26,19 @@ from core.result import FrameResult
 
 from .geometry_layers import GLnps, Inducing, MeanSurface, Occupancy, RawCloud, VarianceSurface
 from .layer import Layer, View
-from .picking import describe_lnp, nearest_on_ray
+from .line_layers import LineLabels, line_evidence
+from .picking import describe_lnp, evidence_rows, nearest_on_ray
 from .robot_layers import Goal, Robot, Selection
+from .strip_layers import PICKED_RGB, LnpStrips, strip_counts
 from .visual_layers import CameraNav, CameraRgb, CameraView, DSgpCloud, NSgpGrid, VgLnps, VLnps
 
-__all__ = ["LAYER_ORDER", "Layer", "View", "WorkbenchScene"]
+__all__ = ["FOLLOW_PICK", "LAYER_ORDER", "Layer", "View", "WorkbenchScene"]
 
 GROUPS = ("/lidar", "/geometry", "/lnp", "/camera")
 GROUND_HALF_M = 30.0
 LAYER_ORDER = (RawCloud, Occupancy, Inducing, MeanSurface, VarianceSurface, GLnps, CameraRgb, CameraNav, NSgpGrid,
-               DSgpCloud, VgLnps, VLnps, Selection, Robot, CameraView)
+               LnpStrips, DSgpCloud, VgLnps, VLnps, Selection, LineLabels, Robot, CameraView)
+FOLLOW_PICK = ("lnp_strips", "line_labels")   # layers whose drawing follows the clicked LNP
 LNP_LAYERS = {"g_lnps": "g_lnps", "vg_lnps": "vg_lnps", "v_lnps": "v_lnps"}
 RADIUS_KEYS = {"occupancy": "raw_surface_radius_m", "mean": "mean_surface_radius_m",
                "variance": "variance_surface_radius_m", "n_sgp": "nav_surface_radius_m"}
@@ -72,7 +78,8 @@ class WorkbenchScene:
         self._frame = None
         self._main_visible = self._robot_visible = True
         self._on_pick = on_pick
-        self.picked = scene.add_icosphere("/lnp/picked", radius=0.5, color=(0, 200, 230), wireframe=True,
+        self._lock = threading.RLock()      # draws (session worker), clicks (viser's thread) and set_world
+        self.picked = scene.add_icosphere("/lnp/picked", radius=0.5, color=PICKED_RGB, wireframe=True,
                                           subdivisions=1, cast_shadow=False, visible=False)
         for key, attr in LNP_LAYERS.items():
             layer = self.layers[key]
@@ -83,6 +90,10 @@ class WorkbenchScene:
     # ---------------------------------------------------------------- drawing
     def draw(self, result: FrameResult) -> list[str]:
         """Bring the scene to `result`, sending only what changed; returns the keys of the layers re-sent."""
+        with self._lock:
+            return self._draw(result)
+
+    def _draw(self, result: FrameResult) -> list[str]:
         if result.frame is not self._frame:
             T = result.frame.T_world_lidar
             wxyz, position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
@@ -95,6 +106,7 @@ class WorkbenchScene:
                 self._aim_camera(result)
             self._frame = result.frame
             self.picked.visible = False
+            self.view.picked = None
         view = view_from_config(result.config, self.view.projection)
         if view.key() != self.view.key():
             self.set_view(view)
@@ -151,6 +163,15 @@ class WorkbenchScene:
             with self.server.atomic():
                 layer.update(self.result)       # hidden layers are not drawn: catch up now
 
+    def set_world(self, world, *, high_slope_deg: float) -> None:
+        """Show the truth of a simulated world (core.sim World; None: none) in the layers that use it, from the
+        next draw on."""
+        with self._lock:
+            for layer in self.layers.values():
+                if getattr(layer, "uses_world", False):
+                    layer.world, layer.high_slope_deg = world, high_slope_deg
+                    layer.invalidate()            # drawn again by the next draw (or redraw)
+
     def legends(self, result: FrameResult) -> dict[str, str]:
         """Legend HTML of every available layer, by key."""
         return {key: layer.legend(result) for key, layer in self.layers.items() if layer.unavailable(result) is None}
@@ -164,10 +185,17 @@ class WorkbenchScene:
         index = nearest_on_ray(lnps.xyz_world, np.asarray(event.ray_origin), np.asarray(event.ray_direction))
         if index is None:
             return
-        text = self.describe(attr, index)
-        T = np.linalg.inv(result.frame.T_world_lidar)
-        self.picked.position = (T[:3, :3] @ lnps.xyz_world[index] + T[:3, 3])
-        self.picked.visible = True
+        with self._lock:
+            if result is not self.result:        # a newer frame was drawn meanwhile: the click meant the old one
+                return
+            self.view.picked = (attr, index)
+            T = np.linalg.inv(result.frame.T_world_lidar)
+            with self.server.atomic():
+                self.picked.position = (T[:3, :3] @ lnps.xyz_world[index] + T[:3, 3])
+                self.picked.visible = True
+                for key in FOLLOW_PICK:
+                    self.layers[key].update(result)
+            text = self.describe(attr, index)
         if self._on_pick is not None:
             self._on_pick(text, event.client)
 
@@ -178,4 +206,8 @@ class WorkbenchScene:
         sel = result.selected
         selected = sel is not None and sel.kind == "lnp" and result.lnps is not None and \
             result.lnps.kind == lnps.kind and sel.index == index
-        return describe_lnp(lnps, index, selected=selected, mode=result.mode_used)
+        line = self.layers["line_labels"]
+        evidence = line_evidence(result, (attr, index), line.world, high_slope_deg=line.high_slope_deg)
+        strip = strip_counts(result, index) if attr == "vg_lnps" else None
+        return describe_lnp(lnps, index, selected=selected, mode=result.mode_used,
+                            extra=evidence_rows(strip, evidence, result))

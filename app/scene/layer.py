@@ -43,9 +43,10 @@ class View:
     point_size: float = 0.05
     surface_style: str = "points"     # points | mesh
     radii: dict[str, float] = field(default_factory=dict)   # layer key -> display radius (m)
+    picked: tuple[str, int] | None = None   # the clicked LNP (its set's FrameResult field, index) on this frame
 
     def key(self) -> tuple:
-        """A hashable summary for layer input signatures."""
+        """A hashable summary for layer input signatures (the drawing settings; `picked` is an input of its own)."""
         return (self.projection, self.point_size, self.surface_style, tuple(sorted(self.radii.items())))
 
 
@@ -190,3 +191,46 @@ def draw_grid(layer: Layer, points: PointsNode, mesh, grid, pos: np.ndarray, col
         mesh.visible = False
     points.set(pos, colors, point_size=layer.view.point_size * 1.6)
     return mesh
+
+
+class SegmentsNode:
+    """A line-segments child created once and then updated in place: (n, 2, 3) float32 points, per-segment colours."""
+
+    def __init__(self, scene: viser.SceneApi, name: str, *, thickness: float = 0.05, units: str = "world") -> None:
+        self.scene, self.name = scene, name
+        self.thickness, self.units = thickness, units          # units: "world" (m) or "screen" (px)
+        self.handle: viser.LineSegmentsHandle | None = None
+
+    def set(self, segments: np.ndarray, colors: np.ndarray | tuple[int, int, int]) -> None:
+        """Show `segments` (n, 2, 3) m with colours (n, 3) uint8 (one per segment) or one RGB; empty hides the node."""
+        segments = np.asarray(segments, np.float32).reshape(-1, 2, 3)
+        if segments.shape[0] == 0:
+            self.hide()
+            return
+        colors = _linear(np.asarray(colors, np.uint8))
+        colors = np.ascontiguousarray(np.broadcast_to(colors.reshape(-1, 1, 3) if colors.ndim == 2 else colors,
+                                                      segments.shape))      # viser takes one colour per end point
+        if self.handle is None:
+            self.handle = self.scene.add_line_segments(self.name, segments, colors, thickness=self.thickness,
+                                                       thickness_units=self.units)
+            return
+        self.handle.points = segments
+        self.handle.colors = colors
+        self.handle.visible = True
+
+    def hide(self) -> None:
+        """Hide the node (keeps its data)."""
+        if self.handle is not None:
+            self.handle.visible = False
+
+
+def _linear(colors: np.ndarray) -> np.ndarray:
+    """sRGB colours (uint8) as the linear values viser's line shader expects, so lines show the colour asked for
+    (it brightens what it is given: a 50 % grey is drawn at about 73 %)."""
+    return np.round(255.0 * (colors / 255.0) ** 2.2).astype(np.uint8)
+
+
+def polyline(points: np.ndarray) -> np.ndarray:
+    """(n - 1, 2, 3) segments joining consecutive points (n, 3)."""
+    points = np.asarray(points, np.float32)
+    return np.stack([points[:-1], points[1:]], axis=1)

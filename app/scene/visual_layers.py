@@ -82,8 +82,21 @@ def _nav_scale() -> Scale:
     return Scale("RdYlGn", 0.0, 255.0, low_text="not navigable", high_text="navigable")
 
 
+FADE_TO_RGB = np.array([236, 236, 236])   # unsupported N-SGP cells are drawn 75 % of the way to this grey
+FADE = 0.75
+
+
+def faded(colors: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Colours (n, 3) uint8 with those where `mask` (n,) is True faded toward a light grey."""
+    out = colors.astype(np.float64)
+    out[mask] = (1.0 - FADE) * out[mask] + FADE * FADE_TO_RGB
+    return out.round().astype(np.uint8)
+
+
 class NSgpGrid(PointsLayer):
-    """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend."""
+    """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend.
+    Cells the camera's data does not support (no N-SGP input within visual.support_radius_rad) are faded: their
+    mean is the N-SGP's extrapolation."""
 
     key, title, path = "n_sgp", "N-SGP navigability", "/camera/n_sgp"
     point_shape = "square"
@@ -92,20 +105,30 @@ class NSgpGrid(PointsLayer):
         return _visual_missing(result, "n_grid")
 
     def inputs(self, result: FrameResult) -> tuple:
-        return (result.n_grid, self.view.key())
+        return (result.n_grid, result.n_support, result.config.visual.support_radius_rad, self.view.key())
 
     def draw(self, result: FrameResult, previous) -> None:
         grid = result.n_grid
         projection = "sphere" if self.view.projection == "reconstructed" else self.view.projection
         pos = surfaces.grid_positions(grid, projection=projection, radius=self.view.radii["n_sgp"], level="n_sgp")
-        self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, _nav_scale().colors(grid.mean.ravel()))
+        colors = _nav_scale().colors(grid.mean.ravel())
+        if result.n_support is not None:
+            colors = faded(colors, ~result.n_support.supported(result.config.visual.support_radius_rad).ravel())
+        self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, colors)
 
     def legend(self, result: FrameResult) -> str:
         vis = result.config.visual
         gp = result.n_gp
+        note = f"M = {gp.num_inducing} of n = {gp.num_data:,}; {result.n_grid.shape[0]} x {result.n_grid.shape[1]} grid"
+        swatches = None
+        if result.n_support is not None:
+            unsupported = int((~result.n_support.supported(vis.support_radius_rad)).sum())
+            note += (f"; faded: {unsupported} of {result.n_grid.mean.size} cells without camera data within "
+                     f"{vis.support_radius_rad:g} rad (the N-SGP's extrapolation)")
+            pale = faded(np.array([NAVIGABLE_RGB], np.uint8), np.array([True]))[0]
+            swatches = {"faded: no camera data": tuple(int(v) for v in pale)}
         return legend_html(f"{self.title}: N-SGP mean", _nav_scale(), marks={"Omega_v_th": vis.nav_threshold},
-                           note=f"M = {gp.num_inducing} of n = {gp.num_data:,}; {result.n_grid.shape[0]} x "
-                                f"{result.n_grid.shape[1]} grid")
+                           swatches=swatches, note=note)
 
 
 class DSgpCloud(PointsLayer):
