@@ -132,6 +132,7 @@ def test_the_line_shows_the_cameras_mud_and_the_worlds(server):
     assert (colors[expect[:-1]] == _linear(MUD_LINE_RGB)).all()
     camera = line.evidence.camera
     seen = camera.navigable >= 0
-    assert (camera.navigable[seen & expect] == 0).all() and (camera.navigable[seen & ~expect] == 1).any()
+    inside = (xy[:, 0] >= -1.8) & (xy[:, 0] <= -0.2)      # a pixel of the (halved) label image off the box's edges
+    assert (camera.navigable[seen & inside] == 0).all() and (camera.navigable[seen & ~expect] == 1).any()
     assert (line.camera.handle.colors[:, 0][~seen[:-1]] == _linear(NO_DATA_RGB)).all()
     assert s[-1] == pytest.approx(truth.line.reach_m, abs=0.1)

@@ -9,12 +9,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core import visual
 from core.result import FrameResult
 
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, SELECTED_RGB, legend_html
 from .layer import Layer, SegmentsNode, polyline
+from .visual_layers import place_in_angle_frame
 
 PASS_RGB, FAIL_RGB = (0, 130, 40), (190, 0, 0)   # the strip score's bar: above or not above the threshold
 SUPPORTED_RGB = (20, 50, 200)           # the strip's rows with camera data
@@ -42,22 +42,18 @@ class StripCounts:
                 f"{self.supported_rows:.1f} (nav {self.supported_nav_rows:.1f})")
 
 
-def strip_mask(result: FrameResult) -> np.ndarray | None:
-    """(k, cols) bool: each VG-LNP's strip columns on the N-SGP grid; None without a strip test."""
-    lnps, grid = result.vg_lnps, result.n_grid
-    if lnps is None or grid is None or result.config.visual.lnp_navigability != "strip":
-        return None
-    return visual.strip_columns(lnps.azimuth, grid.azimuth, result.config.geometry.lnp_grid.azimuth_step_rad)
-
-
-def strip_counts(result: FrameResult, index: int, mask: np.ndarray | None = None) -> StripCounts | None:
-    """The strip of VG-LNP `index` of the result, None when it has none (outside the FoV, point test, no camera)."""
-    mask = strip_mask(result) if mask is None else mask
+def strip_counts(result: FrameResult, index: int) -> StripCounts | None:
+    """The strip of VG-LNP `index` of the result (LNPSet.strip_columns), None when it has none (outside the FoV,
+    the point test, a strip past the grid's last column, no camera)."""
     lnps = result.vg_lnps
-    if mask is None or not lnps.in_fov[index] or lnps.supported_rows.size <= index:
+    if lnps is None or result.n_grid is None or lnps.strip_columns.shape[0] <= index or \
+            lnps.supported_rows.size <= index:
+        return None
+    first, stop = (int(v) for v in lnps.strip_columns[index])
+    if stop <= first:
         return None
     vis = result.config.visual
-    return StripCounts(np.flatnonzero(mask[index]), float(lnps.nav_score[index]), float(lnps.supported_rows[index]),
+    return StripCounts(np.arange(first, stop), float(lnps.nav_score[index]), float(lnps.supported_rows[index]),
                        float(lnps.supported_nav_rows[index]), vis.nav_rows_threshold, result.n_grid.shape[0],
                        bool(lnps.navigable[index]))
 
@@ -74,9 +70,10 @@ def _toward_viewer(pos: np.ndarray, projection: str, amount: float = 1.0) -> np.
 
 
 class LnpStrips(Layer):
-    """Each in-FoV VG-LNP's strip: its outline on the N-SGP sheet (green navigable, red not) and, in a chart just
-    above the sheet, three bars (navigable rows, rows with camera data, the navigable rows among those) against
-    the threshold line; the selected and the clicked LNP's strip carry their counts as a label."""
+    """Each in-FoV VG-LNP's strip (LNPSet.strip_columns): its outline on the N-SGP sheet (green navigable, red
+    not) and, in a chart just above the sheet, three bars (navigable rows, rows with camera data, the navigable rows
+    among those) against the threshold line; the selected and the clicked LNP's strip carry their counts as a
+    label."""
 
     key, title, path = "lnp_strips", "LNP strips: navigable / supported rows", "/camera/strips"
 
@@ -99,23 +96,25 @@ class LnpStrips(Layer):
     def inputs(self, result: FrameResult) -> tuple:
         sel, lnps = result.selected, result.vg_lnps
         judged = b"".join(a.tobytes() for a in (lnps.azimuth, lnps.in_fov, lnps.navigable, lnps.nav_score,
-                                                lnps.supported_rows, lnps.supported_nav_rows))
+                                                lnps.strip_columns, lnps.supported_rows, lnps.supported_nav_rows))
         # by value: the planner's recosting makes a new LNP set on every cost change, with the same counts
         return (judged, result.n_grid, result.config.visual.nav_rows_threshold, self.view.key(), self.view.picked,
                 None if sel is None else (sel.kind, sel.index))
 
     def draw(self, result: FrameResult, previous) -> None:
-        mask = strip_mask(result)
         grid = result.n_grid
-        strips = [strip_counts(result, int(i), mask) for i in np.flatnonzero(result.vg_lnps.in_fov)]
+        judged = [(int(i), strip_counts(result, int(i))) for i in np.flatnonzero(result.vg_lnps.in_fov)]
+        judged = [(i, counts) for i, counts in judged if counts is not None]
+        strips = [counts for _, counts in judged]
         if not strips:
             self.clear()
             return
+        place_in_angle_frame(self, result)            # where the N-SGP sheet is drawn
         frame = _Frame(grid, result.config.visual.nav_rows_threshold)
         outlines, bars = [], []
         marked = {self._selected_index(result): SELECTED_RGB, **({self.view.picked[1]: PICKED_RGB} if
                                                                  self._picked_vg() else {})}
-        for index, counts in zip(np.flatnonzero(result.vg_lnps.in_fov), strips, strict=True):
+        for index, counts in judged:
             edge = NAVIGABLE_RGB if counts.navigable else NON_NAVIGABLE_RGB
             a0, a1 = frame.columns(counts.columns)
             outlines.append((self._rectangle(a0, a1, frame.b0, frame.b1), edge))
@@ -134,8 +133,8 @@ class LnpStrips(Layer):
         for node, pieces in ((self.outlines, outlines), (self.bars, bars)):
             node.set(np.concatenate([seg for seg, _ in pieces]),
                      np.concatenate([np.tile(np.asarray(c, np.uint8), (len(seg), 1)) for seg, c in pieces]))
-        self._label("selected", result, self._selected_index(result), mask, frame)
-        self._label("clicked", result, self.view.picked[1] if self._picked_vg() else None, mask, frame)
+        self._label("selected", result, self._selected_index(result), frame)
+        self._label("clicked", result, self.view.picked[1] if self._picked_vg() else None, frame)
 
     def _picked_vg(self) -> bool:
         return self.view.picked is not None and self.view.picked[0] == "vg_lnps"
@@ -163,9 +162,9 @@ class LnpStrips(Layer):
         b = np.concatenate([np.full(9, b0), b0 + (b1 - b0) * t, np.full(9, b1), b1 - (b1 - b0) * t])
         return self._line(a, b, amount)
 
-    def _label(self, role: str, result: FrameResult, index: int | None, mask, frame: _Frame) -> None:
+    def _label(self, role: str, result: FrameResult, index: int | None, frame: _Frame) -> None:
         label = self.labels[role]
-        counts = None if index is None else strip_counts(result, index, mask)
+        counts = None if index is None else strip_counts(result, index)
         if counts is None:
             label.visible = False
             return

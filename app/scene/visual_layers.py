@@ -8,6 +8,7 @@ import viser.transforms as vtf
 
 from core.config import c_vg_rule
 from core.result import FrameResult
+from core.visual import angle_frame_transform
 
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, OUTSIDE_FOV_RGB, Scale, fitted_scale, legend_html
@@ -82,6 +83,15 @@ def _nav_scale() -> Scale:
     return Scale("RdYlGn", 0.0, 255.0, low_text="not navigable", high_text="navigable")
 
 
+def place_in_angle_frame(layer: Layer, result: FrameResult) -> None:
+    """Pose a layer drawn in the N-SGP's angles (visual.angle_frame: the camera link's by default) at that frame's
+    origin inside the LiDAR-frame group, so its cells lie in the directions their angles name; the unrolled view's
+    sheets stay in front of the LiDAR."""
+    T = np.eye(4) if layer.view.projection == "unrolled" else \
+        np.linalg.inv(angle_frame_transform(result.frame, result.config.visual.angle_frame))
+    layer.node.wxyz, layer.node.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
+
+
 FADE_TO_RGB = np.array([236, 236, 236])   # unsupported N-SGP cells are drawn 75 % of the way to this grey
 FADE = 0.75
 
@@ -109,6 +119,7 @@ class NSgpGrid(PointsLayer):
 
     def draw(self, result: FrameResult, previous) -> None:
         grid = result.n_grid
+        place_in_angle_frame(self, result)
         projection = "sphere" if self.view.projection == "reconstructed" else self.view.projection
         pos = surfaces.grid_positions(grid, projection=projection, radius=self.view.radii["n_sgp"], level="n_sgp")
         colors = _nav_scale().colors(grid.mean.ravel())
