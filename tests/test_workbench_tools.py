@@ -160,6 +160,39 @@ def test_unticking_compare_hides_its_table_with_the_view(bench):
     _click(compare.toggle, False)
 
 
+def test_compare_panel_puts_two_presets_vg_nav_side_by_side(bench):
+    from core.presets import apply_preset
+
+    handle, session, _ = bench
+    compare = handle.workbench.panels.compare
+    _click(compare.toggle, True)
+    assert compare.wait_idle(120)
+    _click(compare.what, "two presets' VG-Nav")
+    assert not compare.preset_a.disabled
+    _click(compare.preset_a, "reference")
+    _click(compare.preset_b, "before_issue22")
+    assert compare.wait_idle(120)
+    titles = {key: title for key, (title, _) in compare.runs.items()}
+    assert titles == {"A": "VG-Nav, preset reference", "B": "VG-Nav, preset before_issue22"} and not compare.results
+    for key, name in (("A", "reference"), ("B", "before_issue22")):
+        ran = compare.runs[key][1]
+        want = apply_preset(session.config, name)            # the preset's procedure over the session's config
+        assert ran.config.planner.mode == "VG" and ran.config.visual == want.visual
+        assert ran.config.geometry == want.geometry and ran.frame is session.result.frame
+    assert compare.runs["A"][1].config.visual.angle_frame != compare.runs["B"][1].config.visual.angle_frame
+    table = compare.table.content
+    assert "Presets' VG-Nav compared on frame" in table
+    assert "| VG-Nav, preset reference |" in table and "| VG-Nav, preset before_issue22 |" in table
+    left, right = (compare.view.copies[k].node.position for k in ("A", "B"))
+    T = session.result.frame.T_world_lidar
+    assert np.allclose(np.linalg.solve(T[:3, :3], np.asarray(left) - np.asarray(right)), (0.0, 22.0, 0.0))
+    assert not any(compare.view.copies[m].node.visible for m in ("G", "V", "VG"))
+    _click(compare.what, "modes G / V / VG")
+    assert compare.wait_idle(120) and set(compare.results) == {"G", "V", "VG"} and not compare.runs
+    assert not compare.view.copies["A"].node.visible
+    _click(compare.toggle, False)
+
+
 def test_serve_restores_the_autosaved_config_source_and_frame(tmp_path):
     import argparse
 

@@ -1,5 +1,6 @@
-"""The compare view: the same frame under G-Nav, V-Nav and VG-Nav as three copies side by side, each with
-its LNPs coloured by that mode's cost (shape by status), the chosen LNP and the command arc."""
+"""The compare view: the same frame under several runs as copies side by side (G-Nav, V-Nav and VG-Nav, or
+two presets' VG-Nav), each with its LNPs coloured by that run's cost (shape by status), the chosen LNP and the
+command arc."""
 
 from __future__ import annotations
 
@@ -23,11 +24,13 @@ RAW_STRIDE = 3       # every 3rd LiDAR point in the copies
 
 
 class CompareCopy:
-    """One mode's copy under /compare/<mode>."""
+    """One run's copy under /compare/<key>, titled `title` (a mode, or a preset's VG-Nav); `mode` is the mode the
+    run asked for."""
 
-    def __init__(self, scene: viser.SceneApi, mode: str) -> None:
+    def __init__(self, scene: viser.SceneApi, mode: str, *, key: str | None = None, title: str | None = None) -> None:
         self.scene, self.mode = scene, mode
-        self.path = f"/compare/{mode}"
+        self.title = title or f"{mode}-Nav"
+        self.path = f"/compare/{key or mode}"
         self.node = scene.add_frame(self.path, show_axes=False)
         self.raw = PointsNode(scene, f"{self.path}/raw")
         self.batches = {status: Markers(scene, f"{self.path}/lnps/{status}", shape=shape, size=0.34)
@@ -35,7 +38,7 @@ class CompareCopy:
         self.ring = scene.add_icosphere(f"{self.path}/selected", radius=0.45, color=SELECTED_RGB, wireframe=True,
                                         subdivisions=1, cast_shadow=False, visible=False)
         self.path_line = None
-        self.label = scene.add_label(f"{self.path}/label", f"{mode}-Nav", position=(0.0, 0.0, 3.0),
+        self.label = scene.add_label(f"{self.path}/label", self.title, position=(0.0, 0.0, 3.0),
                                      font_screen_scale=1.3)
 
     def draw(self, result: FrameResult, offset_m: float) -> None:
@@ -71,18 +74,34 @@ class CompareCopy:
         else:
             self.path_line.points = segments
         asked = "" if result.mode_used == self.mode else f" (ran as {result.mode_used})"
-        self.label.text = f"{self.mode}-Nav{asked}: {where}, v {cmd.v:.2f} m/s, w {cmd.w:+.2f} rad/s"
+        self.label.text = f"{self.title}{asked}: {where}, v {cmd.v:.2f} m/s, w {cmd.w:+.2f} rad/s"
 
 
 class CompareView(Shown):
-    """Three copies (G, V, VG) under /compare, hidden until shown."""
+    """Copies side by side under /compare, hidden until shown: the three modes, or two presets' VG-Nav."""
 
     def __init__(self, scene: viser.SceneApi) -> None:
+        self.scene = scene
         self.node = scene.add_frame("/compare", show_axes=False, visible=False)
         self.copies = {mode: CompareCopy(scene, mode) for mode in MODES}
 
     def draw(self, results: dict[str, FrameResult]) -> None:
         """Draw each mode's result in its copy: V-Nav to the left, G-Nav in the middle, VG-Nav to the right."""
         offsets = {"V": SPACING_M, "G": 0.0, "VG": -SPACING_M}
+        self._show(set(results))
         for mode, result in results.items():
             self.copies[mode].draw(result, offsets[mode])
+
+    def draw_runs(self, runs: dict[str, tuple[str, FrameResult]]) -> None:
+        """Draw runs {key: (title, result)} left to right in their order (e.g. two presets' VG-Nav), SPACING_M apart."""
+        self._show(set(runs))
+        for i, (key, (title, result)) in enumerate(runs.items()):
+            copy = self.copies.get(key)
+            if copy is None or copy.title != title:
+                copy = self.copies[key] = CompareCopy(self.scene, result.config.planner.mode, key=key, title=title)
+            copy.node.visible = True
+            copy.draw(result, SPACING_M * ((len(runs) - 1) / 2 - i))
+
+    def _show(self, keys: set[str]) -> None:
+        for key, copy in self.copies.items():
+            copy.node.visible = key in keys
