@@ -1,11 +1,13 @@
-"""Which marks the N-SGP grid cells without camera data better: the N-SGP's own variance or its inputs' angular
-support (the angle to the nearest training input, `core.visual.camera_support`)? And what the variance costs.
+"""Which marks the N-SGP grid cells without camera data better: the N-SGP's own variance or the data's angular
+support (the angle to the nearest camera point, `core.visual.camera_support`: of the points before the stride, as
+the engine takes it, or of the N-SGP's strided inputs)? And what the variance costs.
 
-The truth per grid cell: whether any camera point of the whole valid cloud (range filter, no stride) falls inside
-the cell's box (a +- step / 2, b +- step / 2). Each measure is scored by its ROC AUC and its best balanced
-accuracy over thresholds, pooled over every frame of each source; the errors of visual.support_radius_rad are
-printed beside. Timings: the N-SGP's predict on the grid with and without the variance, on a fresh fit each time
-(the variance's M x M matrix is built on its first call, as in a run), medians of A B B A per frame.
+The truth per grid cell: whether any camera point of the whole valid cloud (the range filter at full image size, no
+stride) falls inside the cell's box (a +- step / 2, b +- step / 2), in the N-SGP's angles (visual.angle_frame).
+Each measure is scored by its ROC AUC and its best balanced accuracy over thresholds, pooled over every frame of
+each source; the errors of visual.support_radius_rad are printed beside. Timings: the N-SGP's predict on the grid
+with and without the variance, on a fresh fit each time (the variance's M x M matrix is built on its first call,
+as in a run), medians of A B B A per frame.
 
     python benchmarks/bench_nsgp_support.py                                   # the shipped sample
     python benchmarks/bench_nsgp_support.py --source sample --source frames/  # also a frame folder
@@ -25,14 +27,17 @@ from core import geometry, visual
 from core.config import Config, with_changes
 from core.grids import grid_axes, grid_points
 
+MEASURES = {"distance": "support (rad to the nearest point)", "strided": "support of the strided inputs (rad)",
+            "variance": "N-SGP variance"}
+
 
 def no_data_cells(frame, params) -> np.ndarray:
     """(rows, cols) bool: no camera point of the whole valid cloud lies in the cell's angular box."""
-    full = visual.camera_cloud(frame, params.model_copy(update={"cloud_stride": 1}))
+    full = visual.camera_cloud(frame, params.model_copy(update={"cloud_stride": 1, "image_downsample": 1}))
     azimuth, elevation = grid_axes(params.grid)
     step_a, step_b = params.grid.azimuth_step_rad, params.grid.elevation_step_rad
-    col = np.floor((full.azimuth - azimuth[0] + step_a / 2) / step_a).astype(int)
-    row = np.floor((full.elevation - elevation[0] + step_b / 2) / step_b).astype(int)
+    col = np.floor((full.n_inputs[:, 0] - azimuth[0] + step_a / 2) / step_a).astype(int)
+    row = np.floor((full.n_inputs[:, 1] - elevation[0] + step_b / 2) / step_b).astype(int)
     inside = (col >= 0) & (col < azimuth.size) & (row >= 0) & (row < elevation.size)
     seen = np.zeros((elevation.size, azimuth.size), bool)
     seen[row[inside], col[inside]] = True
@@ -57,14 +62,15 @@ def best_balanced(score: np.ndarray, positive: np.ndarray) -> tuple[float, float
 
 
 def measure(frames, config: Config, times: dict[str, list[float]]) -> dict[str, np.ndarray]:
-    """Per grid cell of every frame: the truth, the support distance (rad), the N-SGP variance; timings appended."""
+    """Per grid cell of every frame: the truth and each of MEASURES; timings appended."""
     vis = config.visual
     points = grid_points(*grid_axes(vis.grid))
-    out: dict[str, list[np.ndarray]] = {"no_data": [], "distance": [], "variance": []}
+    out: dict[str, list[np.ndarray]] = {key: [] for key in ("no_data", *MEASURES)}
     for frame in frames:
         cam = visual.camera_cloud(frame, vis)
-        values = visual.navigability_values(cam, visual.navigability_image(frame, vis.segmenter))
-        inputs = np.stack([cam.azimuth, cam.elevation], axis=1)
+        values = visual.navigability_values(cam, visual.navigability_image(frame, vis.segmenter,
+                                                                             downsample=vis.image_downsample))
+        inputs = cam.n_inputs
 
         for kind in ("mean", "variance", "variance", "mean"):
             gp = geometry.fit_sgp(vis.n_kernel, inputs, values, num_inducing=vis.n_num_inducing,
@@ -73,7 +79,8 @@ def measure(frames, config: Config, times: dict[str, list[float]]) -> dict[str, 
             gp.predict_mean(points) if kind == "mean" else gp.predict(points)
             times[kind].append((time.perf_counter() - started) * 1e3)
         out["variance"].append(gp.predict(points)[1])
-        out["distance"].append(visual.camera_support(inputs, *grid_axes(vis.grid)).distance.ravel())
+        out["distance"].append(visual.camera_support(cam.support_inputs, *grid_axes(vis.grid)).distance.ravel())
+        out["strided"].append(visual.camera_support(inputs, *grid_axes(vis.grid)).distance.ravel())
         out["no_data"].append(no_data_cells(frame, vis).ravel())
     return {key: np.concatenate(value) for key, value in out.items()}
 
@@ -110,16 +117,15 @@ def main() -> None:
     times: dict[str, list[float]] = {"mean": [], "variance": []}
     cells = {name: measure(frames, config, times) for name, frames in sets.items()}
     if len(cells) > 1:
-        cells["pooled"] = {key: np.concatenate([c[key] for c in cells.values()]) for key in ("no_data", "distance",
-                                                                                           "variance")}
+        cells["pooled"] = {key: np.concatenate([c[key] for c in cells.values()]) for key in ("no_data", *MEASURES)}
     radius = config.visual.support_radius_rad
     for name, c in cells.items():
         truth = c["no_data"]
         print(f"{name}: {truth.size} cells, {int(truth.sum())} without camera data")
-        for key, label in (("distance", "support (rad to nearest input)"), ("variance", "N-SGP variance")):
+        for key, label in MEASURES.items():
             score = np.where(np.isinf(c[key]), 1e9, c[key])
             balanced, threshold = best_balanced(score, truth)
-            print(f"  {label:31s} AUC {auc(score, truth):.4f}, best balanced accuracy {balanced:.4f} at > "
+            print(f"  {label:37s} AUC {auc(score, truth):.4f}, best balanced accuracy {balanced:.4f} at > "
                   f"{threshold:.4f}")
         flagged = c["distance"] > radius
         print(f"  support_radius_rad = {radius}: {int((flagged & truth).sum())} of {int(truth.sum())} flagged, "

@@ -189,14 +189,15 @@ def _visual_axes(cfg: Config) -> tuple[tuple[np.ndarray, np.ndarray], tuple[int,
 
 def _n_sgp(cam: visual.CameraCloud, values: np.ndarray,
            cfg: Config) -> tuple[SGPR, GPSummary, GridPrediction, visual.CameraSupport]:
-    """The N-SGP fitted on the navigability cloud, its mean on the visual grid and its inputs' angular support."""
+    """The N-SGP fitted on the navigability cloud, its mean on the visual grid and the camera data's angular support
+    there (the points before the stride)."""
     vis = cfg.visual
     axes, shape = _visual_axes(cfg)
     gp = geometry.fit_sgp(vis.n_kernel, cam.n_inputs, values, num_inducing=vis.n_num_inducing,
                           inducing=vis.n_inducing, engine=cfg.engine)
     mean = gp.predict_mean(grid_points(*axes))
     return (gp, GPSummary.of(gp, values.size), GridPrediction(*axes, mean.reshape(shape), None),
-            visual.camera_support(cam.n_inputs, *axes))
+            visual.camera_support(cam.support_inputs, *axes))
 
 
 def _d_sgp(cam: visual.CameraCloud, cfg: Config) -> tuple[GPSummary, GridPrediction] | tuple[None, None]:

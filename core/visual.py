@@ -10,7 +10,7 @@ candidates (V-LNPs) from the D-SGP without any geometric check.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -24,6 +24,7 @@ from .lnp import LNPSet, make_lnps
 from .transforms import R_LINK_OPTICAL, apply, make_transform, to_spherical
 
 NAVIGABLE = 255
+SUPPORT_SEARCH_RAD = 0.25    # the support's nearest-point search stops at this angle (rad): cells farther get inf
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,9 @@ class CameraCloud:
     pixels: np.ndarray     # (n,) flat pixel index into the downsampled (H / k, W / k) image (NavImage's size)
     n_valid: int           # points inside the range filter before the stride
     n_inputs: np.ndarray   # (n, 2) [a, b] rad: the N-SGP's inputs, in the frame visual.angle_frame names
+    # (n_valid, 2) [a, b] rad in the same frame: every point inside the range filter before the stride (the data
+    # the N-SGP's inputs sample): the data's angular support
+    support_inputs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def angle_frame_transform(frame: Frame, angle_frame: str) -> np.ndarray:
@@ -117,17 +121,22 @@ def camera_cloud(frame: Frame, params: VisualParams) -> CameraCloud:
         # |R p + t|^2 = |p|^2 + 2 (R^T t) . p + |t|^2: the LiDAR-frame range without transforming every point
         rt = (T[:3, :3].T @ T[:3, 3]).astype(np.float32)
         r2 = r2 + 2.0 * (p @ rt) + np.float32(T[:3, 3] @ T[:3, 3])
-    keep = np.flatnonzero((r2 > params.cloud_r_min_m ** 2) & (r2 < params.cloud_r_max_m ** 2))
-    n_valid = int(keep.size)
-    keep = keep[::params.cloud_stride]
+    valid = np.flatnonzero((r2 > params.cloud_r_min_m ** 2) & (r2 < params.cloud_r_max_m ** 2))
+    keep = valid[::params.cloud_stride]
     points = apply(T, p[keep].astype(np.float64))
     azimuth, elevation, rng = to_spherical(points)
-    if params.angle_frame == "lidar":
-        inputs = np.stack([azimuth, elevation], axis=1)
-    else:
-        link_a, link_b, _ = to_spherical(p[keep].astype(np.float64) @ R_LINK_OPTICAL.T)
-        inputs = np.stack([link_a, link_b], axis=1)
-    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], n_valid, inputs)
+    inputs = _angles(p[keep], T, params.angle_frame) if params.angle_frame != "lidar" else \
+        np.stack([azimuth, elevation], axis=1)
+    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], int(valid.size), inputs,
+                       _angles(p[valid], T, params.angle_frame))
+
+
+def _angles(optical: np.ndarray, T_lidar_camera: np.ndarray, angle_frame: str) -> np.ndarray:
+    """(n, 2) [a, b] rad of optical-frame points (n, 3) in the angle frame: the LiDAR's or the camera link's."""
+    points = optical.astype(np.float64)
+    points = apply(T_lidar_camera, points) if angle_frame == "lidar" else points @ R_LINK_OPTICAL.T
+    azimuth, elevation, _ = to_spherical(points)
+    return np.stack([azimuth, elevation], axis=1)
 
 
 def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
@@ -136,24 +145,24 @@ def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
 
 
 NODE_FOV_MARKER = 38.0   # the score the node gives LNPs outside the FoV (its grid's row count) and costs as such
-SUPPORT_SEARCH_RAD = 0.25   # the nearest-input search stops at this angle (rad): cells farther get inf
 
 
 @dataclass(frozen=True)
 class CameraSupport:
-    """The camera data's angular support on the N-SGP grid: how far each cell lies from the N-SGP's inputs."""
+    """The camera data's angular support on the N-SGP grid: how far each cell lies from the camera's data (every
+    point the N-SGP's inputs are sampled from)."""
 
     azimuth: np.ndarray     # (cols,) rad, the grid's columns
     elevation: np.ndarray   # (rows,) rad, lowest first
-    distance: np.ndarray    # (rows, cols) rad to the nearest training input in (a, b); inf beyond SUPPORT_SEARCH_RAD
+    distance: np.ndarray    # (rows, cols) rad to the nearest data point in (a, b); inf beyond SUPPORT_SEARCH_RAD
 
     def supported(self, radius_rad: float) -> np.ndarray:
-        """(rows, cols) bool: a training input lies within `radius_rad` (rad) of the cell."""
+        """(rows, cols) bool: a data point lies within `radius_rad` (rad) of the cell."""
         return self.distance <= radius_rad
 
 
 def camera_support(inputs: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray) -> CameraSupport:
-    """The support of the training inputs (n, 2) [a, b] rad on the grid with these axes (rad)."""
+    """The support of data points (n, 2) [a, b] rad (CameraCloud.support_inputs) on the grid with these axes."""
     aa, bb = np.meshgrid(azimuth, elevation)
     cells = np.stack([aa.ravel(), bb.ravel()], axis=1)
     if inputs.shape[0] == 0:

@@ -86,6 +86,9 @@ def test_vg_strips_count_their_camera_supported_rows():
         assert np.isnan(lnps.supported_rows[~fov]).all() and np.isnan(lnps.supported_nav_rows[~fov]).all()
         assert (lnps.supported_rows[fov] > 0).all() and (lnps.supported_rows[fov] < rows).all()   # sky: no data
         assert (lnps.supported_nav_rows[fov] <= np.minimum(lnps.supported_rows, lnps.nav_score)[fov] + 1e-9).all()
+    cam = full.camera                       # the support's points: every valid one, the N-SGP's inputs among them
+    assert cam.support_inputs.shape == (cam.n_valid, 2) and cam.n_inputs.shape[0] < cam.n_valid
+    assert np.array_equal(cam.support_inputs[::full.config.visual.cloud_stride], cam.n_inputs)
     # no camera point beyond 4 m: the rows of the far ground lose their support in every strip
     assert (cut.vg_lnps.supported_rows[cut.vg_lnps.in_fov] < full.vg_lnps.supported_rows[full.vg_lnps.in_fov]).all()
     assert cut.n_support.supported(0.03).sum() < full.n_support.supported(0.03).sum()
