@@ -18,14 +18,19 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.stats import rankdata
 
-from core import geometry, visual
-from core.config import Config, with_changes
-from core.grids import grid_axes, grid_points
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))            # this checkout's engine, not an installed one
+
+from core import geometry, visual  # noqa: E402
+from core.config import Config, with_changes  # noqa: E402
+from core.grids import grid_axes, grid_points  # noqa: E402
 
 MEASURES = {"distance": "support (rad to the nearest point)", "strided": "support of the strided inputs (rad)",
             "variance": "N-SGP variance"}
@@ -102,6 +107,8 @@ def main() -> None:
     parser.add_argument("--record-world", help="also record VG-Nav frames on this world (reference sensors)")
     parser.add_argument("--every", type=int, default=6, help="recorded: every k-th planning frame (default 6)")
     parser.add_argument("--count", type=int, default=12, help="recorded: at most this many frames (default 12)")
+    parser.add_argument("--radii", type=lambda text: [float(v) for v in text.split(",")], default=[0.015, 0.03, 0.04],
+                        help="support radii (rad, comma-separated) whose errors to print beside the config's")
     args = parser.parse_args()
     import torch
 
@@ -127,9 +134,11 @@ def main() -> None:
             balanced, threshold = best_balanced(score, truth)
             print(f"  {label:37s} AUC {auc(score, truth):.4f}, best balanced accuracy {balanced:.4f} at > "
                   f"{threshold:.4f}")
-        flagged = c["distance"] > radius
-        print(f"  support_radius_rad = {radius}: {int((flagged & truth).sum())} of {int(truth.sum())} flagged, "
-              f"{int((flagged & ~truth).sum())} of {int((~truth).sum())} cells with data flagged")
+        for r in sorted({radius, *args.radii}):
+            flagged = c["distance"] > r
+            mark = " (visual.support_radius_rad)" if r == radius else ""
+            print(f"  support radius {r:g} rad{mark}: {int((flagged & truth).sum())} of {int(truth.sum())} flagged, "
+                  f"{int((flagged & ~truth).sum())} of {int((~truth).sum())} cells with data flagged")
     print(f"N-SGP predict on the {grid_points(*grid_axes(config.visual.grid)).shape[0]}-cell grid, median of "
           f"{len(times['mean'])}: mean only {statistics.median(times['mean']):.1f} ms, with variance "
           f"{statistics.median(times['variance']):.1f} ms")

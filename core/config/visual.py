@@ -159,11 +159,12 @@ class VisualParams(Section):
              "and neither test sets it, so the LNP costs 0 and wins; default), non_navigable = the correction "
              "(cost 1). With 4-column strips scores are multiples of 0.25, so 16.5 occurs.")
     support_radius_rad: float = param(
-        0.03, group="Camera FoV and LNP navigability", ge=0.001, le=0.25, step=0.005, unit="rad",
+        0.02, group="Camera FoV and LNP navigability", ge=0.001, le=0.25, step=0.005, unit="rad",
         help="Camera support: an N-SGP grid cell is supported when a camera point inside the range filter (any the "
              "N-SGP's inputs are sampled from) lies within this angle of it; elsewhere its mean is extrapolation "
              "(drawn faded, counted apart as a strip's supported rows). Diagnosis only: the strip test counts every "
-             "row, as the node does. Measured in benchmarks/bench_nsgp_support.py.")
+             "row, as the node does. 0.02 rad = one grid step: 97 % of the cells without camera data flagged, 4 of "
+             "21,478 with data (benchmarks/bench_nsgp_support.py, docs/evidence.md).")
     nav_rows_threshold: float = param(
         16.5, group="Camera FoV and LNP navigability", ge=0.0, le=1000.0, step=0.5, ros1="v_nvgblti_th",
         help="Strip test: an LNP is navigable when its strip's columns have on average more navigable "
