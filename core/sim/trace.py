@@ -1,16 +1,15 @@
 """Why a trial entered mud, and how it met obstacles: one trial rerun as `vgnav sim` runs it, every plan recorded
 beside the world's truth.
 
-For every plan the trace keeps the robot's pose and whether it stands in mud (the world's own test), the
-selected LNP with the flags, strip score (with the rows of it the camera's data supports), threshold and cost
-terms the engine gave it, how many in-FoV LNPs
-were navigable, and the truth along the selected direction: the world sampled every `step_m` (m) on a
-horizontal ray from the LiDAR toward the selected point, out to the farther of its distance and the camera's
-range (sim.camera_depth_max_m), as mud intervals (from, to) in m from the LiDAR. The camera's own view of
-that strip (|a - a_sel| <= lnp_grid.azimuth_step_rad / 2) is kept too: the nearest and farthest ground it
-saw there and where it saw mud. Each mud entry (the base point stepping from grass onto mud) gets a verdict
-from the plan whose target the robot was tracking then (`VERDICTS` lists them). The trial's spells of contact
-with obstacle faces and a verdict on its end (reached, pressed against the face, shuttles along it) are
+For every plan the trace keeps the robot's pose and whether it stands in mud (the world's own test), the selected
+LNP with the flags, strip score (with the rows of it the camera's data supports), threshold and cost terms the
+engine gave it, how many in-FoV LNPs were navigable, and the truth along the selected direction: the world sampled
+every `step_m` (m) on a horizontal ray from the LiDAR toward the selected point, out to the farther of its distance
+and the camera's range (sim.camera_depth_max_m), as mud intervals (from, to) in m from the LiDAR. The camera's own
+view of that strip (|a - a_sel| <= lnp_grid.azimuth_step_rad / 2) is kept too: the nearest and farthest ground it
+saw there and where it saw mud. Each mud entry (the base point stepping from grass onto mud) gets a verdict from
+the plan whose target the robot was tracking then (`VERDICTS` lists them). The trial's spells of contact with
+obstacle faces and a verdict on its end (reached, pressed against the face, shuttles along it) are
 core/sim/contact_trace.py's.
 """
 
