@@ -7,6 +7,7 @@ shows the camera's side only. `line_evidence` also feeds the LNP inspector.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +18,10 @@ from core.transforms import apply
 
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, legend_html
 from .layer import Layer, SegmentsNode, polyline
+
+if TYPE_CHECKING:
+    from core.sim.along import TruthAlong
+    from core.sim.world import World
 
 MUD_LINE_RGB = (70, 35, 10)             # darker than the mud patches it is drawn over
 NO_DATA_RGB = (150, 150, 150)
@@ -32,7 +37,7 @@ class LineEvidence:
 
     name: str                  # e.g. 'selected VG-LNP 21' or 'clicked VG-LNP 3'
     camera: CameraAlong | None
-    truth: object | None       # core.sim.along.TruthAlong
+    truth: TruthAlong | None
 
     def text(self) -> str:
         """'camera: mud 1.0-4.3 m, grass 4.4-5.0 m; world: mud 0.6-4.6 m'."""
@@ -63,7 +68,7 @@ def line_target(result: FrameResult, picked: tuple[str, int] | None) -> tuple[st
     return (f"selected {kind}-LNP {sel.index}" if sel.kind == "lnp" else "goal (goal mode)"), sel.xyz_world
 
 
-def line_evidence(result: FrameResult, picked: tuple[str, int] | None, world=None, *,
+def line_evidence(result: FrameResult, picked: tuple[str, int] | None, world: World | None = None, *,
                   high_slope_deg: float = 15.0, step_m: float = 0.1) -> LineEvidence | None:
     """The evidence along the line to the clicked or selected LNP (world: a core.sim World, or None)."""
     target = line_target(result, picked)
@@ -99,7 +104,7 @@ class LineLabels(Layer):
         self.labels = {side: scene.add_label(f"{self.path}/{side}_label", "", visible=False, font_screen_scale=0.85,
                                              anchor=anchor) for side, anchor in (("camera", "center-left"),
                                                                                  ("world", "center-right"))}
-        self.world = None
+        self.world: World | None = None                 # set by WorkbenchScene.set_world
         self.high_slope_deg = 15.0
         self.evidence: LineEvidence | None = None
 

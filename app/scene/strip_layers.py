@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.grids import GridPrediction
 from core.result import FrameResult
 
 from . import surfaces
@@ -196,7 +197,7 @@ class LnpStrips(Layer):
 class _Frame:
     """Where a strip's pieces go in (a, b): the sheet's edges and the counts chart above it (rad)."""
 
-    grid: object
+    grid: GridPrediction
     threshold: float
 
     @property
