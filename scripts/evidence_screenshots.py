@@ -72,7 +72,9 @@ def _shoot(browser, handle, path: Path, *, hide: tuple[str, ...], projection: st
     page.page.screenshot(path=str(path))
     page.close()
     _shrink(path)
-    print(f"wrote {path}")
+    print(f"wrote {path}: {workbench.panels.layers.inspector.content.splitlines()[0]}")
+    for line in workbench.panels.layers.inspector.content.splitlines()[-6:]:
+        print("   ", line)
 
 
 def _shrink(path: Path) -> None:
