@@ -173,7 +173,7 @@ def test_compare_panel_puts_two_presets_vg_nav_side_by_side(bench):
     _click(compare.preset_b, "before_issue22")
     assert compare.wait_idle(120)
     titles = {key: title for key, (title, _) in compare.runs.items()}
-    assert titles == {"A": "VG-Nav, preset reference", "B": "VG-Nav, preset before_issue22"} and not compare.results
+    assert titles == {"A": "preset reference", "B": "preset before_issue22"} and not compare.results
     for key, name in (("A", "reference"), ("B", "before_issue22")):
         ran = compare.runs[key][1]
         want = apply_preset(session.config, name)            # the preset's procedure over the session's config
@@ -182,10 +182,12 @@ def test_compare_panel_puts_two_presets_vg_nav_side_by_side(bench):
     assert compare.runs["A"][1].config.visual.angle_frame != compare.runs["B"][1].config.visual.angle_frame
     table = compare.table.content
     assert "Presets' VG-Nav compared on frame" in table
-    assert "| VG-Nav, preset reference |" in table and "| VG-Nav, preset before_issue22 |" in table
+    assert "| preset reference |" in table and "| preset before_issue22 |" in table
     left, right = (compare.view.copies[k].node.position for k in ("A", "B"))
     T = session.result.frame.T_world_lidar
     assert np.allclose(np.linalg.solve(T[:3, :3], np.asarray(left) - np.asarray(right)), (0.0, 22.0, 0.0))
+    heights = [compare.view.copies[k].label.position[2] for k in ("A", "B")]
+    assert heights[1] - heights[0] == pytest.approx(4.0)                 # the long labels do not overlap
     assert not any(compare.view.copies[m].node.visible for m in ("G", "V", "VG"))
     _click(compare.what, "modes G / V / VG")
     assert compare.wait_idle(120) and set(compare.results) == {"G", "V", "VG"} and not compare.runs

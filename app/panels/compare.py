@@ -24,11 +24,11 @@ WHAT = {"modes": "modes G / V / VG", "presets": "two presets' VG-Nav"}
 
 def presets_table(runs: dict[str, tuple[str, FrameResult]]) -> str:
     """A markdown table: per preset's VG-Nav the selection, its status, its strip's navigable and camera-supported
-    rows, the command and the wall time."""
+    rows and the command (narrow: the tools tab is)."""
     index = next(iter(runs.values()))[1].frame.index if runs else 0
     rows = [f"Presets' VG-Nav compared on frame {index} (left to right):", "",
-            "| preset | selected | status | strip rows: nav / data (nav) | v (m/s) | w (rad/s) | ms |",
-            "|---|---|---|---|---|---|---|"]
+            "| VG-Nav | selected | status | strip nav / data (nav) | v m/s | w rad/s |",
+            "|---|---|---|---|---|---|"]
     for title, result in runs.values():
         sel, cmd, lnps = result.selected, result.command, result.lnps
         status, strip = "-", "-"
@@ -39,7 +39,7 @@ def presets_table(runs: dict[str, tuple[str, FrameResult]]) -> str:
                 strip = f"{lnps.nav_score[i]:.1f} / {lnps.supported_rows[i]:.1f} ({lnps.supported_nav_rows[i]:.1f})"
         where = "none" if sel is None else (f"{sel.kind} a*={sel.azimuth:+.2f}" if sel.kind in ("lnp", "goal")
                                             else sel.kind)
-        rows.append(f"| {title} | {where} | {status} | {strip} | {cmd.v:.2f} | {cmd.w:+.2f} | {result.total_ms:.0f} |")
+        rows.append(f"| {title} | {where} | {status} | {strip} | {cmd.v:.2f} | {cmd.w:+.2f} |")
     return "\n".join(rows)
 
 
@@ -124,7 +124,7 @@ class ComparePanel:
             runs = {}
             for key, name in (("A", self.preset_a.value), ("B", self.preset_b.value)):
                 run_config = with_changes(apply_preset(config, name), {"planner.mode": "VG"})
-                runs[key] = (f"VG-Nav, preset {name}", self._pipelines[key].run(frame, run_config))
+                runs[key] = (f"preset {name}", self._pipelines[key].run(frame, run_config))
             self.runs, self.results = runs, {}
             self.view.draw_runs(runs)
             self.table.content = presets_table(runs)

@@ -21,6 +21,8 @@ from .visual_layers import STATUS_SHAPES
 MODES = ("G", "V", "VG")
 SPACING_M = 22.0     # lateral distance between the copies (robot's y axis)
 RAW_STRIDE = 3       # every 3rd LiDAR point in the copies
+LABEL_Z_M = 3.0      # height of a copy's label over its LiDAR origin
+LABEL_STAGGER_M = 4.0  # draw_runs: each further run's label this much higher, so long labels do not overlap
 
 
 class CompareCopy:
@@ -38,7 +40,7 @@ class CompareCopy:
         self.ring = scene.add_icosphere(f"{self.path}/selected", radius=0.45, color=SELECTED_RGB, wireframe=True,
                                         subdivisions=1, cast_shadow=False, visible=False)
         self.path_line = None
-        self.label = scene.add_label(f"{self.path}/label", self.title, position=(0.0, 0.0, 3.0),
+        self.label = scene.add_label(f"{self.path}/label", self.title, position=(0.0, 0.0, LABEL_Z_M),
                                      font_screen_scale=1.3)
 
     def draw(self, result: FrameResult, offset_m: float) -> None:
@@ -93,13 +95,15 @@ class CompareView(Shown):
             self.copies[mode].draw(result, offsets[mode])
 
     def draw_runs(self, runs: dict[str, tuple[str, FrameResult]]) -> None:
-        """Draw runs {key: (title, result)} left to right in their order (e.g. two presets' VG-Nav), SPACING_M apart."""
+        """Draw runs {key: (title, result)} left to right in their order (e.g. two presets' VG-Nav), SPACING_M apart,
+        each label LABEL_STAGGER_M (m) above the one before."""
         self._show(set(runs))
         for i, (key, (title, result)) in enumerate(runs.items()):
             copy = self.copies.get(key)
             if copy is None or copy.title != title:
                 copy = self.copies[key] = CompareCopy(self.scene, result.config.planner.mode, key=key, title=title)
             copy.node.visible = True
+            copy.label.position = (0.0, 0.0, LABEL_Z_M + LABEL_STAGGER_M * i)
             copy.draw(result, SPACING_M * ((len(runs) - 1) / 2 - i))
 
     def _show(self, keys: set[str]) -> None:
