@@ -14,7 +14,7 @@ from sim_worlds import flat_world, quick_config
 from app.scene import WorkbenchScene
 from app.scene.line_layers import MUD_LINE_RGB, NO_DATA_RGB
 from app.scene.strip_layers import CHART_GAP_ROWS, CHART_SCALE, PASS_RGB, strip_counts
-from app.scene.visual_layers import _nav_scale, faded
+from app.scene.visual_layers import _nav_scale, faded, support_border
 from core.config import Config
 from core.pipeline import Pipeline
 
@@ -55,6 +55,22 @@ def test_unsupported_n_sgp_cells_are_faded(drawn):
     assert np.array_equal(colors[unsupported], faded(plain, unsupported)[unsupported])
     assert (colors[unsupported].astype(int).sum(axis=1) > plain[unsupported].astype(int).sum(axis=1)).all()
     assert "faded:" in scene.layers["n_sgp"].legend(result)
+    border = scene.layers["n_sgp"].border.handle
+    want = support_border(~unsupported.reshape(result.n_grid.shape), result.n_grid.azimuth, result.n_grid.elevation)
+    assert border is not None and border.visible and border.points.shape == (len(want), 2, 3)
+
+
+def test_the_support_border_runs_between_supported_and_unsupported_cells():
+    azimuth, elevation = np.array([0.0, 0.1, 0.2]), np.array([-0.2, 0.0, 0.2])     # 3 x 3 cells, 0.1 x 0.2 rad
+    supported = np.ones((3, 3), bool)
+    supported[1, 1] = False                                    # one cell without data in the middle: its 4 edges
+    got = {tuple(np.round(edge.ravel(), 6)) for edge in support_border(supported, azimuth, elevation)}
+    assert got == {(0.05, -0.1, 0.05, 0.1), (0.15, -0.1, 0.15, 0.1),           # left and right (a fixed)
+                   (0.05, -0.1, 0.15, -0.1), (0.05, 0.1, 0.15, 0.1)}           # below and above (b fixed)
+    supported[2, :] = False                                    # the top row too: the middle cell's top edge goes
+    got = {tuple(np.round(edge.ravel(), 6)) for edge in support_border(supported, azimuth, elevation)}
+    assert (0.05, 0.1, 0.15, 0.1) not in got and len(got) == 2 + 1 + 2   # its sides and bottom, the row's 2 others
+    assert not support_border(np.ones((3, 3), bool), azimuth, elevation).size
 
 
 def test_strip_bars_stand_at_the_counts(drawn):

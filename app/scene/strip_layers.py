@@ -15,7 +15,7 @@ from core.result import FrameResult
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, SELECTED_RGB, legend_html
 from .layer import Layer, SegmentsNode, polyline
-from .visual_layers import place_in_angle_frame
+from .visual_layers import place_in_angle_frame, toward_viewer
 
 PASS_RGB, FAIL_RGB = (0, 130, 40), (190, 0, 0)   # the strip score's bar: above or not above the threshold
 SUPPORTED_RGB = (20, 50, 200)           # the strip's rows with camera data
@@ -61,13 +61,6 @@ def strip_counts(result: FrameResult, index: int) -> StripCounts | None:
 
 CHART_GAP_ROWS = 1.5        # the counts chart starts this many grid rows above the sheet's top edge
 CHART_SCALE = 0.5           # one counted row is drawn this many grid rows tall in the chart
-
-
-def _toward_viewer(pos: np.ndarray, projection: str, amount: float = 1.0) -> np.ndarray:
-    """Bring drawings on a sheet a little in front of it (sphere: 1 % inward per `amount`; unrolled: 5 cm nearer)."""
-    if projection == "unrolled":
-        return pos - np.array([0.05 * amount, 0.0, 0.0])
-    return pos * (1.0 - 0.01 * amount)
 
 
 class LnpStrips(Layer):
@@ -122,9 +115,10 @@ class LnpStrips(Layer):
             if index in marked:       # the selected (magenta) or clicked (cyan) strip: its outline up to its bars
                 outlines.append((self._rectangle(a0, a1, frame.b0, frame.chart_at(frame.rows), 2.5), marked[index]))
             width = a1 - a0
-            for at, rows, color in ((0.25, counts.navigable_rows, PASS_RGB if counts.navigable else FAIL_RGB),
+            # bars 1, 2, 3 left to right as seen from behind the sensor (azimuth grows to the left)
+            for at, rows, color in ((0.75, counts.navigable_rows, PASS_RGB if counts.navigable else FAIL_RGB),
                                     (0.5, counts.supported_rows, SUPPORTED_RGB),
-                                    (0.75, counts.supported_nav_rows, SUPPORTED_NAV_RGB)):
+                                    (0.25, counts.supported_nav_rows, SUPPORTED_NAV_RGB)):
                 top = frame.chart_at(rows)
                 elevations = np.linspace(frame.chart_base, top, max(2, int(np.ceil(rows / 4)) + 1))
                 bars.append((self._line(np.full(elevations.size, a0 + at * width), elevations, 2.0), color))
@@ -152,7 +146,7 @@ class LnpStrips(Layer):
     def _place(self, azimuth: np.ndarray, elevation: np.ndarray, amount: float = 1.0) -> np.ndarray:
         pos = surfaces.place(np.asarray(azimuth, float), np.asarray(elevation, float), projection=self._projection(),
                              radius=self.view.radii.get("n_sgp", 8.0), level="n_sgp")
-        return _toward_viewer(pos, self._projection(), amount)
+        return toward_viewer(pos, self._projection(), amount)
 
     def _line(self, azimuth: np.ndarray, elevation: np.ndarray, amount: float = 1.0) -> np.ndarray:
         return polyline(self._place(azimuth, elevation, amount))
@@ -190,7 +184,7 @@ class LnpStrips(Layer):
             "bar 3: navigable rows with camera data": SUPPORTED_NAV_RGB,
             f"line: threshold {vis.nav_rows_threshold:g} rows": THRESHOLD_TICK_RGB},
             note=f"the chart stands above the N-SGP sheet, over each strip's columns, its full height = the grid's "
-                 f"{result.n_grid.shape[0]} rows; camera data: an N-SGP input within {vis.support_radius_rad:g} rad")
+                 f"{result.n_grid.shape[0]} rows; camera data: a camera point within {vis.support_radius_rad:g} rad")
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from core.visual import angle_frame_transform
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, OUTSIDE_FOV_RGB, Scale, fitted_scale, legend_html
 from .geometry_layers import cost_scale
-from .layer import Layer, PointsLayer, draw_grid
+from .layer import Layer, PointsLayer, SegmentsNode, draw_grid
 from .markers import Markers
 
 NO_CAMERA = "unavailable: this frame has no camera"
@@ -92,6 +92,28 @@ def place_in_angle_frame(layer: Layer, result: FrameResult) -> None:
     layer.node.wxyz, layer.node.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
 
 
+def toward_viewer(pos: np.ndarray, projection: str, amount: float = 1.0) -> np.ndarray:
+    """Bring drawings on a sheet a little in front of it (sphere: 1 % inward per `amount`; unrolled: 5 cm nearer)."""
+    if projection == "unrolled":
+        return pos - np.array([0.05 * amount, 0.0, 0.0])
+    return pos * (1.0 - 0.01 * amount)
+
+
+def support_border(supported: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) end points (a, b) rad of the cell edges between supported and unsupported cells of a (rows, cols)
+    grid with cell centres `azimuth` (cols,) and `elevation` (rows,) rad."""
+    da = abs(float(azimuth[1] - azimuth[0])) if azimuth.size > 1 else 0.02
+    db = abs(float(elevation[1] - elevation[0])) if elevation.size > 1 else 0.02
+    r, c = np.nonzero(supported[:, 1:] != supported[:, :-1])          # between columns c and c + 1
+    a, b = (azimuth[c] + azimuth[c + 1]) / 2, elevation[r]
+    columns = np.stack([np.column_stack([a, b - db / 2]), np.column_stack([a, b + db / 2])], axis=1)
+    r, c = np.nonzero(supported[1:, :] != supported[:-1, :])          # between rows r and r + 1
+    a, b = azimuth[c], (elevation[r] + elevation[r + 1]) / 2
+    rows = np.stack([np.column_stack([a - da / 2, b]), np.column_stack([a + da / 2, b])], axis=1)
+    return np.concatenate([columns, rows]).reshape(-1, 2, 2)
+
+
+SUPPORT_BORDER_RGB = (40, 40, 40)         # the border of the cells without camera data, on the sheet
 FADE_TO_RGB = np.array([236, 236, 236])   # unsupported N-SGP cells are drawn 75 % of the way to this grey
 FADE = 0.75
 
@@ -105,11 +127,19 @@ def faded(colors: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 class NSgpGrid(PointsLayer):
     """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend.
-    Cells the camera's data does not support (no N-SGP input within visual.support_radius_rad) are faded: their
-    mean is the N-SGP's extrapolation."""
+    Cells the camera's data does not support (no camera point within visual.support_radius_rad) are faded and
+    bordered by a dark line: their mean is the N-SGP's extrapolation."""
 
     key, title, path = "n_sgp", "N-SGP navigability", "/camera/n_sgp"
     point_shape = "square"
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.border = SegmentsNode(scene, f"{self.path}/support_border", thickness=1.5, units="screen")
+
+    def clear(self) -> None:
+        super().clear()
+        self.border.hide()
 
     def unavailable(self, result: FrameResult) -> str | None:
         return _visual_missing(result, "n_grid")
@@ -123,8 +153,14 @@ class NSgpGrid(PointsLayer):
         projection = "sphere" if self.view.projection == "reconstructed" else self.view.projection
         pos = surfaces.grid_positions(grid, projection=projection, radius=self.view.radii["n_sgp"], level="n_sgp")
         colors = _nav_scale().colors(grid.mean.ravel())
+        self.border.hide()
         if result.n_support is not None:
-            colors = faded(colors, ~result.n_support.supported(result.config.visual.support_radius_rad).ravel())
+            supported = result.n_support.supported(result.config.visual.support_radius_rad)
+            colors = faded(colors, ~supported.ravel())
+            ends = support_border(supported, grid.azimuth, grid.elevation).reshape(-1, 2)
+            edge = surfaces.place(ends[:, 0], ends[:, 1], projection=projection, radius=self.view.radii["n_sgp"],
+                                  level="n_sgp")
+            self.border.set(toward_viewer(edge, projection, 0.5).reshape(-1, 2, 3), SUPPORT_BORDER_RGB)
         self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, colors)
 
     def legend(self, result: FrameResult) -> str:
@@ -137,7 +173,8 @@ class NSgpGrid(PointsLayer):
             note += (f"; faded: {unsupported} of {result.n_grid.mean.size} cells without camera data within "
                      f"{vis.support_radius_rad:g} rad (the N-SGP's extrapolation)")
             pale = faded(np.array([NAVIGABLE_RGB], np.uint8), np.array([True]))[0]
-            swatches = {"faded: no camera data": tuple(int(v) for v in pale)}
+            swatches = {"faded: no camera data": tuple(int(v) for v in pale),
+                        "dark line: the border of those cells": SUPPORT_BORDER_RGB}
         return legend_html(f"{self.title}: N-SGP mean", _nav_scale(), marks={"Omega_v_th": vis.nav_threshold},
                            swatches=swatches, note=note)
 
