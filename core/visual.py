@@ -10,10 +10,11 @@ candidates (V-LNPs) from the D-SGP without any geometric check.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .config import GeometryParams, SegmenterParams, VisualParams
 from .errors import FrameError
@@ -23,6 +24,7 @@ from .lnp import LNPSet, make_lnps
 from .transforms import R_LINK_OPTICAL, apply, make_transform, to_spherical
 
 NAVIGABLE = 255
+SUPPORT_SEARCH_RAD = 0.25    # the support's nearest-point search stops at this angle (rad): cells farther get inf
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,9 @@ class CameraCloud:
     pixels: np.ndarray     # (n,) flat pixel index into the downsampled (H / k, W / k) image (NavImage's size)
     n_valid: int           # points inside the range filter before the stride
     n_inputs: np.ndarray   # (n, 2) [a, b] rad: the N-SGP's inputs, in the frame visual.angle_frame names
+    # (n_valid, 2) [a, b] rad in the same frame: every point inside the range filter before the stride (the data
+    # the N-SGP's inputs sample): the data's angular support
+    support_inputs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def angle_frame_transform(frame: Frame, angle_frame: str) -> np.ndarray:
@@ -116,17 +121,22 @@ def camera_cloud(frame: Frame, params: VisualParams) -> CameraCloud:
         # |R p + t|^2 = |p|^2 + 2 (R^T t) . p + |t|^2: the LiDAR-frame range without transforming every point
         rt = (T[:3, :3].T @ T[:3, 3]).astype(np.float32)
         r2 = r2 + 2.0 * (p @ rt) + np.float32(T[:3, 3] @ T[:3, 3])
-    keep = np.flatnonzero((r2 > params.cloud_r_min_m ** 2) & (r2 < params.cloud_r_max_m ** 2))
-    n_valid = int(keep.size)
-    keep = keep[::params.cloud_stride]
+    valid = np.flatnonzero((r2 > params.cloud_r_min_m ** 2) & (r2 < params.cloud_r_max_m ** 2))
+    keep = valid[::params.cloud_stride]
     points = apply(T, p[keep].astype(np.float64))
     azimuth, elevation, rng = to_spherical(points)
-    if params.angle_frame == "lidar":
-        inputs = np.stack([azimuth, elevation], axis=1)
-    else:
-        link_a, link_b, _ = to_spherical(p[keep].astype(np.float64) @ R_LINK_OPTICAL.T)
-        inputs = np.stack([link_a, link_b], axis=1)
-    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], n_valid, inputs)
+    inputs = _angles(p[keep], T, params.angle_frame) if params.angle_frame != "lidar" else \
+        np.stack([azimuth, elevation], axis=1)
+    return CameraCloud(points.astype(np.float32), azimuth, elevation, rng, finite[keep], int(valid.size), inputs,
+                       _angles(p[valid], T, params.angle_frame))
+
+
+def _angles(optical: np.ndarray, T_lidar_camera: np.ndarray, angle_frame: str) -> np.ndarray:
+    """(n, 2) [a, b] rad of optical-frame points (n, 3) in the angle frame: the LiDAR's or the camera link's."""
+    points = optical.astype(np.float64)
+    points = apply(T_lidar_camera, points) if angle_frame == "lidar" else points @ R_LINK_OPTICAL.T
+    azimuth, elevation, _ = to_spherical(points)
+    return np.stack([azimuth, elevation], axis=1)
 
 
 def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
@@ -135,6 +145,31 @@ def navigability_values(cloud: CameraCloud, nav: NavImage) -> np.ndarray:
 
 
 NODE_FOV_MARKER = 38.0   # the score the node gives LNPs outside the FoV (its grid's row count) and costs as such
+
+
+@dataclass(frozen=True)
+class CameraSupport:
+    """The camera data's angular support on the N-SGP grid: how far each cell lies from the camera's data (every
+    point the N-SGP's inputs are sampled from)."""
+
+    azimuth: np.ndarray     # (cols,) rad, the grid's columns
+    elevation: np.ndarray   # (rows,) rad, lowest first
+    distance: np.ndarray    # (rows, cols) rad to the nearest data point in (a, b); inf beyond SUPPORT_SEARCH_RAD
+
+    def supported(self, radius_rad: float) -> np.ndarray:
+        """(rows, cols) bool: a data point lies within `radius_rad` (rad) of the cell."""
+        return self.distance <= radius_rad
+
+
+def camera_support(inputs: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray) -> CameraSupport:
+    """The support of data points (n, 2) [a, b] rad (CameraCloud.support_inputs) on the grid with these axes."""
+    aa, bb = np.meshgrid(azimuth, elevation)
+    cells = np.stack([aa.ravel(), bb.ravel()], axis=1)
+    if inputs.shape[0] == 0:
+        return CameraSupport(azimuth, elevation, np.full(aa.shape, np.inf))
+    tree = cKDTree(inputs, balanced_tree=False, compact_nodes=False)   # cheaper to build; one query follows
+    distance, _ = tree.query(cells, distance_upper_bound=SUPPORT_SEARCH_RAD)
+    return CameraSupport(azimuth, elevation, distance.reshape(aa.shape))
 
 
 def strip_columns(azimuth: np.ndarray, in_fov: np.ndarray, columns: np.ndarray, *, params: VisualParams,
@@ -173,14 +208,20 @@ def _near_columns(azimuth: np.ndarray, columns: np.ndarray, width_rad: float) ->
     return np.stack([first, stop], axis=1).astype(np.int64)
 
 
-def strip_scores(columns: np.ndarray, n_grid: GridPrediction, nav_threshold: float) -> np.ndarray:
-    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of rows whose
-    N-SGP mean exceeds `nav_threshold` (of 0..255); NaN for an empty strip."""
-    navigable_rows = (n_grid.mean > nav_threshold).sum(axis=0).astype(np.float64)             # (cols,)
-    total = np.concatenate([[0.0], np.cumsum(navigable_rows)])
+def strip_rows(columns: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of True `cells`
+    (rows, cols) in each; NaN for an empty strip."""
+    per_column = cells.sum(axis=0).astype(np.float64)                                       # (cols,)
+    total = np.concatenate([[0.0], np.cumsum(per_column)])
     width = (columns[:, 1] - columns[:, 0]).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(width > 0, (total[columns[:, 1]] - total[columns[:, 0]]) / width, np.nan)
+
+
+def strip_scores(columns: np.ndarray, n_grid: GridPrediction, nav_threshold: float) -> np.ndarray:
+    """(k,) per strip [first, stop) of `columns` (k, 2): the mean over its columns of the number of rows whose
+    N-SGP mean exceeds `nav_threshold` (of 0..255); NaN for an empty strip."""
+    return strip_rows(columns, n_grid.mean > nav_threshold)
 
 
 def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_threshold: float,
@@ -191,8 +232,10 @@ def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_thresho
 
 
 def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, point_test: bool,
-               columns: np.ndarray | None = None) -> LNPSet:
-    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns) set from the N-SGP.
+               columns: np.ndarray | None = None, supported_rows: np.ndarray | None = None,
+               supported_nav_rows: np.ndarray | None = None) -> LNPSet:
+    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns, and the strip's
+    camera-supported rows and the navigable ones among them, NaN outside the FoV) set from the N-SGP.
 
     navigable = score above the threshold; costed_as follows the node's rule (see full_strip_as_outside_fov and
     score_at_threshold): a score neither above nor below the threshold is "undecided" (cost 0) or "non-navigable".
@@ -206,9 +249,11 @@ def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, poi
         costed[nav_score == NODE_FOV_MARKER] = "outside-fov"
     costed[~in_fov] = "outside-fov"
     columns = np.zeros((len(lnps), 2), np.int64) if columns is None else columns
+    counts = {name: np.where(in_fov, rows, np.nan) for name, rows in
+              (("supported_rows", supported_rows), ("supported_nav_rows", supported_nav_rows)) if rows is not None}
     return lnps.with_(kind="VG", in_fov=in_fov, navigable=np.where(in_fov, above, True),
                       nav_score=np.where(in_fov, nav_score, np.nan), costed_as=costed.astype(str),
-                      strip_columns=columns)
+                      strip_columns=columns, **counts)
 
 
 def find_v_lnps(d_grid: GridPrediction, n_grid: GridPrediction, *, azimuths: np.ndarray,

@@ -8,11 +8,12 @@ import viser.transforms as vtf
 
 from core.config import c_vg_rule
 from core.result import FrameResult
+from core.visual import angle_frame_transform
 
 from . import surfaces
 from .colors import NAVIGABLE_RGB, NON_NAVIGABLE_RGB, OUTSIDE_FOV_RGB, Scale, fitted_scale, legend_html
 from .geometry_layers import cost_scale
-from .layer import Layer, PointsLayer, draw_grid
+from .layer import Layer, PointsLayer, SegmentsNode, draw_grid
 from .markers import Markers
 
 NO_CAMERA = "unavailable: this frame has no camera"
@@ -82,30 +83,100 @@ def _nav_scale() -> Scale:
     return Scale("RdYlGn", 0.0, 255.0, low_text="not navigable", high_text="navigable")
 
 
+def place_in_angle_frame(layer: Layer, result: FrameResult) -> None:
+    """Pose a layer drawn in the N-SGP's angles (visual.angle_frame: the camera link's by default) at that frame's
+    origin inside the LiDAR-frame group, so its cells lie in the directions their angles name; the unrolled view's
+    sheets stay in front of the LiDAR."""
+    T = np.eye(4) if layer.view.projection == "unrolled" else \
+        np.linalg.inv(angle_frame_transform(result.frame, result.config.visual.angle_frame))
+    layer.node.wxyz, layer.node.position = vtf.SO3.from_matrix(T[:3, :3]).wxyz, T[:3, 3]
+
+
+def toward_viewer(pos: np.ndarray, projection: str, amount: float = 1.0) -> np.ndarray:
+    """Bring drawings on a sheet a little in front of it (sphere: 1 % inward per `amount`; unrolled: 5 cm nearer)."""
+    if projection == "unrolled":
+        return pos - np.array([0.05 * amount, 0.0, 0.0])
+    return pos * (1.0 - 0.01 * amount)
+
+
+def support_border(supported: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """(n, 2, 2) end points (a, b) rad of the cell edges between supported and unsupported cells of a (rows, cols)
+    grid with cell centres `azimuth` (cols,) and `elevation` (rows,) rad."""
+    da = abs(float(azimuth[1] - azimuth[0])) if azimuth.size > 1 else 0.02
+    db = abs(float(elevation[1] - elevation[0])) if elevation.size > 1 else 0.02
+    r, c = np.nonzero(supported[:, 1:] != supported[:, :-1])          # between columns c and c + 1
+    a, b = (azimuth[c] + azimuth[c + 1]) / 2, elevation[r]
+    columns = np.stack([np.column_stack([a, b - db / 2]), np.column_stack([a, b + db / 2])], axis=1)
+    r, c = np.nonzero(supported[1:, :] != supported[:-1, :])          # between rows r and r + 1
+    a, b = azimuth[c], (elevation[r] + elevation[r + 1]) / 2
+    rows = np.stack([np.column_stack([a - da / 2, b]), np.column_stack([a + da / 2, b])], axis=1)
+    return np.concatenate([columns, rows]).reshape(-1, 2, 2)
+
+
+SUPPORT_BORDER_RGB = (40, 40, 40)         # the border of the cells without camera data, on the sheet
+FADE_TO_RGB = np.array([236, 236, 236])   # unsupported N-SGP cells are drawn 75 % of the way to this grey
+FADE = 0.75
+
+
+def faded(colors: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Colours (n, 3) uint8 with those where `mask` (n,) is True faded toward a light grey."""
+    out = colors.astype(np.float64)
+    out[mask] = (1.0 - FADE) * out[mask] + FADE * FADE_TO_RGB
+    return out.round().astype(np.uint8)
+
+
 class NSgpGrid(PointsLayer):
-    """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend."""
+    """The N-SGP mean over the visual grid (0 .. 255), on its display sphere; Omega_v_th marked in the legend.
+    Cells the camera's data does not support (no camera point within visual.support_radius_rad) are faded and
+    bordered by a dark line: their mean is the N-SGP's extrapolation."""
 
     key, title, path = "n_sgp", "N-SGP navigability", "/camera/n_sgp"
     point_shape = "square"
+
+    def __init__(self, scene, view) -> None:
+        super().__init__(scene, view)
+        self.border = SegmentsNode(scene, f"{self.path}/support_border", thickness=1.5, units="screen")
+
+    def clear(self) -> None:
+        super().clear()
+        self.border.hide()
 
     def unavailable(self, result: FrameResult) -> str | None:
         return _visual_missing(result, "n_grid")
 
     def inputs(self, result: FrameResult) -> tuple:
-        return (result.n_grid, self.view.key())
+        return (result.n_grid, result.n_support, result.config.visual.support_radius_rad, self.view.key())
 
     def draw(self, result: FrameResult, previous) -> None:
         grid = result.n_grid
+        place_in_angle_frame(self, result)
         projection = "sphere" if self.view.projection == "reconstructed" else self.view.projection
         pos = surfaces.grid_positions(grid, projection=projection, radius=self.view.radii["n_sgp"], level="n_sgp")
-        self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, _nav_scale().colors(grid.mean.ravel()))
+        colors = _nav_scale().colors(grid.mean.ravel())
+        self.border.hide()
+        if result.n_support is not None:
+            supported = result.n_support.supported(result.config.visual.support_radius_rad)
+            colors = faded(colors, ~supported.ravel())
+            ends = support_border(supported, grid.azimuth, grid.elevation).reshape(-1, 2)
+            edge = surfaces.place(ends[:, 0], ends[:, 1], projection=projection, radius=self.view.radii["n_sgp"],
+                                  level="n_sgp")
+            self.border.set(toward_viewer(edge, projection, 0.5).reshape(-1, 2, 3), SUPPORT_BORDER_RGB)
+        self.mesh = draw_grid(self, self.points, self.mesh, grid, pos, colors)
 
     def legend(self, result: FrameResult) -> str:
         vis = result.config.visual
         gp = result.n_gp
+        note = f"M = {gp.num_inducing} of n = {gp.num_data:,}; {result.n_grid.shape[0]} x {result.n_grid.shape[1]} grid"
+        swatches = None
+        if result.n_support is not None:
+            unsupported = int((~result.n_support.supported(vis.support_radius_rad)).sum())
+            note += (f"; faded: {unsupported} of {result.n_grid.mean.size} cells without camera data within "
+                     f"{vis.support_radius_rad:g} rad (the N-SGP's extrapolation)")
+            pale = faded(np.array([NAVIGABLE_RGB], np.uint8), np.array([True]))[0]
+            swatches = {"faded: no camera data": tuple(int(v) for v in pale),
+                        "dark line: the border of those cells": SUPPORT_BORDER_RGB}
         return legend_html(f"{self.title}: N-SGP mean", _nav_scale(), marks={"Omega_v_th": vis.nav_threshold},
-                           note=f"M = {gp.num_inducing} of n = {gp.num_data:,}; {result.n_grid.shape[0]} x "
-                                f"{result.n_grid.shape[1]} grid")
+                           swatches=swatches, note=note)
 
 
 class DSgpCloud(PointsLayer):
