@@ -42,7 +42,10 @@ def _body(**changes) -> dict:
     ({"params": ["planner.k_nav=0.3:0.9"]}, ["outside the parameter's range"]),
     ({"params": ["planner.nope=1:2"]}, ["planner.nope", "unknown parameter"]),
     ({"params": []}, ["search space is empty"]),
-    ({"budget": 0}, ["--budget must be at least 1"]),
+    ({"budget": 0}, ["budget = 0", "greater than or equal to 1"]),
+    ({"budget": 10_001}, ["budget = 10001", "less than or equal to 10000"]),
+    ({"seeds": 0}, ["seeds = 0", "greater than or equal to 1"]),
+    ({"seeds": 20_000}, ["seeds = 20000", "less than or equal to 1000"]),
     ({"storage": "sqlite:////etc/evil.db"}, ["storage: only a SQLite file name"]),
     ({"storage": "postgresql://attacker.example/db"}, ["storage: only a SQLite file name"]),
     ({"storage": "../outside.db"}, ["storage: only a SQLite file name"]),
@@ -111,3 +114,17 @@ def test_the_servers_configured_storage_is_the_one_url_a_request_may_name(sessio
     assert missing.status_code == 404 and "studies.db" in missing.json()["detail"]     # opened, no such study
     other = client.get("/api/tune/none-here", params={"storage": f"sqlite:///{tmp_path / 'other.db'}"})
     assert other.status_code == 422 and not (tmp_path / "other.db").exists()
+
+
+def test_a_study_cancelled_right_after_it_starts_stops_and_the_next_one_starts(client) -> None:
+    """Issue 24 item 2: DELETE at once after POST, ten times in a row (its largest job, seeds at their bound, took
+    the pool's sending thread down with the worker that was still starting): each one is stopped when the DELETE
+    answers, and the next POST starts."""
+    for i in range(10):
+        body = _body(params=["planner.k_nav=0.5:0.9"], sampler="random", budget=1, seeds=1000, study=f"api-quick-{i}")
+        started = client.post("/api/tune", json=body)
+        assert started.status_code == 202, (i, started.text)
+        cancelled = client.delete(f"/api/tune/api-quick-{i}")
+        assert cancelled.status_code in (200, 409), (i, cancelled.text)      # 409: it had already ended
+        assert client.get(f"/api/tune/api-quick-{i}").headers["X-Tune-Running"] == "false", i
+        assert "running" not in [c["state"] for c in client.get(f"/api/tune/api-quick-{i}").json()["configurations"]]

@@ -203,7 +203,8 @@ def test_another_definition_under_the_same_name_is_refused(tiny, tmp_path) -> No
     ("sqlite:////no/such/folder/t.db", 1, ["cannot be opened"]),
     ("nosuchdb://host/db", 1, ["cannot be opened"]),
     ("tune.db", 1, ["not a database URL"]),
-    ("sqlite:///{tmp}/t.db", 0, ["--budget must be at least 1"]),
+    ("sqlite:///{tmp}/t.db", 0, ["--budget must be between 1 and 10000, not 0"]),
+    ("sqlite:///{tmp}/t.db", 10_001, ["--budget must be between 1 and 10000, not 10001"]),
 ])
 def test_bad_storage_or_budget_is_one_clear_error(tiny, tmp_path, storage, budget, words) -> None:
     with pytest.raises(StudyError) as caught:

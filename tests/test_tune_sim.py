@@ -75,7 +75,8 @@ def test_the_cli_runs_shows_and_writes_the_best_config(tmp_path, capsys) -> None
     (["--param", "planner.k_nav=0.5:0.9", "--param", "planner.k_navv=1:2"], ["planner.k_navv", "unknown parameter"]),
     (["--param", "planner.k_nav=0.3:0.9"], ["outside the parameter's range [0.5, 0.99]"]),
     ([], ["search space is empty"]),
-    (["--param", "planner.k_nav=0.5:0.9", "--budget", "0"], ["--budget must be at least 1"]),
+    (["--param", "planner.k_nav=0.5:0.9", "--budget", "0"], ["--budget must be between 1 and 10000, not 0"]),
+    (["--param", "planner.k_nav=0.5:0.9", "--seeds", "20000"], ["--seeds must be between 1 and 1000, not 20000"]),
     (["--param", "planner.k_nav=0.5:0.9", "--ray", "auto"], ['pip install "vgnav-workbench[ray]"']),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, extra, words) -> None:

@@ -147,7 +147,7 @@ def test_bad_input_is_refused_in_the_progress_text(bench) -> None:
     _set(panel.high, 0.8)
     _set(panel.budget, 0)
     _set(panel.start, True)
-    assert not panel.running() and "--budget must be at least 1" in panel.progress.content
+    assert not panel.running() and "--budget must be between 1 and 10000, not 0" in panel.progress.content
 
 
 def test_a_study_that_raises_ends_with_the_studys_own_one_line_error_text() -> None:

@@ -119,3 +119,32 @@ def pid_then_sleep(path: str) -> None:
 
     Path(path).write_text(str(os.getpid()))
     time.sleep(120)
+
+
+def payload_size(payload: Any) -> int:
+    """A pool job that returns the length of what it was sent (a job far larger than a pipe's buffer)."""
+    return len(payload)
+
+
+def die_or_size(payload: Any) -> int:
+    """A pool job that kills its own process when sent "die" (a segfault in a configuration), else payload_size."""
+    import os
+    import signal
+
+    if payload == "die":
+        os.kill(os.getpid(), signal.SIGKILL)
+    return len(payload)
+
+
+class SlowToSend:
+    """A job payload whose pickling takes `seconds` of Python time (as a study's ConfigJob of thousands of trial
+    specs does) and then `size` bytes: a cancel lands while the pool is still sending it. It arrives as the bytes."""
+
+    def __init__(self, seconds: float = 0.5, size: int = 8_000_000) -> None:
+        self.seconds, self.size = seconds, size
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        import time
+
+        time.sleep(self.seconds)
+        return bytes, (self.size,)

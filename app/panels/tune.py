@@ -29,8 +29,10 @@ from core.tune import (
     Progress,
     StudyDefinition,
     StudyRun,
+    StudySize,
     default_storage,
     parse_space,
+    size_range,
     study_report,
     trial_outcomes,
 )
@@ -64,6 +66,14 @@ def world_file(world: World) -> str:
     if not path.is_file():
         return world.path
     return "" if path.resolve() == DEFAULT_WORLD else str(path.resolve())
+
+
+def _size_number(gui: viser.GuiApi, name: str) -> viser.GuiNumberHandle:
+    """A number input for a StudySize field: its default, range and help."""
+    low, high = size_range(name)
+    info = StudySize.model_fields[name]
+    return gui.add_number(name.capitalize(), info.default, min=low, max=high, step=1,
+                          hint=f"{info.description} {low} to {high}.")
 
 
 class TunePanel:
@@ -150,8 +160,7 @@ class TunePanel:
         mode = self.session.config.planner.mode
         self.scenario = gui.add_dropdown("Scenario", (DEFAULT_SCENARIO,), hint="A start/goal of the world.")
         self.mode = gui.add_dropdown("Mode", MODES, initial_value=mode if mode in MODES else "VG")
-        self.budget = gui.add_number("Budget", 20, min=1, step=1, hint="Configurations to run in all.")
-        self.seeds = gui.add_number("Seeds", 3, min=1, step=1, hint="Sim trials per configuration.")
+        self.budget, self.seeds = (_size_number(gui, name) for name in ("budget", "seeds"))
         self.sampler = gui.add_dropdown("Sampler", SAMPLERS, initial_value="tpe",
                                         hint="grid needs a list of values for every parameter.")
         self.workers = gui.add_number("Workers", max(1, min(2, usable_cores())), min=1, max=usable_cores(), step=1,

@@ -27,6 +27,7 @@ from pydantic import BaseModel, Field
 
 from core.config import merge
 from core.threads import usable_cores
+from core.tune.size import StudySize, size_range
 
 from ..source_paths import confine_source
 from ..tune_jobs import BackgroundStudy
@@ -38,6 +39,13 @@ DB_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,99}\.(db|sqlite|sqlite3)$")
 RUNNING_HEADER = "X-Tune-Running"
 
 
+def _size_field(name: str) -> Any:
+    """A StudySize field (default, range, help) as a request field."""
+    low, high = size_range(name)
+    info = StudySize.model_fields[name]
+    return Field(info.default, ge=low, le=high, description=info.description)
+
+
 class TuneStart(BaseModel):
     """A study to start over the session's current config (or resume: the same definition and name)."""
 
@@ -47,8 +55,8 @@ class TuneStart(BaseModel):
     mode: Literal["G", "V", "VG"] = "VG"
     params: list[Annotated[str, Field(min_length=1, max_length=300)]] = Field(
         max_length=50, description="searched parameters as the CLI's --param: PATH=LOW:HIGH[:log] or PATH=a,b,c")
-    budget: int = Field(20, description="configurations in all (at least 1)")
-    seeds: int = Field(3, description="trials per configuration and scenario (at least 1)")
+    budget: int = _size_field("budget")
+    seeds: int = _size_field("seeds")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="base seed")
     sampler: Literal["grid", "random", "tpe"] = "tpe"
     objectives: Literal["success", "pareto"] = "success"

@@ -7,6 +7,7 @@
     study.py       a study in Optuna's RDB storage: define, run (resume a killed run), read
     report.py      a study as JSON data
     storage.py     opening the storage; the study's error type
+    size.py        the bounds of a study's budget and seeds
     runners.py     which run a running trial belongs to, and whether it is still alive
 
 Optuna is imported inside the functions that use it; core/tune imports nothing of app/.
@@ -16,6 +17,7 @@ from .evaluate import ConfigJob, evaluate_configuration
 from .executors import RAY_INSTALL, Executor, ExecutorError, LocalPool, RayExecutor, import_ray, make_executor
 from .objectives import OBJECTIVES, Metrics, TrialOutcome, metrics, rank_key, score
 from .report import errors, study_report, trial_outcomes
+from .size import StudySize, check_size, size_range
 from .space import Dimension, SpaceError, parse_param, parse_space
 from .storage import StudyError, open_storage, shown_url
 from .study import (
@@ -31,8 +33,8 @@ from .study import (
 
 __all__ = [
     "OBJECTIVES", "RAY_INSTALL", "SAMPLERS", "ConfigJob", "Dimension", "Executor", "ExecutorError", "LocalPool",
-    "Metrics", "Progress", "RayExecutor", "SpaceError", "StudyDefinition", "StudyError", "StudyRun", "TrialOutcome",
-    "best_config", "default_storage", "error_text", "errors", "evaluate_configuration", "import_ray", "load_study",
-    "make_executor", "metrics", "open_storage", "parse_param", "parse_space", "rank_key", "score", "shown_url",
-    "study_report", "trial_outcomes",
+    "Metrics", "Progress", "RayExecutor", "SpaceError", "StudyDefinition", "StudyError", "StudyRun", "StudySize",
+    "TrialOutcome", "best_config", "check_size", "default_storage", "error_text", "errors", "evaluate_configuration",
+    "import_ray", "load_study", "make_executor", "metrics", "open_storage", "parse_param", "parse_space", "rank_key",
+    "score", "shown_url", "size_range", "study_report", "trial_outcomes",
 ]

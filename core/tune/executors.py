@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import queue
 import socket
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from multiprocessing.connection import Connection
 from typing import Any, Protocol
 
 from ..errors import VGNavError
@@ -50,15 +52,71 @@ class Executor(Protocol):
         ...
 
 
-def _init_process(threads: int) -> None:
+def _serve(conn: Connection, fn: JobFunction, threads: int) -> None:
+    """A pool worker's loop: receive a job, run `fn` on it, send back ("ok", result) or ("error", exception)."""
     import torch
 
     torch.set_num_threads(threads)
     exit_with_parent()
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):             # the pool closed its end: no more jobs
+            return
+        try:
+            answer: tuple[str, Any] = ("ok", fn(job))
+        except Exception as exc:                # the job's own error goes back to its future
+            answer = ("error", exc)
+        try:
+            conn.send(answer)
+        except (EOFError, OSError):
+            return
+        except Exception as exc:                # a result or an exception that does not pickle
+            conn.send(("error", ExecutorError(f"the job's answer cannot be sent back: {error_line(exc)}")))
+
+
+def error_line(exc: BaseException) -> str:
+    """An exception as 'Type: message' on one line."""
+    return f"{type(exc).__name__}: {exc}".replace("\n", " ")
+
+
+class _Worker:
+    """One spawned process and the parent's end of its pipe; a thread of the pool feeds it one job at a time."""
+
+    def __init__(self, context: Any, fn: JobFunction, threads: int) -> None:
+        self.conn, child = context.Pipe()
+        self.process = context.Process(target=_serve, args=(child, fn, threads), daemon=True,
+                                       name="vgnav-tune-worker")
+        self.process.start()
+        child.close()                           # the worker's end lives in the worker only: its death is EOF here
+
+    def run(self, job: Any) -> Any:
+        """Send the job, wait for its answer; ExecutorError when the worker dies (or is killed) meanwhile."""
+        try:
+            self.conn.send(job)
+            status, value = self.conn.recv()
+        except (EOFError, OSError):
+            self.process.join(5)
+            raise ExecutorError(f"the worker process died (exit code {self.process.exitcode})") from None
+        if status == "error":
+            raise value
+        return value
+
+    def end(self, *, kill: bool) -> None:
+        """Stop the process: at once (`kill`), or by closing its pipe after the job in hand."""
+        if kill and self.process.is_alive():
+            self.process.kill()
+        self.conn.close()
+        self.process.join()
 
 
 class LocalPool:
-    """`workers` spawned processes on this machine (default: the usable cores), one configuration each at a time."""
+    """`workers` spawned processes on this machine (default: the usable cores), one configuration each at a time.
+
+    Each worker has its own pipe and a thread here that sends it a job and waits for the answer. A cancel kills
+    the processes, which ends every send and wait on their pipes at once: a job still being sent to a worker that
+    has not started yet cannot hold the pool (multiprocessing.Pool's terminate waited for such a send forever). A
+    worker that dies fails the job it held and is replaced for the next one."""
 
     def __init__(self, workers: int | None = None, *, fn: JobFunction = evaluate_configuration,
                  threads: int = 0) -> None:
@@ -68,49 +126,74 @@ class LocalPool:
         self.slots = workers
         self.threads = threads or max(1, usable_cores() // workers)
         self._fn = fn
+        self._context = multiprocessing.get_context("spawn")
+        self._jobs: queue.SimpleQueue[tuple[Any, Future[Any]] | None] = queue.SimpleQueue()
         self._lock = threading.Lock()
-        self._pending: set[Future[Any]] = set()
+        self._cancelled = False
         with worker_thread_env(self.threads):
-            self._pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_init_process,
-                                                                   initargs=(self.threads,))
+            self._workers = [_Worker(self._context, fn, self.threads) for _ in range(workers)]
+        self._feeders = [threading.Thread(target=self._feed, args=(k,), name=f"vgnav-tune-feed-{k}", daemon=True)
+                         for k in range(workers)]
+        for feeder in self._feeders:
+            feeder.start()
+
+    def pids(self) -> list[int]:
+        """The process ids of the workers now."""
+        with self._lock:
+            return [w.process.pid for w in self._workers if w.process.pid is not None]
 
     def submit(self, job: ConfigJob) -> Future[Any]:
-        """Queue the job on the pool."""
+        """Queue the job for the next free worker."""
         future: Future[Any] = Future()
         future.set_running_or_notify_cancel()
         with self._lock:
-            self._pending.add(future)
-
-        def done(result: Any) -> None:
-            self._settle(future, result, None)
-
-        def failed(exc: BaseException) -> None:
-            self._settle(future, None, exc)
-
-        self._pool.apply_async(self._fn, (job,), callback=done, error_callback=failed)
+            if self._cancelled:
+                raise ExecutorError("the pool is closed")
+            self._jobs.put((job, future))
         return future
 
-    def _settle(self, future: Future[Any], result: Any, exc: BaseException | None) -> None:
+    def _feed(self, k: int) -> None:
+        """Worker k's thread: its jobs one at a time, until the sentinel or a cancel."""
+        while (item := self._jobs.get()) is not None:
+            job, future = item
+            with self._lock:
+                worker, cancelled = self._workers[k], self._cancelled
+            if cancelled:
+                future.set_exception(ExecutorError("cancelled before it started"))
+                continue
+            try:
+                future.set_result(worker.run(job))
+            except Exception as exc:
+                with self._lock:
+                    cancelled = self._cancelled
+                future.set_exception(ExecutorError("cancelled before it finished") if cancelled else exc)
+                if not worker.process.is_alive() and not cancelled:
+                    self._replace(k)
+
+    def _replace(self, k: int) -> None:
+        """A fresh process in place of worker k, which died."""
+        dead = self._workers[k]
+        dead.end(kill=True)
+        with worker_thread_env(self.threads):
+            fresh = _Worker(self._context, self._fn, self.threads)
         with self._lock:
-            if future not in self._pending:
-                return
-            self._pending.discard(future)
-        if exc is None:
-            future.set_result(result)
-        else:
-            future.set_exception(exc)
+            self._workers[k] = fresh
 
     def close(self, *, cancel: bool = False) -> None:
         """Wait for the queued jobs and end the processes; `cancel` kills them at once (their futures fail)."""
         if cancel:
-            self._pool.terminate()
             with self._lock:
-                left, self._pending = self._pending, set()
-            for future in left:
-                future.set_exception(ExecutorError("cancelled before it finished"))
-        else:
-            self._pool.close()
-        self._pool.join()
+                self._cancelled = True
+                workers = list(self._workers)
+            for worker in workers:              # ends any send to or wait on a worker now
+                if worker.process.is_alive():
+                    worker.process.kill()
+        for _ in self._feeders:
+            self._jobs.put(None)
+        for feeder in self._feeders:
+            feeder.join()
+        for worker in self._workers:
+            worker.end(kill=cancel)
 
 
 def import_ray() -> Any:

@@ -42,6 +42,7 @@ from .executors import Executor
 from .objectives import OBJECTIVES, Metrics, directions, metrics, values
 from .report import interrupted_numbers, study_report
 from .runners import end_runner, runner_alive, start_runner
+from .size import check_size
 from .space import Dimension, check_space, grid_of, parse_space
 from .storage import StudyError, open_storage, shown_url
 
@@ -67,8 +68,7 @@ class StudyDefinition:
             raise StudyError("give at least one --scenario")
         if self.mode not in MODES:
             raise StudyError(f"unknown mode {self.mode!r} (choose from {', '.join(MODES)})")
-        if self.seeds < 1:
-            raise StudyError(f"--seeds must be at least 1, not {self.seeds}")
+        check_size("seeds", self.seeds)
         if self.sampler not in SAMPLERS:
             raise StudyError(f"unknown sampler {self.sampler!r} (choose from {', '.join(SAMPLERS)})")
         if self.objectives not in OBJECTIVES:
@@ -145,8 +145,7 @@ class StudyRun:
                  name: str | None = None) -> None:
         import optuna
 
-        if budget < 1:
-            raise StudyError(f"--budget must be at least 1 configuration, not {budget}")
+        check_size("budget", budget)
         self.definition, self.world = definition, world
         self.name = name or definition.default_name()
         self.storage_url = storage
