@@ -29,7 +29,7 @@ from core.config import merge
 from core.threads import usable_cores
 from core.tune.size import StudySize, size_range
 
-from ..source_paths import confine_source
+from ..source_paths import confine_source, world_file_rule
 from ..tune_jobs import BackgroundStudy
 from .context import Api
 from .errors import ApiError, FieldError
@@ -114,6 +114,16 @@ class TuneService:
         self.folder.mkdir(parents=True, exist_ok=True)
         return f"sqlite:///{self.folder.absolute() / name}"
 
+    def refuse_if_busy(self, *, locked: bool = False) -> None:
+        """ApiError 409 when a study is running (`locked`: the caller holds self.lock)."""
+        if not locked:
+            with self.lock:
+                return self.refuse_if_busy(locked=True)
+        busy = [name for name, entry in self.running.items() if entry.alive()]
+        if busy:
+            raise ApiError(409, f"study {busy[0]!r} is running: cancel it first (DELETE /api/tune/{busy[0]})")
+        return None
+
     def active(self, name: str) -> BackgroundStudy | None:
         """The running study of that name, if it is running."""
         with self.lock:
@@ -133,12 +143,11 @@ def _start(api: Api, service: TuneService, body: TuneStart) -> tuple[str, dict[s
     definition = StudyDefinition(scenarios=tuple(body.scenarios), mode=body.mode, space=parse_space(body.params),
                                  seeds=body.seeds, config=base, sampler=body.sampler, objectives=body.objectives,
                                  seed=body.seed, world=str(world_path) if world_path else "")
-    world = load_world(world_path)
     storage = service.storage(body.storage)
+    service.refuse_if_busy()                    # before the world loads: a refused request reads no file
+    world = load_world(world_path, files=world_file_rule(api.data_dir))
     with service.lock:
-        busy = [name for name, entry in service.running.items() if entry.alive()]
-        if busy:
-            raise ApiError(409, f"study {busy[0]!r} is running: cancel it first (DELETE /api/tune/{busy[0]})")
+        service.refuse_if_busy(locked=True)     # another request may have started one meanwhile
         study_run = StudyRun(definition, world, storage=storage, budget=body.budget, name=body.study)
         workers = min(body.workers or usable_cores(), usable_cores())
         service.running[study_run.name] = BackgroundStudy(study_run, LocalPool(workers)).start()

@@ -32,6 +32,7 @@ import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from .files import FileRule, any_file
 from .world_spec import MudPatchSpec, ScenarioSpec, WorldSpec, parse_world_spec
 
 DEFAULT_WORLD = Path(__file__).resolve().parents[2] / "samples" / "worlds" / "grass_mud.yaml"
@@ -268,7 +269,8 @@ class World:
 @dataclass(frozen=True)
 class WorldFormat:
     """A world file format besides ours, registered by its package (core/sim/gazebo: SDF): `load(path,
-    model_path=, stand_ins=, warn=)` reads a file, `rebuild(spec, path=)` makes the World of a spec it wrote."""
+    model_path=, stand_ins=, warn=, files=)` reads a file, `rebuild(spec, path=, files=)` makes the World of a spec
+    it wrote; the files either reads pass the rule `files` (core/sim/files.py)."""
 
     load: Callable[..., World]
     rebuild: Callable[..., World]
@@ -287,25 +289,29 @@ def _format(path: str | os.PathLike[str]) -> WorldFormat | None:
     return _FORMATS.get(Path(path).suffix.lower())
 
 
-def world_from_dict(data: Any, *, source: str = "world") -> World:
-    """Validate a world mapping into a World; ConfigError naming every wrong field otherwise."""
+def world_from_dict(data: Any, *, source: str = "world", files: FileRule = any_file) -> World:
+    """Validate a world mapping into a World; ConfigError naming every wrong field otherwise. The files it names
+    (a Gazebo source's) pass `files` (core/sim/files.py)."""
     spec = parse_world_spec(data, source=source)
     if spec.gazebo is not None:
         world_format = _format(spec.gazebo.world_file)
         if world_format is None:
             raise ConfigError(f"{source}: gazebo.world_file {spec.gazebo.world_file!r} is no known world format")
-        return world_format.rebuild(spec, path=source)
+        return world_format.rebuild(spec, path=source, files=files)
     return World(spec, path=source)
 
 
 def load_world(path: str | os.PathLike[str] | None = None, *, model_path: tuple[str, ...] = (),
-               stand_ins: str | os.PathLike[str] | None = None, warn: Any = None) -> World:
+               stand_ins: str | os.PathLike[str] | None = None, warn: Any = None,
+               files: FileRule = any_file) -> World:
     """Read a world file: YAML or JSON in our format (default: the shipped grass-mud world), or one of a
-    registered format (core/sim/gazebo: .world, .sdf; model_path, stand_ins, warn(line) per model left out)."""
+    registered format (core/sim/gazebo: .world, .sdf; model_path, stand_ins, warn(line) per model left out).
+    Every file the world names passes `files` first: a world from the network names files in the data folder
+    only (core/sim/files.py; the file itself is the caller's to check)."""
     path = Path(DEFAULT_WORLD if path is None else path)
     world_format = _format(path)
     if world_format is not None:
-        return world_format.load(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
+        return world_format.load(path, model_path=model_path, stand_ins=stand_ins, warn=warn, files=files)
     try:
         text = path.read_text()
     except OSError as exc:
@@ -314,4 +320,4 @@ def load_world(path: str | os.PathLike[str] | None = None, *, model_path: tuple[
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML/JSON ({exc})") from None
-    return world_from_dict(data, source=str(path))
+    return world_from_dict(data, source=str(path), files=files)

@@ -16,13 +16,19 @@ as a physics engine's heightfield is. A `<plane>` ground is the flat grid of its
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import cv2
 import numpy as np
 
 from ...errors import ConfigError
+
+MAX_SIDE = 2049
+MAX_PIXELS = MAX_SIDE * MAX_SIDE     # 4.2 Mpx: its grid mesh is 8.4 M triangles, as much as ray casting should hold
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 @dataclass(frozen=True)
@@ -75,8 +81,41 @@ class HeightGrid:
         return np.stack([gx, gy, self.z], axis=-1).reshape(-1, 3), triangles
 
 
+def image_size(path: Path, where: str) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's or JPEG's header, nothing decoded; ConfigError for another file."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(24)
+            if head[:8] == PNG_SIGNATURE and head[12:16] == b"IHDR":
+                return struct.unpack(">II", head[16:24])
+            if head[:2] == b"\xff\xd8":
+                return _jpeg_size(f, where, path)
+    except OSError as exc:
+        raise ConfigError(f"{where}: cannot read heightmap image {path} ({exc.strerror})") from None
+    raise ConfigError(f"{where}: cannot read heightmap image {path} (not a PNG or JPEG file)")
+
+
+def _jpeg_size(f: BinaryIO, where: str, path: Path) -> tuple[int, int]:
+    """(width, height) of the JPEG open at byte 2: its first start-of-frame segment's."""
+    f.seek(2)
+    while True:
+        marker = f.read(4)
+        if len(marker) < 4 or marker[0] != 0xFF:
+            raise ConfigError(f"{where}: cannot read heightmap image {path} (a JPEG without a frame header)")
+        kind, length = marker[1], struct.unpack(">H", marker[2:4])[0]
+        if 0xC0 <= kind <= 0xCF and kind not in (0xC4, 0xC8, 0xCC):           # SOFn: precision, height, width
+            height, width = struct.unpack(">xHH", f.read(5))
+            return width, height
+        f.seek(length - 2, 1)
+
+
 def read_pixels(path: Path, where: str) -> tuple[np.ndarray, int]:
-    """The first channel of an 8- or 16-bit image as [rows, cols] float64 pixel values, and its bit depth."""
+    """The first channel of an 8- or 16-bit image as [rows, cols] pixel values (its own integer type), and its bit
+    depth. Its size is checked from the header first: an image over MAX_PIXELS is refused before decoding."""
+    width, height = image_size(path, where)
+    if width * height > MAX_PIXELS:
+        raise ConfigError(f"{where}: heightmap {path} is {width} x {height} px, over the limit of {MAX_PIXELS:,} px "
+                          f"({MAX_SIDE} x {MAX_SIDE}, Gazebo's largest usual 2^k + 1 size)")
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise ConfigError(f"{where}: cannot read heightmap image {path}")
@@ -86,7 +125,7 @@ def read_pixels(path: Path, where: str) -> tuple[np.ndarray, int]:
         image = image[..., 2 if image.shape[2] >= 3 else 0]    # OpenCV orders colour as BGR: the red channel
     if image.shape[0] < 2 or image.shape[1] < 2:
         raise ConfigError(f"{where}: heightmap {path} is {image.shape[1]} x {image.shape[0]} px, too small")
-    return image.astype(np.float64), 8 * image.dtype.itemsize
+    return image, 8 * image.dtype.itemsize
 
 
 def heightmap_grid(path: Path, size: tuple[float, ...], pos: tuple[float, ...], origin: np.ndarray,
@@ -96,14 +135,22 @@ def heightmap_grid(path: Path, size: tuple[float, ...], pos: tuple[float, ...], 
     if abs(origin[2, 0]) + abs(origin[2, 1]) + abs(origin[0, 1]) > 1e-9:
         raise ConfigError(f"{where}: a rotated heightmap is not supported (Gazebo ignores its rotation too)")
     rows, cols = pixels.shape
-    peak = float(pixels.max())
-    z = pos[2] + origin[2, 3] + (size[2] * pixels / peak if peak > 0 else np.zeros_like(pixels))
+    peak = int(pixels.max())
+    # z = pos_z + size_z p / p_max, row 0 at the -y edge: one float64 array, made from the flipped integer pixels
+    # and scaled in place (the same float operations, in the same order, as on a float64 copy of the image).
+    z = pixels[::-1].astype(np.float64)
+    if peak > 0:
+        z *= size[2]
+        z /= peak
+    else:
+        z[:] = 0.0
+    z += pos[2] + origin[2, 3]
     step = (size[0] / (cols - 1), size[1] / (rows - 1))
     x0 = pos[0] + origin[0, 3] - size[0] / 2
     y0 = pos[1] + origin[1, 3] - size[1] / 2
     source = {"kind": "heightmap", "file": str(path), "pixels": [cols, rows], "size": list(size), "pos": list(pos),
-              "bit_depth": bits, "max_pixel": peak}
-    return HeightGrid(z=z[::-1].copy(), x0=x0, y0=y0, step=step, source=source)
+              "bit_depth": bits, "max_pixel": float(peak)}
+    return HeightGrid(z=z, x0=x0, y0=y0, step=step, source=source)
 
 
 def plane_grid(size: tuple[float, float], origin: np.ndarray) -> HeightGrid:

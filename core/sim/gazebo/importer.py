@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import ConfigError
+from ..files import FileRefused, FileRule, admitted, any_file
 from .heightmap import HeightGrid, heightmap_grid, plane_grid
-from .sdf import Geometry, Model, model_dirs, pose_matrix, pose_of, read_sdf, resolve_uri
+from .sdf import Geometry, Model, ModelFinder, pose_matrix, pose_of, read_sdf
 from .shapes import GROUND_CLASSES, StandIns, geometry_size, load_mesh, primitive_mesh, read_stand_ins, world_mesh
 
 FELL_THROUGH_M = 1.0
@@ -72,12 +73,15 @@ class _Unresolved(Exception):
         self.why, self.uri = why, uri
 
 
-def _terrain(models: list[Model], where: str, dirs: tuple[Path, ...]) -> tuple[HeightGrid, str]:
+def _terrain(models: list[Model], where: str, finder: ModelFinder) -> tuple[HeightGrid, str]:
     """The first heightmap of the world, else its first plane; ConfigError when it has neither."""
     geometries = [(m, g) for m in models for g in m.geometries]
     for model, g in geometries:
         if g.kind == "heightmap":
-            path = resolve_uri(g.params["uri"], g.base, dirs)
+            try:
+                path = finder.find(g.params["uri"], g.base)
+            except FileRefused as exc:
+                raise ConfigError(f"{where}: model {model.name!r} <heightmap><uri> {g.params['uri']}: {exc}") from None
             if path is None or not path.is_file():
                 raise ConfigError(f"{where}: model {model.name!r} <heightmap><uri> {g.params['uri']} is not found "
                                   f"(relative to {g.base})")
@@ -88,14 +92,17 @@ def _terrain(models: list[Model], where: str, dirs: tuple[Path, ...]) -> tuple[H
     raise ConfigError(f"{where}: the world has no <heightmap> or <plane> ground")
 
 
-def _build(model: Model, g: Geometry, dirs: tuple[Path, ...], where: str) -> tuple[str, list[float], np.ndarray,
-                                                                                  np.ndarray]:
+def _build(model: Model, g: Geometry, finder: ModelFinder, where: str) -> tuple[str, list[float], np.ndarray,
+                                                                                np.ndarray]:
     """(shape, size, vertices, triangles) of one geometry; _Unresolved when its mesh cannot be had."""
     if g.kind != "mesh":
         mesh = primitive_mesh(g.kind, g.params)
         return (g.kind, geometry_size(g.kind, g.params), *world_mesh(mesh, g.pose))
     uri = g.params["uri"]
-    path = resolve_uri(uri, g.base, dirs)
+    try:
+        path = finder.find(uri, g.base)
+    except FileRefused as exc:
+        raise _Unresolved(f"<mesh> {uri}: {exc}", uri) from None
     if path is None or not path.is_file():
         raise _Unresolved(f"<mesh> {uri} found nowhere (model path and {g.base})", uri)
     try:
@@ -120,7 +127,7 @@ def _stand_in_solids(model: Model, uri: str, stand_ins: StandIns, cls: str) -> l
     return solids
 
 
-def _model_solids(model: Model, stand_ins: StandIns, dirs: tuple[Path, ...], where: str) -> list[Solid]:
+def _model_solids(model: Model, stand_ins: StandIns, finder: ModelFinder, where: str) -> list[Solid]:
     """The solids of one model (its stand-in's where a geometry is unresolved); _Unresolved if none covers it."""
     cls = stand_ins.class_of(model.name, model.materials)
     if model.unresolved:
@@ -132,7 +139,7 @@ def _model_solids(model: Model, stand_ins: StandIns, dirs: tuple[Path, ...], whe
     try:
         for g in model.geometries:
             if g.kind != "heightmap":
-                shape, size, vertices, triangles = _build(model, g, dirs, where)
+                shape, size, vertices, triangles = _build(model, g, finder, where)
                 kind = stand_ins.classes.terrain if g.kind == "plane" else cls      # a plane is more ground
                 solids.append(Solid(model.name, g.part, kind, shape, model.pose, pose_of(g.pose), size, vertices,
                                     triangles))
@@ -148,18 +155,22 @@ def _model_solids(model: Model, stand_ins: StandIns, dirs: tuple[Path, ...], whe
 
 def import_world(path: str | os.PathLike[str], *, model_path: tuple[str, ...] = (),
                  stand_ins: str | os.PathLike[str] | None = None,
-                 warn: Callable[[str], None] | None = None) -> ImportedWorld:
-    """Read an SDF world into terrain and solids; `warn(line)` gets one line per model left out."""
-    world = read_sdf(path, model_path)
-    where, dirs = str(world.path), model_dirs(model_path)
-    rules = read_stand_ins(stand_ins)
-    terrain, terrain_model = _terrain(world.models, where, dirs)
+                 warn: Callable[[str], None] | None = None, files: FileRule = any_file) -> ImportedWorld:
+    """Read an SDF world into terrain and solids; `warn(line)` gets one line per model left out. Every file the
+    world names passes `files` first (core/sim/files.py), the model path and stand-ins file given with it too."""
+    for folder in (p for entry in model_path for p in entry.split(":") if p):
+        admitted(files, folder, "model path")
+    finder = ModelFinder(model_path, files)
+    world = read_sdf(path, finder)
+    where = str(world.path)
+    rules = read_stand_ins(None if stand_ins is None else admitted(files, stand_ins, "stand-ins file"))
+    terrain, terrain_model = _terrain(world.models, where, finder)
     result = ImportedWorld(world.path, terrain, rules.classes.terrain)
     for model in world.models:
         if model.name == terrain_model:
             continue
         try:
-            solids = _model_solids(model, rules, dirs, where)
+            solids = _model_solids(model, rules, finder, where)
         except _Unresolved as exc:
             result.skipped.append({"name": model.name, "why": exc.why})
             continue

@@ -17,6 +17,7 @@ import numpy as np
 
 from ...errors import ConfigError
 from ...transforms import make_transform, rpy_matrix
+from ..files import FileRefused, FileRule, any_file
 
 GEOMETRIES = ("box", "cylinder", "sphere", "plane", "mesh", "heightmap")
 
@@ -158,17 +159,34 @@ def model_dirs(model_path: tuple[str, ...] = ()) -> tuple[Path, ...]:
     return tuple(Path(p).expanduser() for p in (*parts, *env))
 
 
-def resolve_uri(uri: str, base: Path, dirs: tuple[Path, ...]) -> Path | None:
-    """The file or folder a model://, file:// or relative URI names, or None where it is found nowhere."""
-    if uri.startswith("model://"):
-        rest = uri[len("model://"):]
-        candidates = [*(d / rest for d in dirs), base / rest]
-    elif uri.startswith("file://"):
-        rest = uri[len("file://"):]
-        candidates = [Path(rest)] if Path(rest).is_absolute() else [base / rest, *(d / rest for d in dirs)]
-    else:
-        candidates = [Path(uri)] if Path(uri).is_absolute() else [base / uri]
-    return next((c for c in candidates if c.exists()), None)
+class ModelFinder:
+    """Where a world's URIs lead: model://NAME in the model path (then GAZEBO_MODEL_PATH), file:// and plain
+    paths; each candidate passes `files` (core/sim/files.py) before the file system is asked about it."""
+
+    def __init__(self, model_path: tuple[str, ...] = (), files: FileRule = any_file) -> None:
+        self.dirs, self.files = model_dirs(model_path), files
+
+    def find(self, uri: str, base: Path) -> Path | None:
+        """The file or folder a model://, file:// or relative URI names, or None where it is found nowhere;
+        FileRefused when the rule admits none of the places it could be."""
+        if uri.startswith("model://"):
+            rest = uri[len("model://"):]
+            candidates = [*(d / rest for d in self.dirs), base / rest]
+        elif uri.startswith("file://"):
+            rest = uri[len("file://"):]
+            candidates = [Path(rest)] if Path(rest).is_absolute() else [base / rest, *(d / rest for d in self.dirs)]
+        else:
+            candidates = [Path(uri)] if Path(uri).is_absolute() else [base / uri]
+        refusal: FileRefused | None = None
+        admitted = []
+        for candidate in candidates:
+            try:
+                admitted.append(self.files(candidate.absolute()))
+            except FileRefused as exc:
+                refusal = refusal or exc
+        if not admitted and refusal is not None:
+            raise refusal
+        return next((c for c in admitted if c.exists()), None)
 
 
 def _model_file(folder: Path) -> Path:
@@ -185,18 +203,21 @@ def _model_file(folder: Path) -> Path:
     return folder / "model.sdf"
 
 
-def _include(element: ET.Element, base: Path, dirs: tuple[Path, ...], where: str) -> tuple[Model, ET.Element | None,
-                                                                                           Path]:
+def _include(element: ET.Element, base: Path, finder: ModelFinder, where: str) -> tuple[Model, ET.Element | None,
+                                                                                         Path]:
     """The model an <include> names (its <name> and <pose> override the included model's)."""
     uri = (element.findtext("uri") or "").strip()
     if not uri:
         raise ConfigError(f"{where}: <include> lacks <uri>")
-    folder = resolve_uri(uri, base, dirs)
     name = (element.findtext("name") or "").strip()
+    try:
+        folder, why = finder.find(uri, base), ""
+    except FileRefused as exc:
+        folder, why = None, f"<include> {uri}: {exc}"
     if folder is None:
-        searched = ", ".join(str(d) for d in dirs) or "no model path"
+        searched = ", ".join(str(d) for d in finder.dirs) or "no model path"
         model = Model(name or uri.rsplit("/", 1)[-1], (0.0,) * 6, uri=uri,
-                      unresolved=f"<include> {uri} found nowhere (searched {searched} and {base})")
+                      unresolved=why or f"<include> {uri} found nowhere (searched {searched} and {base})")
         return model, None, base
     path = _model_file(folder) if folder.is_dir() else folder
     try:
@@ -218,8 +239,9 @@ class SdfWorld:
     models: list[Model]
 
 
-def read_sdf(path: str | os.PathLike[str], model_path: tuple[str, ...] = ()) -> SdfWorld:
-    """Parse an SDF world file; ConfigError naming the file and element for malformed input."""
+def read_sdf(path: str | os.PathLike[str], finder: ModelFinder | None = None) -> SdfWorld:
+    """Parse an SDF world file, its includes found by `finder` (default: anywhere, GAZEBO_MODEL_PATH); ConfigError
+    naming the file and element for malformed input."""
     path = Path(path)
     try:
         root = ET.parse(path).getroot()
@@ -230,7 +252,7 @@ def read_sdf(path: str | os.PathLike[str], model_path: tuple[str, ...] = ()) -> 
     world = root.find("world") if root.tag == "sdf" else None
     if world is None:
         raise ConfigError(f"{path}: no <sdf><world> element")
-    where, base, dirs = str(path), path.parent, model_dirs(model_path)
+    where, base, finder = str(path), path.parent, finder or ModelFinder()
     states = {m.get("name", ""): m.findtext("pose") for state in world.findall("state")
               for m in state.findall("model")}
     models: list[Model] = []
@@ -239,7 +261,7 @@ def read_sdf(path: str | os.PathLike[str], model_path: tuple[str, ...] = ()) -> 
             model, inner, model_base = Model(element.get("name", ""), (0.0,) * 6), element, base
             model.pose = element_pose(element, where)
         elif element.tag == "include":
-            model, inner, model_base = _include(element, base, dirs, where)
+            model, inner, model_base = _include(element, base, finder, where)
         else:
             continue
         if states.get(model.name) is not None:

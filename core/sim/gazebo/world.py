@@ -20,6 +20,7 @@ import yaml
 from scipy.spatial import ConvexHull
 
 from ...errors import ConfigError
+from ..files import FileRule, admitted, any_file
 from ..mesh import Mesh, obstacle_mesh, scene_meshes
 from ..world import DEFAULT_WORLD, World, WorldFormat, load_world, register_format
 from ..world_spec import GazeboSourceSpec, WorldSpec, parse_world_spec
@@ -250,19 +251,23 @@ def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> Mesh:
 
 def load_gazebo_world(path: str | os.PathLike[str], *, model_path: tuple[str, ...] = (),
                       stand_ins: str | os.PathLike[str] | None = None, base: str | os.PathLike[str] | None = None,
-                      warn: Callable[[str], None] | None = None) -> GazeboWorld:
-    """Import an SDF world as a GazeboWorld; `warn(line)` gets one line per model left out."""
+                      warn: Callable[[str], None] | None = None, files: FileRule = any_file) -> GazeboWorld:
+    """Import an SDF world as a GazeboWorld; `warn(line)` gets one line per model left out; the files it names
+    pass `files` (core/sim/files.py)."""
     source = GazeboSourceSpec(world_file=str(Path(path)), model_path=list(model_path),
                               stand_ins=None if stand_ins is None else str(stand_ins))
-    imported = import_world(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
+    imported = import_world(path, model_path=model_path, stand_ins=stand_ins, warn=warn, files=files)
     base_world = load_world(DEFAULT_WORLD if base is None else base)
     return GazeboWorld(_spec(imported, base_world, source), imported, path=str(path))
 
 
-def rebuild(spec: WorldSpec, *, path: str = "") -> GazeboWorld:
-    """The GazeboWorld a spec with a `gazebo` source describes (re-imported from its SDF file, e.g. in a worker)."""
+def rebuild(spec: WorldSpec, *, path: str = "", files: FileRule = any_file) -> GazeboWorld:
+    """The GazeboWorld a spec with a `gazebo` source describes (re-imported from its SDF file, e.g. in a worker);
+    that file and the ones it names pass `files`."""
     source = spec.gazebo
-    imported = import_world(source.world_file, model_path=tuple(source.model_path), stand_ins=source.stand_ins)
+    world_file = admitted(files, source.world_file, f"{path}: gazebo.world_file")
+    imported = import_world(world_file, model_path=tuple(source.model_path), stand_ins=source.stand_ins,
+                            files=files)
     return GazeboWorld(spec, imported, path=path)
 
 
