@@ -241,8 +241,10 @@ def test_the_ray_adapter_runs_the_same_function_on_the_cluster(tiny, tmp_path, m
     assert sorted(n for call, n in ray.calls if call == "get") == sorted(n for call, n in ray.calls if call == "remote")
 
 
-def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch) -> None:
+def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch, tmp_path) -> None:
     monkeypatch.setitem(sys.modules, "ray", fake_ray(refuse="token authentication is enabled"))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))              # no `ray start` left an address here
     with socket.socket() as closed:                       # a port nothing listens on: bound, never listening
         closed.bind(("127.0.0.1", 0))
         port = closed.getsockname()[1]
@@ -258,6 +260,30 @@ def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch) ->
     monkeypatch.setitem(sys.modules, "ray", None)          # import ray raises ImportError
     with pytest.raises(ExecutorError, match=r'pip install "vgnav-workbench\[ray\]"'):
         RayExecutor("auto")
+
+
+def test_ray_auto_with_a_stale_address_file_is_one_clear_error_before_ray_is_asked(monkeypatch, tmp_path) -> None:
+    """Issue 24 item 11: a head that died without `ray stop` leaves its address in ray_current_cluster, and
+    ray.init('auto') retried it for minutes."""
+    ray = fake_ray()
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))
+    (tmp_path / "ray").mkdir()
+    with socket.socket() as closed:
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        (tmp_path / "ray" / "ray_current_cluster").write_text(f"127.0.0.1:{port}\n")
+        with pytest.raises(ExecutorError) as caught:
+            RayExecutor("auto")
+        monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{port}")   # Ray's own order: the variable first
+        with pytest.raises(ExecutorError, match=rf"'auto' \(127.0.0.1:{port}, from RAY_ADDRESS\): nothing answers"):
+            RayExecutor("auto")
+    text = str(caught.value)
+    assert text.startswith(f"cannot reach the Ray cluster at 'auto' (127.0.0.1:{port}, from ") and "\n" not in text
+    assert f"nothing answers at 127.0.0.1:{port} (Connection refused)" in text and "ray_current_cluster" in text
+    assert "ray stop" in text                                    # says what left the file behind
+    assert not [call for call in ray.calls if call[0] == "init"]
 
 
 def test_the_cli_choices_are_the_engines() -> None:

@@ -33,6 +33,24 @@ def _env(tmp_path: Path) -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(ROOT), "XDG_STATE_HOME": str(tmp_path / "state")}
 
 
+def test_a_run_that_cannot_reach_ray_leaves_no_study_behind(tmp_path, capsys, monkeypatch) -> None:
+    """Issue 24 item 11: the study was made in the storage before Ray was asked."""
+    import socket
+
+    import optuna
+
+    monkeypatch.setitem(sys.modules, "ray", fake_ray())
+    url = f"sqlite:///{tmp_path / 'ray.db'}"
+    with socket.socket() as closed:
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        rc = main(_tune_args(tiny_world_file(tmp_path), url, "--param", "planner.k_nav=0.5:0.9", "--budget", "2",
+                             "--ray", f"127.0.0.1:{port}"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err[-1].startswith("vgnav tune: error: cannot reach the Ray cluster") and len(err) == 1, err
+    assert not (tmp_path / "ray.db").exists() or optuna.get_all_study_names(url) == []
+
+
 def test_the_local_pool_and_the_ray_adapter_give_the_same_results(tmp_path, monkeypatch) -> None:
     world = load_world(tiny_world_file(tmp_path))
     d = StudyDefinition(scenarios=("ahead",), mode="G", space=parse_space(["planner.k_nav=0.5,0.9"]), seeds=1,

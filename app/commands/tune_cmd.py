@@ -169,8 +169,12 @@ def _run_study(args: argparse.Namespace) -> int:
                                  world=str(Path(args.world).resolve()) if args.world else "")
     world = load_world(args.world, warn=lambda line: _line(f"warning: {line}"))
     storage = _storage(args)
-    study_run = StudyRun(definition, world, storage=storage, budget=args.budget, name=args.study)
-    executor = make_executor(workers=args.workers, ray_address=args.ray)
+    executor = make_executor(workers=args.workers, ray_address=args.ray)   # before the study: no empty one is left
+    try:
+        study_run = StudyRun(definition, world, storage=storage, budget=args.budget, name=args.study)
+    except BaseException:
+        executor.close(cancel=True)
+        raise
     trials = len(definition.scenarios) * definition.seeds
     _line(f"study {study_run.name} in {study_run.storage_url}: {study_run.finished()}/{study_run.budget} "
           f"configurations done, {trials} trials each, {executor.slots} at once "

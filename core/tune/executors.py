@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import os
 import queue
 import socket
 import threading
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from multiprocessing.connection import Connection
+from pathlib import Path
 from typing import Any, Protocol
 
 from ..errors import VGNavError
@@ -213,9 +215,13 @@ class RayExecutor:
 
     def __init__(self, address: str, *, workers: int | None = None, fn: JobFunction = evaluate_configuration) -> None:
         ray = import_ray()
-        why = unanswered(address)         # before ray.init, which retries a dead address for minutes
+        target, found_in = (address, "") if address != "auto" else auto_address()
+        why = None if target is None else unanswered(target)   # before ray.init: it retries a dead address for minutes
         if why is not None:
-            raise ExecutorError(f"cannot reach the Ray cluster at {address!r}: {why}")
+            shown = repr(address) if not found_in else f"'auto' ({target}, from {found_in})"
+            hint = "; a head that ended without `ray stop` leaves that file: start one with `ray start --head`" \
+                if found_in.endswith("ray_current_cluster") else ""
+            raise ExecutorError(f"cannot reach the Ray cluster at {shown}: {why}{hint}")
         try:
             ray.init(address=address, ignore_reinit_error=True, log_to_driver=False, logging_level=logging.WARNING)
         except Exception as exc:          # ConnectionError, RuntimeError, ValueError: Ray's own words say which
@@ -251,6 +257,23 @@ class RayExecutor:
             for ref in refs:
                 self._ray.cancel(ref, force=True)
         self._threads.shutdown(wait=True, cancel_futures=cancel)
+
+
+def auto_address() -> tuple[str | None, str]:
+    """(address, where it was found) of the cluster `ray.init("auto")` would try first: RAY_ADDRESS, else the file
+    the last `ray start` here wrote ($RAY_TMPDIR, else $TMPDIR, else /tmp: ray/ray_current_cluster, which a head
+    that died without `ray stop` leaves behind); (None, "") when neither names one (Ray then looks for a head by
+    its processes, and says so at once when there is none)."""
+    from_env = os.environ.get("RAY_ADDRESS", "").strip()
+    if from_env:
+        return from_env, "RAY_ADDRESS"
+    folder = os.environ.get("RAY_TMPDIR") or os.environ.get("TMPDIR") or "/tmp"
+    address_file = Path(folder) / "ray" / "ray_current_cluster"
+    try:
+        text = address_file.read_text().strip()
+    except OSError:
+        return None, ""
+    return (text, str(address_file)) if text else (None, "")
 
 
 def unanswered(address: str, timeout_s: float = 2.0) -> str | None:
