@@ -13,6 +13,18 @@ from core.synthetic import Scene, make_frame
 torch.set_num_threads(2)
 
 
+@pytest.fixture(scope="session")
+def _state_home(tmp_path_factory):
+    return tmp_path_factory.mktemp("xdg-state")
+
+
+@pytest.fixture(autouse=True)
+def _own_state_home(_state_home, monkeypatch):
+    """No test reads or writes the user's own workbench state (`vgnav run`, `sim` and `export` read the saved
+    config there): XDG_STATE_HOME is a folder of this test run; a test may set its own."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(_state_home))
+
+
 @pytest.fixture(autouse=True)
 def _restore_subnormals():
     """The engine turns on flush-to-zero (per thread) for float32 speed; give the next test a normal FPU."""

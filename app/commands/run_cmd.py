@@ -8,7 +8,7 @@ import statistics
 import sys
 from typing import Any
 
-from app.commands.preset_opt import add_preset_option, with_preset
+from .export_cmd import add_config_options, announced_config
 
 MODES = ("G", "V", "VG")
 
@@ -42,8 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                         help="frames to run, as a Python slice of the source's frames (default: all)")
     parser.add_argument("--mode", choices=MODES, default=None,
                         help="navigation mode: G (geometry), V (visual), VG (joint); default: the config's")
-    parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
-    add_preset_option(parser)
+    add_config_options(parser, "our config YAML")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.set_defaults(func=run)
 
@@ -96,12 +95,12 @@ def _progress(done: int, total: int) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the pipeline over the frames; exit 0 when every frame ran, 1 when some failed."""
     from app.results_json import frame_summary
-    from core.config import Config, load_config, with_changes
+    from core.config import with_changes
     from core.errors import SourceError, VGNavError
     from core.io import open_source
     from core.pipeline import Pipeline
 
-    config = with_preset(load_config(args.config) if args.config else Config(), args)
+    config = announced_config(args)
     if args.mode:
         config = with_changes(config, {"planner.mode": args.mode})
     source = open_source(args.source, config=config)

@@ -10,8 +10,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from app.commands.preset_opt import add_preset_option, with_preset
 from core.sim.profiles import SENSOR_PROFILES
+
+from .export_cmd import add_config_options, announce, chosen_config
 
 
 def _floats(count: int, what: str):
@@ -68,8 +69,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, metavar="S", help="base seed (default: the config's, 0)")
     parser.add_argument("--workers", type=_count, metavar="N",
                         help="parallel trial processes (default: the config's, 1)")
-    parser.add_argument("--config", metavar="FILE", help="our config YAML (default: reference defaults)")
-    add_preset_option(parser)
+    add_config_options(parser, "our config YAML")
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one parameter, e.g. --set planner.k_nav=0.7 (repeatable)")
     parser.add_argument("--world", metavar="FILE",
@@ -138,10 +138,11 @@ def _record(spec: Any, world: Any, config: Any, folder: Path, every: int) -> Any
     return result
 
 
-def _trace(args: argparse.Namespace, specs: list[Any], world: Any, config: Any) -> int:
+def _trace(args: argparse.Namespace, specs: list[Any], world: Any, config: Any, config_name: str) -> int:
     from core.sim.trace import format_trace, pick_spec, trace_trial
 
     spec = pick_spec(specs, args.trace)
+    announce(args, config_name)
     print(f"vgnav sim: tracing {spec.row} #{spec.index} (seed {spec.seed})", file=sys.stderr, flush=True)
     trace = trace_trial(spec, world, config)
     if args.json:
@@ -188,14 +189,14 @@ def _describe(world: Any, *, as_json: bool) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run the trials, print Table I (or JSON), write the report and the map; exit 0."""
-    from core.config import Config, diff_from_defaults, load_config, with_changes
+    from core.config import diff_from_defaults, with_changes
     from core.sim.profiles import sensor_profile
     from core.sim.report import report_data, write_json, write_map
     from core.sim.table import claims, format_table, summarize
     from core.sim.trials import run_trials, trial_specs
     from core.sim.world import load_world
 
-    config = with_preset(load_config(args.config) if args.config else Config(), args)
+    config, config_name = chosen_config(args)
     profile = {k: v for k, v in sensor_profile(args.sensors or "ours").items() if k not in diff_from_defaults(config)}
     config = with_changes(config, profile) if profile else config
     if args.set:
@@ -214,7 +215,8 @@ def run(args: argparse.Namespace) -> int:
                         seed=config.sim.seed, start=args.start, goal=args.goal,
                         settings=not args.no_scenario_settings, keep=user_paths)
     if args.trace is not None:
-        return _trace(args, specs, world, config)
+        return _trace(args, specs, world, config, config_name)
+    announce(args, config_name)
     started = time.perf_counter()
     print(f"vgnav sim: {len(specs)} trials ({', '.join(dict.fromkeys(s.row for s in specs))}) on "
           f"{config.sim.workers} worker(s)", file=sys.stderr, flush=True)
