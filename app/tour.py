@@ -137,10 +137,13 @@ def _selection(r: FrameResult) -> str:
     sel, cmd, m = r.selected, r.command, r.config.motion
     if sel is None or sel.kind not in ("lnp", "goal"):
         return f"No LNP to go to: **stop** ({sel.reason if sel is not None else 'no selection'})."
-    return (f"The LNP with the least cost wins: {sel.reason}.\n\n**a* = {sel.azimuth:+.3f} rad, rho* = "
-            f"{sel.rho:.2f} m**. The motion law v = k_a rho* - k_b |a*|, w = k_c a* (k_a = {m.k_a:g}, "
+    return (f"The LNP with the least cost wins: {sel.reason}.\n\n**a\\* = {sel.azimuth:+.3f} rad, rho\\* = "
+            f"{sel.rho:.2f} m**. The paper's motion law v = k_a rho\\* - k_b |a\\*|, w = k_c a\\* (k_a = {m.k_a:g}, "
             f"k_b = {m.k_b:g}, k_c = {m.k_c:g}) gives **v = {cmd.v:.2f} m/s, w = {cmd.w:+.2f} rad/s**"
-            f"{' (clipped to the limits)' if cmd.clipped else ''}; the arc shows 2 s of it.")
+            f"{' (clipped to the limits)' if cmd.clipped else ''}; the arc shows 2 s of it.\n\n"
+            "In the robot file k_a is KP and k_c is KA; the paper's k_b has no key there, and the file's KB is the "
+            f"reference controller's final-heading gain, motion.k_heading = {m.k_heading:g}, which this law "
+            "does not use.")
 
 
 STEPS = (

@@ -235,3 +235,15 @@ def test_kill_9_while_writing_leaves_a_whole_file(vgnav: Run, tmp_path: Path, co
     # Each kill inside a write left its temp file behind (SIGKILL runs no cleanup), the target untouched.
     assert len(list(tmp_path.glob(".out.yaml.*.tmp"))) >= kills_in_write
     assert vgnav("import", target, "--format", "ros1" if command == "export" else "config")[0] == 0
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "ros2"])
+def test_the_exported_goal_says_it_is_where_the_node_drives(fmt: str) -> None:
+    """Issue 24 item 9: gl_x / gl_y carry the config's goal (12, 6 by default), and the node drives there."""
+    lines = {line.split(":", 1)[0].strip(): line for line in export_config(Config(), fmt).text.splitlines()
+             if line.strip().startswith(("gl_x:", "gl_y:"))}
+    assert set(lines) == {"gl_x", "gl_y"}
+    for key, value in (("gl_x", "12.0"), ("gl_y", "6.0")):
+        assert f"{key}: {value}" in lines[key] and "the goal the node drives to" in lines[key], lines[key]
+        assert "set it for your run" in lines[key]
+    assert yaml.safe_load(export_config(Config(), fmt).text) is not None

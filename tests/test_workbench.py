@@ -308,3 +308,19 @@ def test_concurrent_changes_from_threads_end_consistent(bench):
     assert session.config.planner.k_elv == shown                     # GUI and session agree
     session.reset()
     _settle(handle, session)
+
+
+def test_the_tours_markdown_has_no_stray_asterisk_and_names_the_robot_files_gains(frame):
+    """Issue 24 item 9: step 9 showed 'rho = 5.00 m**' (the a* and rho* asterisks broke the bold), and its motion
+    law named k_b where the exported KB is motion.k_heading."""
+    import re
+
+    vg = Pipeline(Config()).run(frame)
+    for step in STEPS:
+        text = step.text(vg)
+        star = re.search(r"[A-Za-z]\*(?!\*)[ =,|)]", text)          # a* or rho* as a name: markdown emphasis
+        assert star is None, (step.title, text[max(0, star.start() - 30):star.end() + 30])
+        assert text.replace("\\*", "").count("**") % 2 == 0, (step.title, text)
+    selection = STEPS[8].text(vg)
+    assert "a\\* = " in selection and "rho\\* = " in selection
+    assert "KP" in selection and "KA" in selection and "motion.k_heading" in selection and "KB" in selection

@@ -41,6 +41,9 @@ def not_carried(config: Config) -> tuple[tuple[str, ...], dict[str, str]]:
     return tuple(spec.path for spec in iter_params(config) if spec.path not in carried), elsewhere
 
 
+KEY_NOTES = {key: " (the goal the node drives to: set it for your run)" for key in ("gl_x", "gl_y")}
+
+
 def body_lines(params: dict[str, Any], *, indent: str = "") -> list[str]:
     """`key: value  # our.path [unit]` lines, grouped by our config sections."""
     lines: list[str] = []
@@ -50,7 +53,7 @@ def body_lines(params: dict[str, Any], *, indent: str = "") -> list[str]:
             section = m.path.split(".", 1)[0]
             lines += ["", f"{indent}# {section}"] if lines else [f"{indent}# {section}"]
         unit = f" [{m.unit}]" if m.unit else ""
-        meaning = " (true = G-Nav, false = VG-Nav)" if m.kind == "mode" else ""
+        meaning = " (true = G-Nav, false = VG-Nav)" if m.kind == "mode" else KEY_NOTES.get(m.key, "")
         lines.append(f"{indent}{m.key}: {yaml_scalar(params[m.key])}  # {m.path}{unit}{meaning}")
     return lines
 
