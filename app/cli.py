@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from core.errors import VGNavError
@@ -27,10 +28,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE_LIST = re.compile(r"^-\d[\d.eE+-]*[,:][\d.,:eE+-]*$")
+
+
+def joined_values(argv: list[str]) -> list[str]:
+    """`--opt -8,0,0` as `--opt=-8,0,0`: argparse reads a token with a leading minus as an option unless it is a
+    plain negative number, so coordinate lists (--start, --goal) and frame ranges (--frames -3:) need the '='."""
+    out: list[str] = []
+    for token in argv:
+        if out and _NEGATIVE_LIST.match(token) and out[-1].startswith("--") and "=" not in out[-1]:
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the `vgnav` console script."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(joined_values(sys.argv[1:] if argv is None else list(argv)))
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -80,6 +80,8 @@ def test_user_errors_exit_2_with_one_line(vgnav: Run, tmp_path) -> None:
     using, error = err.splitlines()                     # which config it used, then the one line of the error
     assert (status, out) == (2, "") and using.startswith("vgnav run: using the reference defaults")
     assert error.startswith("vgnav run: error: ") and "missing.bag" in error
+    status, out, err = vgnav("run", "sample", "--frames", "-30:-20")               # a leading minus is a value
+    assert (status, out) == (2, "") and "selects no frame" in err
     status, out, err = vgnav("run", "sample", "--frames", "20:30")
     count = len(open_source("sample"))
     assert (status, out) == (2, "") and "selects no frame" in err and f"the source has {count} frame" in err

@@ -21,6 +21,8 @@ def vgnav(monkeypatch):
     (["--scenario", "nowhere"], "unknown scenario 'nowhere'"),
     (["--start", "2.393,-5.187,0"], "start (2.39, -5.19) is inside tree 12"),
     (["--start", "40,0,0"], "start (40.00, 0.00) is off the map"),
+    (["--start", "-40,0,0"], "start (-40.00, 0.00) is off the map"),      # a leading minus is a value here
+    (["--goal", "-99,0"], "goal (-99.00, 0.00) is off the map"),
     (["--start", "1,2"], "--start: '1,2' is not X,Y,YAW"),
     (["--goal", "0,99"], "goal (0.00, 99.00) is off the map"),
     (["--set", "planner.k_nav=3"], "planner.k_nav = 3"),

@@ -87,6 +87,13 @@ def test_the_cli_runs_shows_and_writes_the_best_config(tmp_path, capsys) -> None
     config = load_config(best)
     assert config.planner.k_nav == report["best"]["params"]["planner.k_nav"] and config.planner.mode == "G"
     assert config.sim.time_limit_s == QUICK_SETS["sim.time_limit_s"]
+    assert main(["tune", "--storage", url, "--show", "--json"]) == 0          # no --study: the studies it holds
+    listed = json.loads(capsys.readouterr().out)
+    assert listed == {"storage": url, "studies": [{"study": "cli", "mode": "G", "scenarios": ["ahead"],
+                                                   "configurations": 2, "complete": 2, "best": report["best"]}]}
+    assert main(["tune", "--storage", url, "--show"]) == 0
+    text = capsys.readouterr().out
+    assert text.splitlines()[0] == f"{url}: 1 study" and text.splitlines()[1].startswith("  cli  G on ahead: 2/2 ")
 
 
 @pytest.mark.parametrize(("extra", "words"), [

@@ -61,7 +61,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_preset_option(parser)
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one base parameter, e.g. --set sim.time_limit_s=60 (repeatable)")
-    parser.add_argument("--show", action="store_true", help="read the study (--study) and print it; run nothing")
+    parser.add_argument("--show", action="store_true", help="read the study (--study) and print it, or without "
+                                                         "--study list the studies in the storage; run nothing")
     parser.add_argument("--best-config", action="store_true",
                         help="write the best configuration as our config YAML to -o (then vgnav export --config)")
     parser.add_argument("-o", "--output", metavar="FILE", help="where --best-config writes")
@@ -145,12 +146,34 @@ def run(args: argparse.Namespace) -> int:
     if args.show:
         from core.tune import load_study
 
-        if not args.study:
-            raise ConfigError("--show needs --study NAME")
         storage = _storage(args)
+        if not args.study:
+            if args.best_config:
+                raise ConfigError("--best-config needs --study NAME (vgnav tune --show lists the studies)")
+            return _list(storage, as_json=args.json)
         study, definition = load_study(storage, args.study)
         return _finish(args, study, definition, storage)
     return _run_study(args)
+
+
+def _list(storage: str, *, as_json: bool) -> int:
+    """Print the studies the storage holds (vgnav tune --show without --study)."""
+    from core.tune import list_studies
+
+    listed = list_studies(storage)
+    if as_json:
+        json.dump(listed, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    studies = listed["studies"]
+    print(f"{listed['storage']}: {len(studies)} {'study' if len(studies) == 1 else 'studies'}")
+    for row in studies:
+        best = f"best #{row['best']['number']} ({_metrics_text(row['best'])})" if row["best"] else "none complete"
+        print(f"  {row['study']}  {row['mode']} on {'+'.join(row['scenarios'])}: {row['complete']}/"
+              f"{row['configurations']} configurations complete, {best}")
+    if studies:
+        print("vgnav tune --show --study NAME shows one")
+    return 0
 
 
 def _run_study(args: argparse.Namespace) -> int:

@@ -28,6 +28,7 @@ from .study import (
     best_config,
     default_storage,
     error_text,
+    list_studies,
     load_study,
 )
 
@@ -35,6 +36,6 @@ __all__ = [
     "OBJECTIVES", "RAY_INSTALL", "SAMPLERS", "ConfigJob", "Dimension", "Executor", "ExecutorError", "LocalPool",
     "Metrics", "Progress", "RayExecutor", "SpaceError", "StudyDefinition", "StudyError", "StudyRun", "StudySize",
     "TrialOutcome", "best_config", "check_size", "default_storage", "error_text", "errors", "evaluate_configuration",
-    "import_ray", "load_study", "make_executor", "metrics", "open_storage", "parse_param", "parse_space", "rank_key",
-    "score", "shown_url", "size_range", "study_report", "trial_outcomes",
+    "import_ray", "list_studies", "load_study", "make_executor", "metrics", "open_storage", "parse_param",
+    "parse_space", "rank_key", "score", "shown_url", "size_range", "study_report", "trial_outcomes",
 ]

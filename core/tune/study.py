@@ -304,6 +304,27 @@ def load_study(storage: str, name: str) -> tuple[Any, StudyDefinition]:
     return study, StudyDefinition.from_attr(data)
 
 
+def list_studies(storage: str) -> dict[str, Any]:
+    """{"storage", "studies": [{"study", "mode", "scenarios", "configurations", "complete", "best"}...]}: every
+    study `vgnav tune` made in the storage, by name (the report's counts and best configuration)."""
+    import optuna
+
+    rdb = open_storage(storage)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    rows = []
+    for name in sorted(optuna.get_all_study_names(rdb)):
+        study = optuna.load_study(study_name=name, storage=rdb)
+        data = study.user_attrs.get("definition")
+        if not isinstance(data, dict):
+            continue                                # not one of ours
+        report = study_report(study, storage)
+        rows.append({"study": name, "mode": data.get("mode"), "scenarios": data.get("scenarios"),
+                     "configurations": len(report["configurations"]),
+                     "complete": sum(c["state"] == "complete" for c in report["configurations"]),
+                     "best": report["best"]})
+    return {"storage": shown_url(storage), "studies": rows}
+
+
 def best_config(study: Any, definition: StudyDefinition, storage: str) -> Config:
     """The base config with the best configuration's values and the study's mode (StudyError when none completed)."""
     best = study_report(study, storage)["best"]
