@@ -307,6 +307,12 @@ def test_loopback_server_refuses_foreign_hosts_and_cross_site_writes(session, tm
         base = _base(handle)
         rebound = httpx.get(base + "/api/config", headers={"Host": f"attacker.example:{handle.port}"})
         assert rebound.status_code == 403                       # DNS rebinding onto 127.0.0.1
+        for odd in (f"127.0.0.1:{handle.port}@attacker.example", f"127.0.0.1@attacker.example:{handle.port}",
+                    f"127.0.0.1:{handle.port}/x", "127.0.0.1:port", f"127.0.0.1 :{handle.port}", ""):
+            refused = httpx.get(base + "/api/config", headers={"Host": odd})      # issue 24 item 10: not host[:port]
+            assert refused.status_code in (400, 403), (odd, refused.status_code)
+        for fine in (f"127.0.0.1:{handle.port}", f"localhost:{handle.port}", "127.0.0.1", f"LOCALHOST:{handle.port}"):
+            assert httpx.get(base + "/api/health", headers={"Host": fine}).status_code == 200, fine
         cross = httpx.patch(base + "/api/config", json={"planner": {"k_nav": 0.9}},
                             headers={"Origin": "http://attacker.example"})
         assert cross.status_code == 403 and session.config.planner.k_nav == 0.5

@@ -18,6 +18,7 @@ own port (app/viser_shim.py runs it on every request and websocket handshake the
 from __future__ import annotations
 
 import hmac
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any, Protocol
@@ -55,11 +56,16 @@ class CookieRedirect:
     set_cookie: str
 
 
-def _hostname(host_header: str) -> str:
-    """The name or address of a Host header value, without port and brackets."""
-    if host_header.startswith("["):
-        return host_header[1:].split("]", 1)[0]
-    return host_header.rsplit(":", 1)[0] if host_header.count(":") == 1 else host_header
+_HOST_HEADER = re.compile(r"^(?:\[(?P<v6>[0-9A-Fa-f:.]+)\]|(?P<name>[A-Za-z0-9._-]+))(?::\d{1,5})?$")
+
+
+def _hostname(host_header: str) -> str | None:
+    """The name or address of a Host header value (RFC 9110: host [":" port]), without port and brackets; None
+    for anything else ('127.0.0.1:8080@evil', a path, a space), which no client sends."""
+    match = _HOST_HEADER.match(host_header)
+    if match is None:
+        return None
+    return match["v6"] or match["name"]
 
 
 def loopback_origins(*ports: int) -> tuple[str, ...]:
@@ -100,7 +106,10 @@ class AccessRule:
 
     def _refusal(self, websocket: bool, method: str, headers: HeaderLookup) -> Refusal | None:
         host_header = headers.get("host", "")
-        host = _hostname(host_header).lower()
+        host = _hostname(host_header)
+        if host is None:
+            return Refusal(400, f"Host header {host_header[:80]!r} is not host[:port]")
+        host = host.lower()
         if self.token is None and host not in self.allowed_hosts:
             return Refusal(403, f"host {host!r} is not served here (loopback only; expose with --host and a token)")
         origin = headers.get("origin")
