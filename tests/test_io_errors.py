@@ -490,3 +490,41 @@ def test_pointcloud2_fields_with_count_above_one(tmp_path: Path, capsys, monkeyp
         np.testing.assert_array_equal(src[0].lidar_points, points)           # big-endian, byte-swapped
     code, _, err = frames_cli(capsys, monkeypatch, str(path), "--frame", "1")
     assert_user_error(code, err, f"file {path}, topic /points, frame 1: PointCloud2 field 'x' has count 3")
+
+
+def _lying_npy(shape: tuple[int, ...], dtype: str = "<f4") -> bytes:
+    """A .npy whose header claims `shape` of `dtype` (hundreds of GB) followed by 64 bytes of data."""
+    header = f"{{'descr': '{dtype}', 'fortran_order': False, 'shape': {shape}, }}"
+    header += " " * (63 - (10 + len(header)) % 64) + "\n"
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(header)) + header.encode("latin1") + bytes(64)
+
+
+@pytest.mark.parametrize("kind", ["npy", "npz points", "npz frame"])
+def test_an_array_whose_header_claims_more_than_the_file_holds_is_one_line(tmp_path: Path, kind: str) -> None:
+    """Issue 24 item 10: numpy allocates what a .npy header claims before reading (11 GB for the issue's file; here
+    360 GB), a MemoryError or a swamped machine; the header is checked against the bytes there first."""
+    import zipfile
+
+    lie = _lying_npy((100_000, 300_000, 3))
+    if kind == "npy":
+        path = tmp_path / "scan.npy"
+        path.write_bytes(lie)
+    else:
+        path = tmp_path / ("scan.npz" if kind == "npz points" else "frame.npz")
+        with zipfile.ZipFile(path, "w") as archive:
+            if kind == "npz frame":
+                archive.writestr("format.npy", _npy_of(np.array("vgnav-frame")))
+                archive.writestr("version.npy", _npy_of(np.array(1)))
+            archive.writestr("lidar_points.npy", lie)
+    with pytest.raises(SourceError) as caught:
+        open_source(path, progress=False)[0]
+    text = str(caught.value)
+    assert "header says 100000 x 300000 x 3 float32" in text and "holds 64" in text and str(path) in text, text
+
+
+def _npy_of(array: np.ndarray) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    np.save(buffer, array)
+    return buffer.getvalue()

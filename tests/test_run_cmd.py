@@ -77,9 +77,7 @@ def test_text_lines_and_mode_override(vgnav: Run) -> None:
 
 def test_user_errors_exit_2_with_one_line(vgnav: Run, tmp_path) -> None:
     status, out, err = vgnav("run", tmp_path / "missing.bag")
-    using, error = err.splitlines()                     # which config it used, then the one line of the error
-    assert (status, out) == (2, "") and using.startswith("vgnav run: using the reference defaults")
-    assert error.startswith("vgnav run: error: ") and "missing.bag" in error
+    assert (status, out) == (2, "") and err.count("\n") == 1 and "missing.bag" in err
     status, out, err = vgnav("run", "sample", "--frames", "-30:-20")               # a leading minus is a value
     assert (status, out) == (2, "") and "selects no frame" in err
     status, out, err = vgnav("run", "sample", "--frames", "20:30")

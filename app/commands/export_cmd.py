@@ -85,13 +85,6 @@ def _base_config(args: argparse.Namespace) -> tuple[Config, str]:
     return config, f"the workbench's saved config {saved}"
 
 
-def announced_config(args: argparse.Namespace) -> Config:
-    """`chosen_config`'s config, after saying on stderr which one it is ('vgnav run: using ...')."""
-    config, name = chosen_config(args)
-    announce(args, name)
-    return config
-
-
 def announce(args: argparse.Namespace, name: str) -> None:
     """Say on stderr which config (`chosen_config`'s name of it) the command runs with."""
     shown = f"the config file {name}" if args.config else name

@@ -8,7 +8,7 @@ import statistics
 import sys
 from typing import Any
 
-from .export_cmd import add_config_options, announced_config
+from .export_cmd import add_config_options, announce, chosen_config
 
 MODES = ("G", "V", "VG")
 
@@ -100,13 +100,14 @@ def run(args: argparse.Namespace) -> int:
     from core.io import open_source
     from core.pipeline import Pipeline
 
-    config = announced_config(args)
+    config, config_name = chosen_config(args)
     if args.mode:
         config = with_changes(config, {"planner.mode": args.mode})
     source = open_source(args.source, config=config)
     indices = list(range(len(source)))[args.frames]
     if not indices:
         raise SourceError(f"--frames selects no frame: the source has {len(source)} frame(s)", path=args.source)
+    announce(args, config_name)
     pipeline = Pipeline(config)
     frames: list[dict[str, Any]] = []
     errors: list[dict[str, Any]] = []

@@ -28,6 +28,7 @@ from ..config import Config
 from ..errors import FrameError, SourceError
 from ..frame import Frame
 from . import npz
+from .arrays import load_arrays
 from .cloudheader import check_pcd, check_ply
 from .sidecar import Sidecar, read_sidecar
 from .source import Source, stamp_summary
@@ -97,9 +98,9 @@ def read_lidar(path: Path) -> tuple[np.ndarray, tuple[int, int] | None]:
         return np.fromfile(path, dtype="<f4").reshape(-1, 4)[:, :3].copy(), None
     try:
         if ext == ".npy":
-            array = np.load(path, allow_pickle=False)
+            array = load_arrays(path, where=where)
         else:
-            with np.load(path, allow_pickle=False) as data:
+            with load_arrays(path, where=where) as data:
                 names = [n for n in ("lidar_points", "points", "xyz") if n in data.files]
                 if not names and len(data.files) != 1:
                     raise SourceError(f"no array named lidar_points, points or xyz (arrays: {', '.join(data.files)})",
@@ -118,7 +119,7 @@ def read_lidar(path: Path) -> tuple[np.ndarray, tuple[int, int] | None]:
 def _imread(path: Path) -> np.ndarray:
     if path.suffix.lower() == ".npy":
         try:
-            return np.load(path, allow_pickle=False)
+            return load_arrays(path, where=str(path))
         except (OSError, ValueError) as exc:
             raise SourceError(f"cannot read as .npy ({exc})", path=str(path)) from None
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)

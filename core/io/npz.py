@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import FrameError, SourceError
 from ..frame import Frame
+from .arrays import load_arrays
 from .source import Source, stamp_summary
 
 FORMAT = "vgnav-frame"
@@ -51,9 +52,9 @@ def _label_storage(labels: np.ndarray) -> np.ndarray:
 def is_frame_file(path: str | os.PathLike[str]) -> bool:
     """True when `path` is an `.npz` in our frame format."""
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with load_arrays(path, where=str(path)) as data:
             return "format" in data.files and str(data["format"]) == FORMAT
-    except (OSError, ValueError, zipfile.BadZipFile):
+    except (OSError, ValueError, zipfile.BadZipFile, SourceError):
         return False
 
 
@@ -79,7 +80,7 @@ def load_frame(path: str | os.PathLike[str], *, index: int = 0) -> Frame:
     """Read one Frame written by `save_frame`; SourceError names the file and what is wrong."""
     where = str(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
+        with load_arrays(path, where=where) as data:
             if "format" not in data.files or str(data["format"]) != FORMAT:
                 raise SourceError(f"not a {FORMAT} file (no 'format' entry); arrays: {', '.join(data.files)}",
                                   path=where)
@@ -144,7 +145,7 @@ class NpzSequence(Source):
             values = []
             for file in self.files:
                 try:
-                    with np.load(file, allow_pickle=False) as data:
+                    with load_arrays(file, where=str(file)) as data:
                         values.append(float(data["stamp"]) if "stamp" in data.files else 0.0)
                 except (OSError, ValueError, zipfile.BadZipFile) as exc:
                     raise SourceError(f"cannot read as .npz ({exc})", path=str(file)) from None
