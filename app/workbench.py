@@ -146,7 +146,7 @@ class Workbench:
             self.panels.show_error(str(exc))
 
     def _picked(self, text: str, client: viser.ClientHandle | None) -> None:
-        self.panels.layers.show_pick(text)
+        self.panels.pick.show(text)
         if self.scene.result is not None:      # the layers that follow the click have new legends
             self.panels.layers.show(self.scene.result, list(FOLLOW_PICK))
 

@@ -324,3 +324,24 @@ def test_the_tours_markdown_has_no_stray_asterisk_and_names_the_robot_files_gain
     selection = STEPS[8].text(vg)
     assert "a\\* = " in selection and "rho\\* = " in selection
     assert "KP" in selection and "KA" in selection and "motion.k_heading" in selection and "KB" in selection
+
+
+def test_a_clicked_lnp_shows_its_numbers_above_the_tabs_whichever_tab_is_open(bench):
+    """Issue 24 item 6: the inspector sat at the bottom of the Layers tab, out of view; on the other tabs (the
+    Method tab where one tunes) a click showed nothing."""
+    from types import SimpleNamespace
+
+    handle, session = bench
+    _settle(handle, session)
+    workbench, result = handle.workbench, session.result
+    lnps = result.vg_lnps
+    target = lnps.xyz_world[len(lnps) // 2]
+    event = SimpleNamespace(ray_origin=tuple(target + (0.0, 0.0, 10.0)), ray_direction=(0.0, 0.0, -1.0), client=None)
+    pick = workbench.panels.pick
+    assert not pick.folder.visible                            # nothing clicked yet: no empty box above the tabs
+    workbench.scene._clicked("vg_lnps", event)
+    assert pick.folder.visible and f"**VG-LNP {len(lnps) // 2}**" in pick.text.content and "C_vg" in pick.text.content
+    assert pick.folder._impl.parent_container_id == "root"   # in no tab: seen on Method, Layers, Frames, Tools, Tune
+    assert pick.folder.order < workbench.panels.tabs.order
+    _click(pick.dismiss, True)
+    assert not pick.folder.visible

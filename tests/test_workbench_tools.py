@@ -105,7 +105,7 @@ def test_clicking_an_lnp_shows_its_numbers(bench):
     origin = target + np.array([0.0, 0.0, 6.0])
     scene._clicked("vg_lnps", SimpleNamespace(ray_origin=tuple(origin), ray_direction=(0.0, 0.0, -1.0),
                                               client=None))
-    text = handle.workbench.panels.layers.inspector.content
+    text = handle.workbench.panels.pick.text.content                  # above the tabs (issue 24 item 6)
     assert "VG-LNP 3" in text and f"{lnps.azimuth[3]:+.3f} rad" in text and scene.picked.visible
 
 

@@ -36,6 +36,7 @@ from .images import ImagesPanel
 from .layers import LayersPanel
 from .live import LivePanel
 from .params import ParamControls
+from .pick import PickPanel
 from .presets import PresetsPanel, add_history
 from .status import StatusPanel
 from .tune import TunePanel
@@ -55,6 +56,7 @@ class Panels:
         self.latency = LatencyMeter(on_sample=lambda kind, ms: self.status.latency(self.latency))
         self.history = add_history(gui, session, self._input_applied)
         live_link(session).on_selected = self.latency.input     # live frame in -> its result drawn
+        self.pick = PickPanel(gui)     # a clicked LNP's numbers, above the tabs: seen from every tab
         self.tabs = gui.add_tab_group()
         self.params = ParamControls(gui, session.update, lambda: session.config, self._param_error,
                                     on_applied=self._input_applied)

@@ -1,4 +1,4 @@
-"""Layer toggles with their colour-scale legends, the surface projection, and the LNP inspector (click info)."""
+"""Layer toggles with their colour-scale legends, the surface projection, and where a clicked LNP's numbers show."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ class LayersPanel:
             self.toggles[key] = toggle
             self.legends[key] = gui.add_html("", visible=layer.visible)
             toggle.on_update(lambda event, key=key: self._toggled(key))
-        self.inspector = gui.add_markdown("*Click an LNP in the scene to see its numbers.*")
+        gui.add_markdown("*Click an LNP in the scene: its numbers show above the tabs.*")
         self._mode: str | None = None
 
         @self.projection.on_update
@@ -81,7 +81,3 @@ class LayersPanel:
             visible = bool(text) and toggle.value
             if self.legends[key].visible != visible:
                 self.legends[key].visible = visible
-
-    def show_pick(self, text: str) -> None:
-        """Show the numbers of a clicked LNP."""
-        self.inspector.content = text
