@@ -27,7 +27,8 @@ from core.frame import Frame
 from core.lnp import Selection
 from core.sim.loop import ClosedLoop
 
-from .scene.world_layers import WorldLayer
+from .scene.follow import CameraFollow
+from .scene.world_layers import WorldLayer, world_legend
 from .session import Session
 
 log = logging.getLogger(__name__)
@@ -93,6 +94,7 @@ class LiveSim:
         self.speed = 1.0
         self.loop = ClosedLoop(self.sim, self._plan, session.config)
         self.outcome = ""                  # how the run stopped, in words (the loop's outcome or an error)
+        self.panel: SimPanel | None = None  # its controls, once attach_live_sim gave it a workbench
         self._run = threading.Event()
         self._stop = False
         self._lock = threading.Lock()
@@ -237,12 +239,16 @@ def _same_mesh(old: Config, new: Config) -> bool:
 class SimPanel:
     """Start / pause / step / reset, speed, status, and the sim.* settings."""
 
-    def __init__(self, gui: viser.GuiApi, live: LiveSim, add_param) -> None:
+    def __init__(self, gui: viser.GuiApi, live: LiveSim, add_param, *, follow: CameraFollow, legend: str) -> None:
         self.live = live
         self.buttons = gui.add_button_group("Simulation", ("start", "pause", "step", "reset"))
         self.speed = gui.add_slider("Speed (x real time, 0 = max)", 0.0, 8.0, 0.5, 1.0,
                                     hint="Simulated seconds per wall second; 0 runs as fast as the machine can.")
+        self.follow = gui.add_checkbox("Camera follows the robot", True,
+                                       hint="Move the view with the robot (your angle and distance are kept).")
         self.info = gui.add_markdown(live.status())
+        self.legend = gui.add_html(legend)
+        self.follow.on_update(lambda _: setattr(follow, "enabled", bool(self.follow.value)))
         with gui.add_folder("Simulator settings (apply on reset)", expand_by_default=False):
             from core.config import iter_params
 
@@ -276,17 +282,31 @@ def attach_live_sim(workbench, scenario: str) -> LiveSim:
         raise SourceError(f"--sim {scenario}: the session's source is not the live simulator")
     live = LiveSim(session, source)
     server, panels = workbench.server, workbench.panels
-    world_layer = WorldLayer(server.scene, source.simulator.world, high_slope_deg=session.config.sim.high_slope_deg)
+    world = source.simulator.world
+    world_layer = WorldLayer(server.scene, world, high_slope_deg=session.config.sim.high_slope_deg)
     world_layer.show_start(*source.simulator.start[:2])
     workbench.scene.grid.visible = False
-    workbench.scene.set_world(source.simulator.world, high_slope_deg=session.config.sim.high_slope_deg)
+    workbench.scene.set_world(world, high_slope_deg=session.config.sim.high_slope_deg)
     workbench.redraw()                 # the line to the selected LNP shows the world's truth along it
+    follow = CameraFollow(lambda: [server.initial_camera, *(c.camera for c in server.get_clients().values())])
     with panels.tabs.add_tab("Simulation"):
-        panel = SimPanel(server.gui, live, panels.params.add)
+        panel = SimPanel(server.gui, live, panels.params.add, follow=follow,
+                         legend=world_legend(session.config.sim.high_slope_deg))
+    live.panel = panel
     panels.params.sync(session.config)
 
+    def robot_at(xy: np.ndarray) -> np.ndarray:
+        return np.array([xy[0], xy[1], float(world.height(xy[0], xy[1]))])
+
+    follow.reset(robot_at(live.track[-1]))
+
     def stepped() -> None:
-        world_layer.show_trajectory(np.asarray(live.track))
+        track = np.asarray(live.track)
+        world_layer.show_trajectory(track)
+        if len(track) == 1:
+            follow.reset(robot_at(track[-1]))   # a reset: the robot is back at its start, the cameras stay
+        else:
+            follow.moved(robot_at(track[-1]))
         panel.info.content = live.status()
 
     live.on_step(stepped)

@@ -82,3 +82,45 @@ def test_live_sim_ends_as_the_trial_does_on_the_same_trajectory(tmp_path, trunks
     finally:
         live.close()
         session.close()
+
+
+class _Camera:
+    def __init__(self, position, look_at) -> None:
+        self.position, self.look_at = position, look_at
+
+
+def test_the_camera_follows_the_robot_keeping_the_users_view():
+    """Issue 24 item 7: the live sim's robot drove out of view (under the panel)."""
+    from app.scene.follow import CameraFollow
+
+    cameras = [_Camera((0.0, -10.0, 8.0), (0.0, 0.0, 0.0)), _Camera((5.0, 5.0, 20.0), (1.0, 2.0, 0.0))]
+    follow = CameraFollow(lambda: cameras)
+    follow.reset(np.array([0.0, 0.0, 0.0]))
+    follow.moved(np.array([1.5, -0.5, 0.25]))
+    follow.moved(np.array([2.0, -1.0, 0.25]))
+    assert np.allclose(cameras[0].position, (2.0, -11.0, 8.25)) and np.allclose(cameras[0].look_at, (2.0, -1.0, 0.25))
+    assert np.allclose(np.subtract(cameras[1].position, cameras[1].look_at), (4.0, 3.0, 20.0))   # the view kept
+    follow.enabled = False                                          # the user turned it off: the cameras stay
+    follow.moved(np.array([9.0, 9.0, 0.0]))
+    assert np.allclose(cameras[0].look_at, (2.0, -1.0, 0.25))
+
+
+def test_the_live_sim_follows_the_robot_and_shows_the_terrain_legend(tmp_path):
+    source = LiveSource.start("paper_hsg")
+    session = Session(source, source_name="sim:paper_hsg", state_dir=tmp_path)
+    handle = start_workbench(session, port=0)
+    try:
+        session.wait(timeout=300)
+        live = attach_live_sim(handle.workbench, "paper_hsg")
+        panel = live.panel
+        assert panel.follow.value is True and "slope" in panel.legend.content and "mud" in panel.legend.content
+        assert "high slope" in panel.legend.content
+        before = np.array(handle.workbench.server.initial_camera.look_at)
+        for _ in range(3):
+            live._step()
+        moved = np.array(handle.workbench.server.initial_camera.look_at) - before
+        driven = live.track[-1] - live.track[0]
+        assert np.allclose(moved[:2], driven, atol=1e-6) and np.linalg.norm(driven) > 0.05
+    finally:
+        handle.stop()
+        session.close()

@@ -218,6 +218,7 @@ def test_replay_runs_the_picked_trial_again_as_the_study_ran_it_and_draws_its_pa
     drawn = tab.replay.layer.trajectory.points                                  # (N - 1, 2, 3) segments
     np.testing.assert_allclose(drawn[:, 0, :2], expected.trajectory[:-1, 1:3], atol=1e-5)
     assert tab.replay.layer.node.visible
+    assert tab.replay.legend.visible and "slope" in tab.replay.legend.content      # issue 24 item 7: a legend
     _set(tab.replay.shown, False)
-    assert not tab.replay.layer.node.visible
+    assert not tab.replay.layer.node.visible and not tab.replay.legend.visible
     _set(tab.replay.shown, True)

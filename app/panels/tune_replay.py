@@ -22,7 +22,7 @@ from core.sim.trials import TrialResult, TrialSpec, run_trial
 from core.sim.world import World
 from core.tune import StudyDefinition, error_text
 
-from ..scene.world_layers import WorldLayer
+from ..scene.world_layers import WorldLayer, world_legend
 from .tune_view import replay_text, trial_label
 
 log = logging.getLogger(__name__)
@@ -41,6 +41,7 @@ class ReplayPanel:
                                                                    "and draw its path in the 3D scene.")
         self.shown = gui.add_checkbox("Show replay", True, hint="Show the replayed path and its world in the scene.")
         self.text = gui.add_markdown("")
+        self.legend = gui.add_html("", visible=False)   # the replayed world's colours, once one is drawn
         self.result: TrialResult | None = None          # the last replay's
         self.thread: threading.Thread | None = None
         self._busy = False                              # a replay runs
@@ -109,10 +110,11 @@ class ReplayPanel:
     def _draw(self, world: World, result: TrialResult, high_slope_deg: float) -> None:
         if self.layer is None or self.layer.world is not world:
             self.layer = WorldLayer(self.scene, world, high_slope_deg=high_slope_deg, root=ROOT)
+            self.legend.content = world_legend(high_slope_deg)
         self.layer.show_start(*result.start[:2])
         self.layer.show_trajectory(result.trajectory[:, 1:3])
         self._show()
 
     def _show(self) -> None:
         if self.layer is not None:
-            self.layer.node.visible = bool(self.shown.value)
+            self.layer.node.visible = self.legend.visible = bool(self.shown.value)

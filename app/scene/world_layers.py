@@ -9,11 +9,13 @@ import viser
 
 from core.sim.mesh import obstacle_mesh
 
-from .colors import Scale
+from .colors import Scale, legend_html
 
 TERRAIN_CELL_M = 0.5
 MUD_RGB = (120, 80, 45)
 TRAJECTORY_RGB = (20, 120, 255)
+TRUNK_RGB = (90, 60, 40)
+START_RGB = (40, 40, 220)
 
 
 def terrain_mesh(world, *, cell_m: float = TERRAIN_CELL_M, high_slope_deg: float = 15.0) -> trimesh.Trimesh:
@@ -34,6 +36,16 @@ def terrain_mesh(world, *, cell_m: float = TERRAIN_CELL_M, high_slope_deg: float
     return trimesh.Trimesh(vertices=vertices, faces=faces, vertex_colors=rgba, process=False)
 
 
+def world_legend(high_slope_deg: float) -> str:
+    """The legend of a simulated world's layer: the terrain's slope colours (red past the high-slope limit), mud,
+    trunks, the start and the path driven."""
+    scale = Scale("cost", 0.0, 2.0 * high_slope_deg, "deg", "flat", "steep")
+    return legend_html("Simulated terrain: slope", scale, marks={"high slope (sim.high_slope_deg)": high_slope_deg},
+                       swatches={"mud": MUD_RGB, "trunks": TRUNK_RGB, "start": START_RGB,
+                                 "path driven": TRAJECTORY_RGB},
+                       note="the goal and the robot are drawn as in every frame")
+
+
 class WorldLayer:
     """Terrain, mud, trunks, start, goal and trajectory of a simulated world."""
 
@@ -48,7 +60,7 @@ class WorldLayer:
         if len(world.trunk_centers):
             self._add_trunks(world)
         self.trajectory = None
-        self.start = scene.add_icosphere(f"{root}/start", radius=0.3, color=(40, 40, 220), cast_shadow=False)
+        self.start = scene.add_icosphere(f"{root}/start", radius=0.3, color=START_RGB, cast_shadow=False)
 
     def _add_mud(self, corners: np.ndarray, tops: np.ndarray) -> None:
         vertices = np.concatenate([np.column_stack([quad, z]) for quad, z in zip(corners, tops, strict=True)])
@@ -58,7 +70,7 @@ class WorldLayer:
 
     def _add_trunks(self, world) -> None:
         mesh = obstacle_mesh(world)                     # trunks as cylinders, an SDF world's solids as imported
-        self.scene.add_mesh_simple(f"{self.root}/trunks", mesh.vertices, mesh.triangles, color=(90, 60, 40),
+        self.scene.add_mesh_simple(f"{self.root}/trunks", mesh.vertices, mesh.triangles, color=TRUNK_RGB,
                                    cast_shadow=False, receive_shadow=False)
 
     def show_start(self, x: float, y: float) -> None:
