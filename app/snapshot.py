@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import viser
 
@@ -60,6 +61,8 @@ def save_snapshot(server: viser.ViserServer, config: Config, folder: Path, *, no
     path.write_text(with_config(page, config, title="VG-Nav Workbench snapshot", notes=notes))
     return path
 
+NO_FILES = ("(none saved yet)",)
+
 
 class Recorder:
     """Records every scene message from start() to stop() with the real time between results (capped)."""
@@ -70,6 +73,7 @@ class Recorder:
         self._lock = threading.Lock()
         self._last = 0.0
         self.results = 0
+        self.capacity = MAX_RESULTS          # results a recording holds before it stops itself
 
     @property
     def recording(self) -> bool:
@@ -92,7 +96,7 @@ class Recorder:
             self._serializer.insert_sleep(min(now - self._last, MAX_SLEEP_S))
             self._last = now
             self.results += 1
-            return self.results < MAX_RESULTS
+            return self.results < self.capacity
 
     def stop(self, config: Config, *, notes: str = "") -> Path | None:
         """End the recording and write folder/recording-<time>.html (plays back offline); None if not recording."""
@@ -109,7 +113,9 @@ class Recorder:
 
 
 class SnapshotPanel:
-    """Buttons: save an HTML snapshot, start / stop a recording; the files written, also sent as downloads."""
+    """Buttons: save an HTML snapshot, start / stop a recording; each file written is sent to the browser that asked
+    as a download, and every saved file can be downloaded again (Saved files, Download): a recording that stopped
+    itself, or a file of an exposed server, whose disk the user cannot reach."""
 
     def __init__(self, gui: viser.GuiApi, server: viser.ViserServer, *, folder: Path | None,
                  config: Callable[[], Config], describe: Callable[[], str]) -> None:
@@ -120,12 +126,16 @@ class SnapshotPanel:
                               hint="The scene as one standalone HTML file with the config inside; opens offline.")
         self.record = gui.add_button_group("Recording", ("record", "stop and save"), disabled=disabled)
         self.info = gui.add_markdown("" if folder is not None else "*Snapshots need a state directory.*")
+        self.files = gui.add_dropdown("Saved files", NO_FILES, disabled=disabled,
+                                      hint="Snapshots and recordings of this workbench, newest first.")
+        self.fetch = gui.add_button("Download", icon=viser.Icon.DOWNLOAD, disabled=True,
+                                    hint="Send the picked file to this browser as a download.")
         self.saved: list[Path] = []
+        self._list()
 
         @snap.on_click
         def _(event: viser.GuiEvent) -> None:
-            path = save_snapshot(server, config(), folder, notes=describe())
-            self._saved(path, event.client)
+            self.snapshot(event.client)
 
         @self.record.on_click
         def _(event: viser.GuiEvent) -> None:
@@ -137,6 +147,25 @@ class SnapshotPanel:
                 if path is not None:
                     self._saved(path, event.client)
 
+        @self.fetch.on_click
+        def _(event: viser.GuiEvent) -> None:
+            self.download(event.client)
+
+    def snapshot(self, client: Any) -> Path:
+        """Save a snapshot and send it to `client` (a browser) as a download; its path."""
+        path = save_snapshot(self.server, self._config(), self.folder, notes=self._describe())
+        self._saved(path, client)
+        return path
+
+    def download(self, client: Any) -> None:
+        """Send the file picked under Saved files to `client` as a download."""
+        path = None if self.folder is None else self.folder / self.files.value
+        if path is None or self.files.value == NO_FILES[0] or not path.is_file():
+            self.info.content = "*No saved file picked.*"
+            return
+        client.send_file_download(path.name, path.read_bytes(), save_immediately=True)
+        self.info.content = f"Sent `{path.name}` to this browser ({path.stat().st_size / 1e6:.1f} MB)."
+
     def result_drawn(self) -> None:
         """Called after each drawn result (keeps the recording's timing; stops a full one)."""
         if self.recorder is not None and self.recorder.recording and not self.recorder.result_drawn():
@@ -144,9 +173,22 @@ class SnapshotPanel:
             if path is not None:
                 self._saved(path, None)
 
-    def _saved(self, path: Path, client: viser.ClientHandle | None) -> None:
+    def _list(self) -> None:
+        """Offer the folder's snapshots and recordings, newest first."""
+        found = [] if self.folder is None or not self.folder.is_dir() else \
+            sorted((p for p in self.folder.glob("*.html") if p.name.startswith(("snapshot-", "recording-"))),
+                   key=lambda p: p.stat().st_mtime, reverse=True)
+        self.files.options = tuple(p.name for p in found) or NO_FILES
+        self.files.value = self.files.options[0]
+        self.fetch.disabled = not found
+
+    def _saved(self, path: Path, client: Any) -> None:
         self.saved.append(path)
+        self._list()
         size = path.stat().st_size / 1e6
-        self.info.content = f"Saved `{path}` ({size:.1f} MB)."
         if client is not None:
             client.send_file_download(path.name, path.read_bytes(), save_immediately=True)
+            self.info.content = f"Saved ({size:.1f} MB): downloaded as {path.name}; the server keeps it too."
+        else:
+            self.info.content = (f"The recording was full and stopped itself: saved as {path.name} ({size:.1f} MB). "
+                                 "Pick it under Saved files and click Download.")

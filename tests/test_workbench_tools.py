@@ -213,3 +213,40 @@ def test_serve_restores_the_autosaved_config_source_and_frame(tmp_path):
         assert again.source_name == str((tmp_path / "seq").resolve())
     finally:
         again.close()
+
+
+class _Browser:
+    """A client that records the files the server sends it as downloads."""
+
+    def __init__(self) -> None:
+        self.files: list[tuple[str, bytes]] = []
+
+    def send_file_download(self, name: str, content: bytes, save_immediately: bool = False) -> None:
+        self.files.append((name, content))
+
+
+def test_snapshots_and_recordings_are_offered_for_download_from_the_browser(bench, tmp_path):
+    """Issue 24 item 8: a recording that stopped itself (full) was on the server's disk only, and an earlier file
+    could not be fetched again (an exposed server's user has no other way to it)."""
+    from app.snapshot import SnapshotPanel
+
+    handle, session, _ = bench
+    panel = SnapshotPanel(handle.server.gui, handle.server, folder=tmp_path / "snaps",
+                          config=lambda: session.config, describe=lambda: "frame 0")
+    browser = _Browser()
+    first = panel.snapshot(browser)
+    assert browser.files == [(first.name, first.read_bytes())] and f"downloaded as {first.name}" in panel.info.content
+    panel.recorder.start()
+    session.wait(session.select_frame(1), timeout=60)
+    until(lambda: handle.workbench.scene.result.frame is session.frame(1))
+    panel.recorder.capacity = panel.recorder.results + 1      # the next drawn result fills it: it stops itself
+    panel.result_drawn()
+    panel.result_drawn()
+    recording = panel.saved[-1]
+    assert recording.name.startswith("recording-") and not panel.recorder.recording
+    assert panel.files.options[0] == recording.name and first.name in panel.files.options
+    assert "Download" in panel.info.content                  # nobody clicked stop: the panel says where it is
+    panel.files.value = recording.name
+    panel.download(browser)
+    assert browser.files[-1] == (recording.name, recording.read_bytes())
+    session.wait(session.select_frame(0), timeout=60)
