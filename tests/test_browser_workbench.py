@@ -202,6 +202,23 @@ def test_out_of_range_number_shows_the_error_and_keeps_the_result(page):
     assert page.status()["generation"] == before["generation"]
 
 
+def test_a_typo_in_a_number_field_keeps_the_value_and_says_so(page):
+    """Issue 24 item 10: 'abc' in a number field emptied it without a word (viser's number input drops the
+    letters); the field gets its value back on leaving it, with a note beside it."""
+    before = page.settled()
+    field = page.control("goal_x (m)")
+    field.click()
+    field.press("Control+a")
+    field.type("abc")
+    field.press("Tab")
+    note = page.page.locator(".vgnav-number-note").first
+    note.wait_for(timeout=10_000)
+    assert "not a number" in note.inner_text() and "12" in note.inner_text()
+    assert float(page.control("goal_x (m)").input_value()) == 12.0
+    page.page.wait_for_timeout(1000)
+    assert page.status()["generation"] == before["generation"]
+
+
 def test_unreadable_upload_shows_the_error(page, sources):
     before = page.settled()
     page.tab("Frames")
