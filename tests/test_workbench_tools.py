@@ -143,6 +143,9 @@ def test_compare_panel_runs_three_modes(bench):
     assert compare.wait_idle(120)
     assert set(compare.results) == {"G", "V", "VG"}
     assert "| VG |" in compare.table.content and "Modes compared on frame" in compare.table.content
+    rows = [line for line in compare.table.content.splitlines() if line.startswith("|")]
+    assert rows[0].split("|")[2:5] == [" G ", " V ", " VG "]          # the modes head columns: none is cut off
+    assert all(row.count("|") == 5 for row in rows)                   # four columns fit the panel (issue 24)
     compare.toggle.value = False
 
 

@@ -44,22 +44,25 @@ def presets_table(runs: dict[str, tuple[str, FrameResult]]) -> str:
 
 
 def compare_table(results: dict[str, FrameResult]) -> str:
-    """A markdown table: per mode the selection, its status, the command and the wall time."""
+    """A markdown table, one column per mode (narrow enough for the panel): the selection, its status, the command
+    and the wall time."""
     index = next(iter(results.values())).frame.index if results else 0
-    rows = [f"Modes compared on frame {index}:", "", "| mode | selected | status | v (m/s) | w (rad/s) | ms |",
-            "|---|---|---|---|---|---|"]
-    for mode in MODES:
-        result = results.get(mode)
-        if result is None:
-            continue
+    shown = [mode for mode in MODES if mode in results]
+    columns: dict[str, list[str]] = {}
+    for mode in shown:
+        result = results[mode]
         sel, cmd = result.selected, result.command
         status = "-"
         if sel is not None and sel.kind == "lnp" and result.lnps is not None and result.lnps.kind != "G":
             status = str(result.lnps.status[sel.index])
-        where = "none" if sel is None else (f"{sel.kind} a*={sel.azimuth:+.2f}" if sel.kind in ("lnp", "goal")
+        where = "none" if sel is None else (f"{sel.kind} a\\*={sel.azimuth:+.2f}" if sel.kind in ("lnp", "goal")
                                             else sel.kind)
-        ran = mode if result.mode_used == mode else f"{mode} (ran {result.mode_used})"
-        rows.append(f"| {ran} | {where} | {status} | {cmd.v:.2f} | {cmd.w:+.2f} | {result.total_ms:.0f} |")
+        ran = "" if result.mode_used == mode else f" (ran {result.mode_used})"
+        columns[mode] = [where + ran, status, f"{cmd.v:.2f}", f"{cmd.w:+.2f}", f"{result.total_ms:.0f}"]
+    rows = [f"Modes compared on frame {index}:", "", "| | " + " | ".join(shown) + " |",
+            "|---|" + "---|" * len(shown)]
+    for k, label in enumerate(("selected", "status", "v (m/s)", "w (rad/s)", "ms")):
+        rows.append(f"| {label} | " + " | ".join(columns[mode][k] for mode in shown) + " |")
     return "\n".join(rows)
 
 
