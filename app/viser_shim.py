@@ -128,3 +128,38 @@ def watch_outgoing(server: viser.ViserServer, record: Callable[[Any], None]) -> 
         original(message)
 
     infra.queue_message = queue
+
+
+def cap_uploads(server: viser.ViserServer, limit_bytes: int, on_refused: Callable[[str, int], None]) -> None:
+    """Refuse uploads through the scene's upload buttons over `limit_bytes` before viser buffers them (it holds an
+    upload in memory whole): a declared size over the limit is never started (`on_refused(filename, size)`), and a
+    transfer that sends more than it declared is dropped at the first part past it."""
+    infra, gui = server._websock_server, server.gui
+    start_cls, part_cls = _messages.FileTransferStartUpload, _messages.FileTransferPart
+    starts, parts = list(infra._incoming_handlers.get(start_cls, [])), list(infra._incoming_handlers.get(part_cls, []))
+    declared: dict[str, list[int]] = {}           # transfer: [declared bytes, received bytes]
+
+    def start(client_id: int, message: Any) -> None:
+        size = int(message.size_bytes)
+        if size > limit_bytes or size < 0 or message.part_count > max(size, 1):
+            on_refused(message.filename, size)
+            return
+        declared[message.transfer_uuid] = [size, 0]
+        for handler in starts:
+            handler(client_id, message)
+
+    def part(client_id: int, message: Any) -> None:
+        sizes = declared.get(message.transfer_uuid)
+        if sizes is not None:
+            sizes[1] += len(message.content)
+            if sizes[1] > sizes[0]:
+                declared.pop(message.transfer_uuid, None)
+                gui._current_file_upload_states.pop(message.transfer_uuid, None)
+                return
+            if sizes[1] == sizes[0]:
+                declared.pop(message.transfer_uuid, None)
+        for handler in parts:
+            handler(client_id, message)
+
+    replace_message_handler(server, "FileTransferStartUpload", start)
+    replace_message_handler(server, "FileTransferPart", part)

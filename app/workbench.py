@@ -35,11 +35,12 @@ from .rest.guard import AccessRule, loopback_origins
 from .scene import FOLLOW_PICK, WorkbenchScene
 from .session import Session, Update
 from .source_paths import confine_source
-from .viser_shim import guard_requests, replace_message_handler
+from .viser_shim import cap_uploads, guard_requests, replace_message_handler
 
 log = logging.getLogger(__name__)
 
 TITLE = "VG-Nav Workbench"
+SCENE_UPLOAD_LIMIT = 512 << 20     # bytes: viser holds an upload in memory whole (the REST upload streams to disk)
 
 
 def disable_share_url(server: viser.ViserServer) -> None:
@@ -102,6 +103,7 @@ class Workbench:
         self.panels = Panels(self.server, self.session, self.scene, state_dir=self.state_dir,
                              upload_dir=None if self.data_dir is None else self.data_dir / "uploads",
                              open_source=self._open_source)
+        cap_uploads(self.server, SCENE_UPLOAD_LIMIT, self._upload_refused)
         self._unsubscribe = [self.session.subscribe(self._on_update),
                              self.session.subscribe_changes(self.panels.pending)]
         if self.session.result is not None:
@@ -144,6 +146,10 @@ class Workbench:
                                  "planner.use_frame_goal": False})
         except VGNavError as exc:
             self.panels.show_error(str(exc))
+
+    def _upload_refused(self, name: str, size: int) -> None:
+        self.panels.show_error(f"upload {name[:80]!r}: {size:,} bytes is over the limit of {SCENE_UPLOAD_LIMIT:,} "
+                               "bytes of an upload through the scene (the dashboard's upload takes up to 2 GiB)")
 
     def _picked(self, text: str, client: viser.ClientHandle | None) -> None:
         self.panels.pick.show(text)

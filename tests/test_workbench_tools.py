@@ -253,3 +253,35 @@ def test_snapshots_and_recordings_are_offered_for_download_from_the_browser(benc
     panel.download(browser)
     assert browser.files[-1] == (recording.name, recording.read_bytes())
     session.wait(session.select_frame(0), timeout=60)
+
+
+def test_an_upload_through_the_scene_over_our_limit_is_refused_before_viser_buffers_it(bench):
+    """Issue 24 item 10: viser holds an upload in memory whole, with no size cap of ours."""
+    from viser import _messages
+
+    from app.viser_shim import message_handlers
+    from app.workbench import SCENE_UPLOAD_LIMIT
+
+    handle, _, _ = bench
+    server, panels = handle.server, handle.workbench.panels
+    button = panels.frames.upload
+    handlers = message_handlers(server)
+    start = _messages.FileTransferStartUpload(source_component_uuid=button._impl.uuid, transfer_uuid="t-big",
+                                              filename="huge.bag", mime_type="*/*", part_count=3,
+                                              size_bytes=SCENE_UPLOAD_LIMIT + 1)
+    for handler in handlers[_messages.FileTransferStartUpload]:
+        handler(1, start)
+    assert "t-big" not in server.gui._current_file_upload_states
+    assert "huge.bag" in panels.status._error_text and "over the limit" in panels.status._error_text
+    # A client that declares a small file and sends more: dropped at the first byte past what it declared.
+    small = _messages.FileTransferStartUpload(source_component_uuid=button._impl.uuid, transfer_uuid="t-lie",
+                                              filename="lie.bag", mime_type="*/*", part_count=2, size_bytes=10)
+    for handler in handlers[_messages.FileTransferStartUpload]:
+        handler(1, small)
+    assert "t-lie" in server.gui._current_file_upload_states
+    part = _messages.FileTransferPart(source_component_uuid=button._impl.uuid, transfer_uuid="t-lie", part_index=0,
+                                      content=b"x" * 1000)
+    for handler in handlers[_messages.FileTransferPart]:
+        handler(1, part)
+    assert "t-lie" not in server.gui._current_file_upload_states
+    panels.show_error("")
