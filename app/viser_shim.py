@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import asyncio
 import inspect
+import logging
+import math
 from collections.abc import Callable
 from typing import Any
 
@@ -29,6 +31,7 @@ from websockets.http11 import Request, Response
 
 from .rest.guard import AccessRule, CookieRedirect
 
+log = logging.getLogger(__name__)
 VISER_VERSION = "1.1.1"
 if viser.__version__ != VISER_VERSION:
     raise ImportError(f"app/viser_shim.py was written for viser {VISER_VERSION}, installed is {viser.__version__}: "
@@ -163,3 +166,47 @@ def cap_uploads(server: viser.ViserServer, limit_bytes: int, on_refused: Callabl
 
     replace_message_handler(server, "FileTransferStartUpload", start)
     replace_message_handler(server, "FileTransferPart", part)
+
+
+def _bad_value(current: Any, value: Any) -> str | None:
+    """Why `value` cannot be the new value of a control whose value is `current` (None: it can)."""
+    if isinstance(current, bool):
+        return None if isinstance(value, bool) else f"{value!r} is not true or false"
+    if isinstance(current, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{str(value)[:40]!r} is not a number"
+        return None if math.isfinite(value) else f"{value!r} is not a finite number"
+    if isinstance(current, str):
+        return None if isinstance(value, str) else f"{str(value)[:40]!r} is not text"
+    if isinstance(current, tuple):
+        if not isinstance(value, (list, tuple)) or len(value) != len(current):
+            return f"{str(value)[:40]!r} is not {len(current)} values"
+        return next((why for old, new in zip(current, value, strict=True) if (why := _bad_value(old, new))), None)
+    return None
+
+
+def guard_gui_updates(server: viser.ViserServer) -> None:
+    """Drop a control update a browser's GUI cannot send (an unknown property; a value of another type than the
+    control's, NaN or infinite), with one warning line: viser raised a traceback into the log for such a message
+    from a raw websocket, or set the control to NaN for every client. Out-of-range numbers still reach the
+    control's callbacks, which refuse them with a message."""
+    infra, gui = server._websock_server, server.gui
+    originals = list(infra._incoming_handlers.get(_messages.GuiUpdateMessage, []))
+
+    async def update(client_id: int, message: Any) -> None:
+        handle = gui._gui_input_handle_from_uuid.get(message.uuid)
+        if handle is not None:
+            state = handle._impl
+            for name, value in message.updates.items():
+                why = f"unknown property {name!r}" if not hasattr(state, name) else \
+                    _bad_value(state.value, value) if name == "value" else None
+                if why is not None:
+                    log.warning("dropped a GUI update of %r from client %s: %s", getattr(handle, "label", "?"),
+                                client_id, why)
+                    return
+        for handler in originals:
+            outcome = handler(client_id, message)
+            if inspect.isawaitable(outcome):
+                await outcome
+
+    replace_message_handler(server, "GuiUpdateMessage", update)

@@ -35,7 +35,7 @@ from .rest.guard import AccessRule, loopback_origins
 from .scene import FOLLOW_PICK, WorkbenchScene
 from .session import Session, Update
 from .source_paths import confine_source
-from .viser_shim import cap_uploads, guard_requests, replace_message_handler
+from .viser_shim import cap_uploads, guard_gui_updates, guard_requests, replace_message_handler
 
 log = logging.getLogger(__name__)
 
@@ -104,6 +104,7 @@ class Workbench:
                              upload_dir=None if self.data_dir is None else self.data_dir / "uploads",
                              open_source=self._open_source)
         cap_uploads(self.server, SCENE_UPLOAD_LIMIT, self._upload_refused)
+        guard_gui_updates(self.server)
         self._unsubscribe = [self.session.subscribe(self._on_update),
                              self.session.subscribe_changes(self.panels.pending)]
         if self.session.result is not None:

@@ -285,3 +285,29 @@ def test_an_upload_through_the_scene_over_our_limit_is_refused_before_viser_buff
         handler(1, part)
     assert "t-lie" not in server.gui._current_file_upload_states
     panels.show_error("")
+
+
+@pytest.mark.parametrize("updates", [{"value": "abc"}, {"value": float("nan")}, {"value": float("inf")},
+                                     {"value": [1, 2]}, {"nonsense": 1}])
+def test_garbage_gui_updates_from_a_raw_websocket_are_one_warning_line(bench, caplog, updates):
+    """Issue 24 item 10: viser printed its own tracebacks for NaN, inf or garbage sent over the websocket."""
+    import asyncio
+    import inspect
+    import logging
+
+    from viser import _messages
+
+    from app.viser_shim import message_handlers
+
+    handle, session, _ = bench
+    control = handle.workbench.panels.params.controls["planner.k_nav"]
+    before = session.config.planner.k_nav
+    message = _messages.GuiUpdateMessage(uuid=control.handle._impl.uuid, updates=updates)
+    with caplog.at_level(logging.WARNING, logger="app.viser_shim"):
+        for handler in message_handlers(handle.server)[_messages.GuiUpdateMessage]:
+            outcome = handler(1, message)
+            if inspect.iscoroutine(outcome):
+                asyncio.run(outcome)
+    assert session.config.planner.k_nav == before and control.handle.value == control.to_gui(before)
+    lines = [r.getMessage() for r in caplog.records if r.name == "app.viser_shim"]
+    assert len(lines) == 1 and "k_nav" in lines[0] and "dropped" in lines[0], lines
