@@ -13,10 +13,11 @@ format), so all three hold exactly the same frames. The camera cloud is not stor
 the intrinsics (`Frame.camera_cloud()`). Label class names in the bags come from the config
 (`sensors.class_names`; ids 0 and 1 are grass and mud there too). Everything in samples/ must stay <= 10 MB.
 
-The frames come from `source_frames()`, the one function to swap: the first seconds of one VG-Nav trial of the
-paper's scenario (paper_hsg, with its documented settings) in the grass-mud simulator (core.sim), one frame
-every 0.4 s: the robot starts at the edge of a mud patch facing the high-slope hill behind it and drives along
-the patch towards the hill, so mud, grass and the hill are in view in every frame.
+The frames come from `source_frames()`, the one function to swap: one VG-Nav trial (reference defaults) of the
+scenario that poses the paper's question (core.sim.world.STUDY_WORLD / STUDY_SCENARIO: samples/worlds/
+mud_detour.yaml, mud_behind), one frame every 0.4 s from the first planning frame whose camera sees mud on at
+least MUD_IN_VIEW of its pixels: the robot has turned from the hill towards the goal, and the mud patch on the
+straight path lies ahead, grass round it, the hill behind (with the default k_nav the robot then drives into it).
 """
 
 from __future__ import annotations
@@ -37,24 +38,35 @@ from core.io import NpzSequence, open_source, save_sequence, write_ros1_bag, wri
 COUNT = 8              # frames
 PERIOD_S = 0.4         # every 2nd planning frame of the 5 Hz loop
 START_S = 100.0
+LEAD_S = 6.0           # simulated seconds the trial may take to bring mud into view
+MUD_IN_VIEW = 0.2      # the first sample frame has at least this share of its pixels labelled mud
 BUDGET_BYTES = 10_000_000
 OUTPUTS = ("sequence", "sample_ros1.bag", "sample_ros2")
 
 
-def source_frames(count: int = COUNT) -> list[Frame]:
-    """The raw frames of the sample drive: a VG-Nav trial on paper_hsg, every PERIOD_S of simulated time."""
-    from core.config import Config, with_changes
-    from core.sim import load_world, recorded_trial, trial_specs
+def mud_share(frame: Frame) -> float:
+    """The share of the camera's pixels labelled mud (0 without a camera)."""
+    if frame.labels is None or "mud" not in frame.class_names:
+        return 0.0
+    return float(np.mean(frame.labels == frame.class_names.index("mud")))
 
-    world = load_world()
-    spec = trial_specs(world, mode="VG", scenario="paper_hsg", trials=1, seed=0)[0]
+
+def source_frames(count: int = COUNT) -> list[Frame]:
+    """The raw frames of the sample drive: a VG-Nav trial of the study scenario, every PERIOD_S of simulated time,
+    from the first frame with mud in view."""
+    from core.config import Config, with_changes
+    from core.sim import STUDY_SCENARIO, STUDY_WORLD, load_world, recorded_trial, trial_specs
+
+    world = load_world(STUDY_WORLD)
+    spec = trial_specs(world, mode="VG", scenario=STUDY_SCENARIO, trials=1, seed=0)[0]
     config = with_changes(Config(), {"engine.threads": 1, "sim.raycast_threads": 1,
-                                     "sim.time_limit_s": count * PERIOD_S})
+                                     "sim.time_limit_s": LEAD_S + count * PERIOD_S})
     every = round(PERIOD_S * config.sim.plan_rate_hz)
     _, frames = recorded_trial(spec, world, config, every=every)
-    if len(frames) < count:
-        raise RuntimeError(f"the trial ended after {len(frames)} sample frames, {count} wanted")
-    return frames[:count]
+    first = next((i for i, frame in enumerate(frames) if mud_share(frame) >= MUD_IN_VIEW), None)
+    if first is None or len(frames) < first + count:
+        raise RuntimeError(f"the trial gave {len(frames)} sample frames, mud in view from {first}: {count} wanted")
+    return frames[first:first + count]
 
 
 def prepare(frame: Frame, index: int) -> Frame:

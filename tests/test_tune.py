@@ -291,6 +291,10 @@ def test_the_cli_choices_are_the_engines() -> None:
     from core.tune import OBJECTIVES, SAMPLERS
 
     assert tune_cmd.SAMPLERS == SAMPLERS and tune_cmd.OBJECTIVES == OBJECTIVES
+    from app.commands import serve_cmd
+    from core.sim.world import STUDY_SCENARIO
+
+    assert tune_cmd.DEFAULT_SCENARIO == serve_cmd.DEFAULT_SIM == STUDY_SCENARIO
 
 
 def test_a_searched_parameter_beats_the_scenarios_documented_setting(world, tmp_path) -> None:

@@ -89,7 +89,8 @@ def test_the_tab_offers_the_models_numeric_and_choice_parameters_with_their_rang
     assert tab.low.precision >= 2 and tab.low.step < high - low          # 0.5 shows as 0.5, not 1
     assert (spec.ge is None or low >= spec.ge) and (spec.le is None or high <= spec.le)
     assert tab.mode.value == session.config.planner.mode
-    assert tab.scenario.value == "paper_hsg" and not tab.start.disabled
+    # issue 24: the default is the shipped scenario that poses the paper's question (mud_detour.yaml's)
+    assert tab.scenario.value == "mud_behind" and tab.world.spec.name == "mud_detour" and not tab.start.disabled
 
 
 def test_a_tiny_study_runs_to_its_budget_and_its_best_loads_into_the_session(bench) -> None:

@@ -19,6 +19,9 @@ STATE_DIR_HELP = (f"the workbench's state directory: its autosaved config and fr
                   f"(default {default_state_dir()})")
 
 
+DEFAULT_SIM = "mud_behind"       # `--sim` alone: core.sim.world.STUDY_SCENARIO (literal: --help imports no engine)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `serve` command."""
     parser = subparsers.add_parser(
@@ -39,10 +42,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--strict-port", action="store_true", help="fail when --port is busy instead of moving on")
     parser.add_argument("--config", metavar="FILE", help="config YAML to start from (instead of the autosaved one)")
     add_preset_option(parser)
-    parser.add_argument("--sim", metavar="SCENARIO", help="drive the simulator live instead of a source "
-                                                          "(e.g. paper_hsg)")
+    parser.add_argument("--sim", metavar="SCENARIO", nargs="?", const=DEFAULT_SIM,
+                        help=f"drive the simulator live instead of a source, from SCENARIO's start to its goal "
+                             f"(--sim alone: {DEFAULT_SIM}, the robot facing away from a goal whose straight path "
+                             "crosses mud; or e.g. paper_hsg)")
     parser.add_argument("--world", metavar="FILE", help="with --sim: the world, ours (.yaml) or a Gazebo SDF world "
-                                                        "(.world, .sdf) (default: the grass-mud world)")
+                                                        "(.world, .sdf) (default: the shipped world holding the "
+                                                        "scenario: mud_detour.yaml, or grass_mud.yaml for paper_hsg, "
+                                                        "paper_flat and mud_lobe)")
     parser.add_argument("--model-path", action="append", default=[], metavar="DIRS",
                         help="with --world FILE.world: folders (colon-separated) holding its model://NAME models")
     parser.add_argument("--stand-ins", metavar="FILE", help="with --world FILE.world: stand-ins and classes YAML")
@@ -90,9 +97,10 @@ def build_session(args: argparse.Namespace):
     state = restored.state
     if args.sim:
         from app.livesim import LiveSource
-        from core.sim import Simulator, load_world
+        from core.sim import Simulator, load_world, shipped_world_for
 
-        world = load_world(args.world, model_path=tuple(args.model_path), stand_ins=args.stand_ins,
+        world = load_world(args.world or shipped_world_for(args.sim), model_path=tuple(args.model_path),
+                           stand_ins=args.stand_ins,
                            warn=lambda line: print(f"vgnav serve: warning: {line}", file=sys.stderr))
         source, name = LiveSource(Simulator(world, config, scenario=args.sim)), f"sim:{args.sim}"
         return Session(source, source_name=name, config=config, state_dir=state_dir), state_dir

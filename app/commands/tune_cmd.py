@@ -13,6 +13,7 @@ from .sim_cmd import _setting
 
 SAMPLERS = ("grid", "random", "tpe")        # literal so that --help imports no engine code (tests check them)
 OBJECTIVES = ("success", "pareto")
+DEFAULT_SCENARIO = "mud_behind"            # core.sim.world.STUDY_SCENARIO (samples/worlds/mud_detour.yaml)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,8 +28,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "\"configurations\": [...], \"best\": {...}}. --show reads a study without running it. "
                     "See docs/tune.md.")
     parser.add_argument("--scenario", action="append", default=[], metavar="NAME",
-                        help="a start/goal scenario of the world (repeatable; default: paper_hsg)")
-    parser.add_argument("--world", metavar="FILE", help="a world file (default: the grass-mud world)")
+                        help=f"a start/goal scenario of the world (repeatable; default: {DEFAULT_SCENARIO}, where "
+                             "G-Nav's straight path crosses mud the camera sees and a way round exists)")
+    parser.add_argument("--world", metavar="FILE", help="a world file (default: the shipped world holding the first "
+                                                        "scenario: mud_detour.yaml, or grass_mud.yaml for paper_hsg, "
+                                                        "paper_flat and mud_lobe)")
     parser.add_argument("--mode", choices=("G", "V", "VG"), default="VG", help="navigation mode (default: VG)")
     parser.add_argument("--param", action="append", default=[], metavar="SPEC",
                         help="a searched parameter: PATH=LOW:HIGH, PATH=LOW:HIGH:log or PATH=a,b,c (repeatable), "
@@ -178,7 +182,7 @@ def _list(storage: str, *, as_json: bool) -> int:
 
 def _run_study(args: argparse.Namespace) -> int:
     from core.config import Config, load_config, with_changes
-    from core.sim.world import load_world
+    from core.sim.world import load_world, shipped_world_for, world_record
     from core.tune import StudyDefinition, StudyRun, import_ray, make_executor, parse_space
 
     if args.ray:
@@ -186,11 +190,12 @@ def _run_study(args: argparse.Namespace) -> int:
     config = with_preset(load_config(args.config) if args.config else Config(), args)
     if args.set:
         config = with_changes(config, dict(args.set))
-    definition = StudyDefinition(scenarios=tuple(args.scenario or ["paper_hsg"]), mode=args.mode,
-                                 space=parse_space(args.param), seeds=args.seeds, config=config, sampler=args.sampler,
-                                 objectives=args.objectives, seed=args.seed,
-                                 world=str(Path(args.world).resolve()) if args.world else "")
-    world = load_world(args.world, warn=lambda line: _line(f"warning: {line}"))
+    scenarios = tuple(args.scenario or [DEFAULT_SCENARIO])
+    world_file = Path(args.world).resolve() if args.world else shipped_world_for(scenarios[0])
+    definition = StudyDefinition(scenarios=scenarios, mode=args.mode, space=parse_space(args.param), seeds=args.seeds,
+                                 config=config, sampler=args.sampler, objectives=args.objectives, seed=args.seed,
+                                 world=world_record(world_file))
+    world = load_world(world_file, warn=lambda line: _line(f"warning: {line}"))
     storage = _storage(args)
     executor = make_executor(workers=args.workers, ray_address=args.ray)   # before the study: no empty one is left
     try:

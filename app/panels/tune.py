@@ -21,7 +21,7 @@ import viser
 
 from core.errors import VGNavError
 from core.sim.trials import MODES
-from core.sim.world import DEFAULT_WORLD, World, load_world
+from core.sim.world import STUDY_SCENARIO, STUDY_WORLD, World, load_world, world_record
 from core.threads import usable_cores
 from core.tune import (
     SAMPLERS,
@@ -55,17 +55,15 @@ from .tune_view import (
 )
 
 DEFAULT_PARAM = "planner.k_nav"
-DEFAULT_SCENARIO = "paper_hsg"
+DEFAULT_SCENARIO = STUDY_SCENARIO
 NO_STORAGE = ("Studies cannot be stored: this workbench has no state directory (`vgnav serve` keeps one, "
               "`--state-dir` says where).")
 
 
 def world_file(world: World) -> str:
-    """The world file a study of `world` records: '' for the shipped world, else the file's absolute path."""
+    """The world file a study of `world` records: '' for the grass-mud world, else the file's absolute path."""
     path = Path(world.path).expanduser()
-    if not path.is_file():
-        return world.path
-    return "" if path.resolve() == DEFAULT_WORLD else str(path.resolve())
+    return world_record(path) if path.is_file() else world.path
 
 
 def _size_number(gui: viser.GuiApi, name: str) -> viser.GuiNumberHandle:
@@ -81,8 +79,8 @@ class TunePanel:
 
     def __init__(self, gui: viser.GuiApi, session: Session, *, scene: viser.SceneApi, folder: Path | None,
                  world: World | str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
-        """Studies run on `world`: the served one (a World), a world file, or None for the shipped world; replays
-        are drawn in `scene`."""
+        """Studies run on `world`: the served one (a World), a world file, or None for the shipped study world
+        (samples/worlds/mud_detour.yaml, scenario mud_behind); replays are drawn in `scene`."""
         self.session, self._on_error = session, on_error
         self.world_path = ""                         # the world file the studies record ('' the shipped world)
         self.world: World | None = None              # loaded in the background (about 2 s), as plotly is
@@ -116,7 +114,7 @@ class TunePanel:
     def _load(self, given: World | str | Path | None) -> None:
         """Load the world and plotly off the GUI's start; then offer the world's scenarios, the plot and Start."""
         try:
-            world = given if isinstance(given, World) else load_world(given)
+            world = given if isinstance(given, World) else load_world(STUDY_WORLD if given is None else given)
         except VGNavError as exc:
             self._error(f"world: {exc}")
             return

@@ -26,6 +26,7 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
 from core.config import merge
+from core.sim.world import STUDY_SCENARIO
 from core.threads import usable_cores
 from core.tune.size import StudySize, size_range
 
@@ -51,7 +52,7 @@ class TuneStart(BaseModel):
 
     model_config = {"extra": "forbid"}
     scenarios: list[Annotated[str, Field(min_length=1, max_length=100)]] = Field(
-        ["paper_hsg"], min_length=1, max_length=20, description="start/goal scenarios of the world")
+        [STUDY_SCENARIO], min_length=1, max_length=20, description="start/goal scenarios of the world")
     mode: Literal["G", "V", "VG"] = "VG"
     params: list[Annotated[str, Field(min_length=1, max_length=300)]] = Field(
         max_length=50, description="searched parameters as the CLI's --param: PATH=LOW:HIGH[:log] or PATH=a,b,c")
@@ -64,7 +65,8 @@ class TuneStart(BaseModel):
     storage: str | None = Field(None, max_length=300, description="a SQLite file name in the tune folder, or the "
                                                                   "server's configured storage (default)")
     study: str | None = Field(None, pattern=NAME, description="study name (default: made from the definition)")
-    world: str | None = Field(None, max_length=1024, description="a world file in the data folder")
+    world: str | None = Field(None, max_length=1024, description="a world file in the data folder (default: the "
+                                                                  "shipped world holding the first scenario)")
     config: dict[str, Any] | None = Field(None, description="changes over the session's config (nested shape)")
 
 
@@ -133,19 +135,21 @@ class TuneService:
 
 def _start(api: Api, service: TuneService, body: TuneStart) -> tuple[str, dict[str, Any]]:
     from core.config import Config, config_from_dict
-    from core.sim.world import load_world
+    from core.sim.files import any_file
+    from core.sim.world import load_world, shipped_world_for, world_record
     from core.tune import LocalPool, StudyDefinition, StudyRun, parse_space, study_report
 
     base: Config = api.session.config
     if body.config:
         base = config_from_dict(merge(base.model_dump(), body.config), source="config")
-    world_path = confine_source(body.world, api.data_dir) if body.world else None
+    world_path = confine_source(body.world, api.data_dir) if body.world else shipped_world_for(body.scenarios[0])
     definition = StudyDefinition(scenarios=tuple(body.scenarios), mode=body.mode, space=parse_space(body.params),
                                  seeds=body.seeds, config=base, sampler=body.sampler, objectives=body.objectives,
-                                 seed=body.seed, world=str(world_path) if world_path else "")
+                                 seed=body.seed, world=str(world_path) if body.world else world_record(world_path))
     storage = service.storage(body.storage)
     service.refuse_if_busy()                    # before the world loads: a refused request reads no file
-    world = load_world(world_path, files=world_file_rule(api.data_dir))
+    rule = world_file_rule(api.data_dir) if body.world else any_file     # the shipped worlds name no file
+    world = load_world(world_path, files=rule)
     with service.lock:
         service.refuse_if_busy(locked=True)     # another request may have started one meanwhile
         study_run = StudyRun(definition, world, storage=storage, budget=body.budget, name=body.study)

@@ -16,10 +16,10 @@ from .loop import ClosedLoop, Step
 from .simulator import Simulator
 from .table import claims, format_table, summarize
 from .trials import TABLE_ROWS, TrialResult, TrialSpec, recorded_trial, run_trial, run_trials, trial_specs
-from .world import DEFAULT_WORLD, World, load_world, world_from_dict
+from .world import DEFAULT_WORLD, STUDY_SCENARIO, STUDY_WORLD, World, load_world, shipped_world_for, world_from_dict
 
 __all__ = [
-    "DEFAULT_WORLD", "TABLE_ROWS", "ClosedLoop", "Simulator", "Step", "TrialResult", "TrialSpec", "World", "claims",
-    "format_table", "load_world", "recorded_trial", "run_trial", "run_trials", "summarize", "trial_specs",
-    "world_from_dict",
+    "DEFAULT_WORLD", "STUDY_SCENARIO", "STUDY_WORLD", "TABLE_ROWS", "ClosedLoop", "Simulator", "Step", "TrialResult",
+    "TrialSpec", "World", "claims", "format_table", "load_world", "recorded_trial", "run_trial", "run_trials",
+    "shipped_world_for", "summarize", "trial_specs", "world_from_dict",
 ]

@@ -36,6 +36,11 @@ from .files import FileRule, any_file
 from .world_spec import MudPatchSpec, ScenarioSpec, WorldSpec, parse_world_spec
 
 DEFAULT_WORLD = Path(__file__).resolve().parents[2] / "samples" / "worlds" / "grass_mud.yaml"
+# The shipped world and scenario that pose the paper's question (G-Nav's straight path crosses mud the camera sees,
+# and a way round exists without high slope): the default of tuning (vgnav tune, POST /api/tune, the Tune tab), of
+# `vgnav serve --sim` and of the shipped sample. `vgnav sim` keeps the grass-mud world of the paper's Table I.
+STUDY_WORLD = DEFAULT_WORLD.parent / "mud_detour.yaml"
+STUDY_SCENARIO = "mud_behind"
 
 _MUD_CELL_M = 0.25          # cell of the mud lookup raster (exact test on patch edges and overlaps only)
 
@@ -264,6 +269,23 @@ class World:
             known = ", ".join(sorted(self.spec.scenarios)) or "none"
             raise ConfigError(f"unknown scenario {name!r} in world {self.spec.name!r} (known: {known})")
         return self.spec.scenarios[name]
+
+
+def shipped_world_for(scenario: str) -> Path:
+    """The shipped world that holds `scenario`: the study world, else the grass-mud world (paper_hsg, ...), which
+    then names the scenarios it knows when it lacks this one too."""
+    for path in (STUDY_WORLD, DEFAULT_WORLD):
+        data = yaml.safe_load(path.read_text())
+        if scenario in data.get("scenarios", {}):
+            return path
+    return DEFAULT_WORLD
+
+
+def world_record(path: str | os.PathLike[str]) -> str:
+    """How a study records its world file: '' for the grass-mud world (as studies always did), else its absolute
+    path."""
+    resolved = Path(path).expanduser().resolve()
+    return "" if resolved == DEFAULT_WORLD else str(resolved)
 
 
 @dataclass(frozen=True)
