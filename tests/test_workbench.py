@@ -341,6 +341,10 @@ def test_a_clicked_lnp_shows_its_numbers_above_the_tabs_whichever_tab_is_open(be
     assert not pick.folder.visible                            # nothing clicked yet: no empty box above the tabs
     workbench.scene._clicked("vg_lnps", event)
     assert pick.folder.visible and f"**VG-LNP {len(lnps) // 2}**" in pick.text.content and "C_vg" in pick.text.content
+    import re
+
+    rows = [line for line in pick.text.content.splitlines() if line.startswith("| ")]
+    assert all(len(re.split(r"(?<!\\)\|", row)) == 4 for row in rows), rows    # |a| inside a cell is escaped
     assert pick.folder._impl.parent_container_id == "root"   # in no tab: seen on Method, Layers, Frames, Tools, Tune
     assert pick.folder.order < workbench.panels.tabs.order
     _click(pick.dismiss, True)
