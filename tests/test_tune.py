@@ -192,6 +192,17 @@ def test_a_cancelled_run_stops_asking_and_ends_what_is_in_flight(tiny, tmp_path)
     assert [c["state"] for c in report["configurations"]] == ["interrupted"]
 
 
+def test_a_run_cancelled_before_it_submitted_anything_kills_its_workers(tiny, tmp_path) -> None:
+    """A cancel that lands before the first configuration is sent must not wait for the pool's workers, which may
+    still be starting (seconds of torch import on a busy machine: the DELETE of issue 24 took 4-5 s)."""
+    cancel = threading.Event()
+    cancel.set()
+    executor = InlineExecutor(slots=1)
+    run = StudyRun(definition(["planner.k_nav=0.5:0.9"]), tiny, storage=f"sqlite:///{tmp_path / 't.db'}", budget=5)
+    report = run.run(executor, cancel=cancel)
+    assert executor.closed_with is True and executor.jobs == [] and report["configurations"] == []
+
+
 def test_another_definition_under_the_same_name_is_refused(tiny, tmp_path) -> None:
     url = f"sqlite:///{tmp_path / 't.db'}"
     StudyRun(definition(["planner.k_nav=0.5:0.9"]), tiny, storage=url, budget=1, name="s").run(InlineExecutor())

@@ -8,6 +8,7 @@ import threading
 
 import pytest
 from tune_support import SlowToSend, die_or_size, payload_size
+from waiting import until
 
 from core.tune import ExecutorError, LocalPool
 
@@ -41,7 +42,7 @@ def test_a_cancel_right_after_a_large_job_is_submitted_ends_the_pool(round_) -> 
     assert not closer.is_alive(), "close(cancel=True) hung"
     with pytest.raises(ExecutorError, match="cancelled"):
         future.result(timeout=0)
-    assert not any(_alive(pid) for pid in pids)
+    until(lambda: not any(_alive(pid) for pid in pids), HANG_S)      # killed (reaped by a thread of the pool)
 
 
 def test_a_large_job_runs_and_close_waits_for_it() -> None:

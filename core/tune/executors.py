@@ -39,6 +39,10 @@ class ExecutorError(VGNavError):
     """An executor that cannot start: Ray missing, a cluster that cannot be reached, a bad worker count."""
 
 
+class WorkerDied(ExecutorError):
+    """A pool worker that died with its job (a segfault, the OOM killer, a kill)."""
+
+
 class Executor(Protocol):
     """Runs ConfigJobs: `slots` at once, each with `threads` threads."""
 
@@ -98,18 +102,26 @@ class _Worker:
             self.conn.send(job)
             status, value = self.conn.recv()
         except (EOFError, OSError):
-            self.process.join(5)
-            raise ExecutorError(f"the worker process died (exit code {self.process.exitcode})") from None
+            code = self.process.exitcode        # None while it is still being taken down: no wait here
+            raise WorkerDied("the worker process died" + (f" (exit code {code})" if code is not None else "")
+                             ) from None
         if status == "error":
             raise value
         return value
 
     def end(self, *, kill: bool) -> None:
-        """Stop the process: at once (`kill`), or by closing its pipe after the job in hand."""
-        if kill and self.process.is_alive():
+        """Stop the process: at once (`kill`, reaped in the background), or by closing its pipe after the job in
+        hand."""
+        if not kill:
+            self.conn.close()
+            self.process.join()
+            return
+        if self.process.is_alive():
             self.process.kill()
         self.conn.close()
-        self.process.join()
+        # A killed process can take seconds to be gone (its memory unmapped on a busy machine, with torch half
+        # imported): waitpid would hold the cancel that long, so a thread reaps it.
+        threading.Thread(target=self.process.join, name="vgnav-tune-reap", daemon=True).start()
 
 
 class LocalPool:
@@ -169,7 +181,7 @@ class LocalPool:
                 with self._lock:
                     cancelled = self._cancelled
                 future.set_exception(ExecutorError("cancelled before it finished") if cancelled else exc)
-                if not worker.process.is_alive() and not cancelled:
+                if isinstance(exc, WorkerDied) and not cancelled:
                     self._replace(k)
 
     def _replace(self, k: int) -> None:

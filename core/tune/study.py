@@ -263,7 +263,8 @@ class StudyRun:
                                           trials_per_min=trials_done / minutes if minutes > 0 else 0.0))
         finally:
             end_runner(runner)                  # trials still in flight now count as interrupted
-            executor.close(cancel=bool(in_flight))
+            # Cancelled: kill the workers even with nothing in flight (one still starting would be waited for).
+            executor.close(cancel=bool(in_flight) or (cancel is not None and cancel.is_set()))
         return study_report(self.study, self.storage_url)
 
     def _tell(self, trial: Any, future: Future[Any]) -> tuple[Metrics | None, str | None]:
