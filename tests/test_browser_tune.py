@@ -98,3 +98,35 @@ def test_a_tiny_study_from_the_tune_tab_runs_and_its_best_loads_into_the_session
         assert shot.stat().st_size > 10_000
     finally:
         page.close()
+
+
+def test_stop_right_after_start_ten_times_stops_each_study_and_the_next_one_starts(browser, served) -> None:
+    """Issue 24 item 2 through the Tune tab: Start, then Stop at once, ten times in a row (a study of one large
+    configuration: seeds at their bound); each one ends as stopped and Start is offered again. The seconds from
+    Stop to Start offered again are printed (run with -s), not asserted."""
+    import time
+
+    server, _ = served
+    page = bh.Page(browser, server.url, viewport=(1500, 1200))
+    try:
+        page.tab("Tune")
+        start = page.page.get_by_role("button", name="Start", exact=True)
+        stop = page.page.get_by_role("button", name="Stop", exact=True)
+        until(lambda: start.is_enabled(), 120, poll_s=0.2)
+        _pick(page, "Mode", "G")
+        page.type_number("Budget", "1")
+        page.type_number("Seeds", "1000")
+        page.type_number("Workers", "1")
+        seconds = []
+        for round_ in range(10):
+            start.click()
+            until(lambda: stop.is_enabled(), 60, poll_s=0.05)
+            stop.click()
+            clicked = time.perf_counter()
+            until(lambda: start.is_enabled() and re.search(r"stopped\s", _panel_text(page)), 120, poll_s=0.05)
+            seconds.append(time.perf_counter() - clicked)
+            assert not stop.is_enabled(), round_
+        print(f"Tune tab: Stop to Start offered again, 10 rounds: {', '.join(f'{s:.2f}' for s in seconds)} s "
+              f"(max {max(seconds):.2f})")
+    finally:
+        page.close()
