@@ -11,7 +11,7 @@ name: mud_detour
 source: "ours: flat grass, one mud patch on the straight path from start to goal, a plateau hill ahead of the start"
 terrain:
   x_range_m: [-20.0, 20.0]
-  y_range_m: [-22.0, 18.0]
+  y_range_m: [-28.0, 18.0]
   max_height_m: 2.0
   class_name: grass
   hills:
@@ -31,7 +31,8 @@ trees:
     - {center_m: [-13.0, 8.0]}
     - {center_m: [-15.0, -11.0]}
     - {center_m: [7.0, -17.0]}
-    - {center_m: [-10.0, -19.0]}
+    - {center_m: [-13.0, -20.0]}
+    - {center_m: [2.0, -24.0]}
 robot:
   model: "Clearpath Jackal (differential drive)"
   footprint_m: [0.51, 0.43]
@@ -45,5 +46,5 @@ robot:
 scenarios:
   mud_behind:
     start: {x_m: 0.0, y_m: 0.0, yaw_rad: 1.5707963}
-    goal: {x_m: -5.0, y_m: -14.0, yaw_rad: -1.7}
-    note: "the robot faces the hill; the goal lies 14.9 m behind it to the left, and the straight path to it crosses 6.4 m of mud (2.7-9.0 m from the start); grass west of the patch leads round it"
+    goal: {x_m: -8.0, y_m: -22.0, yaw_rad: -1.9}
+    note: "the robot faces the hill; the goal lies 23.4 m behind it to the left (far enough that neither goal-mode reading heads straight to it from the start), and the straight path to it crosses 6.4 m of mud (2.7-9.0 m from the start); grass west of the patch leads round it"
