@@ -182,9 +182,9 @@ class LocalPool:
                     cancelled = self._cancelled
                 future.set_exception(ExecutorError("cancelled before it finished") if cancelled else exc)
                 if isinstance(exc, WorkerDied) and not cancelled:
-                    self._replace(k)
+                    self._respawn(k)
 
-    def _replace(self, k: int) -> None:
+    def _respawn(self, k: int) -> None:
         """A fresh process in place of worker k, which died."""
         dead = self._workers[k]
         dead.end(kill=True)
