@@ -18,32 +18,38 @@ from core.sim.trials import run_trial, trial_specs
 pytestmark = pytest.mark.slow
 
 
-def test_live_sim_steps_drives_and_resets(tmp_path):
+@pytest.fixture
+def paper_hsg_live(tmp_path):
+    """(live source, session, workbench handle, live sim) of `vgnav serve --sim paper_hsg`, stopped after the test."""
     source = LiveSource.start("paper_hsg")
     session = Session(source, source_name="sim:paper_hsg", state_dir=tmp_path)
     handle = start_workbench(session, port=0)
     try:
         session.wait(timeout=300)
-        live = attach_live_sim(handle.workbench, "paper_hsg")
-        start = live.track[0].copy()
-        for _ in range(3):
-            live._step()
-        assert len(source) == 4 and session.frame_index == 3 and session.result.frame is source[3]
-        assert live.track.shape == (1 + 3 * 2, 2)                  # control 10 Hz, plan 5 Hz: 2 ticks per plan
-        assert np.linalg.norm(live.track[-1] - start) > 0.05       # it moved
-        session.update({"planner.mode": "G"})
-        live._step()
-        assert session.result.mode_used == "G" and session.result.frame is source[len(source) - 1]
-        until(lambda: handle.workbench.draws >= 2, 10)
-        status = live.status()
-        assert "t = 0.8 s" in status and "entered mud: no" in status and "high slope: no" in status
-        assert live.loop.outcome is None and live.outcome == "" and live.sim.world.inside(*live.track[-1])
-        live.reset()
-        assert live.track.shape == (1, 2) and np.allclose(live.track[0], start, atol=1e-6)
-        assert live.loop.ticks == 0 and session.frame_index == len(source) - 1
+        yield source, session, handle, attach_live_sim(handle.workbench, "paper_hsg")
     finally:
         handle.stop()
         session.close()
+
+
+def test_live_sim_steps_drives_and_resets(paper_hsg_live):
+    source, session, handle, live = paper_hsg_live
+    start = live.track[0].copy()
+    for _ in range(3):
+        live._step()
+    assert len(source) == 4 and session.frame_index == 3 and session.result.frame is source[3]
+    assert live.track.shape == (1 + 3 * 2, 2)                  # control 10 Hz, plan 5 Hz: 2 ticks per plan
+    assert np.linalg.norm(live.track[-1] - start) > 0.05       # it moved
+    session.update({"planner.mode": "G"})
+    live._step()
+    assert session.result.mode_used == "G" and session.result.frame is source[len(source) - 1]
+    until(lambda: handle.workbench.draws >= 2, 10)
+    status = live.status()
+    assert "t = 0.8 s" in status and "entered mud: no" in status and "high slope: no" in status
+    assert live.loop.outcome is None and live.outcome == "" and live.sim.world.inside(*live.track[-1])
+    live.reset()
+    assert live.track.shape == (1, 2) and np.allclose(live.track[0], start, atol=1e-6)
+    assert live.loop.ticks == 0 and session.frame_index == len(source) - 1
 
 
 @pytest.mark.parametrize(("trunks", "stuck_radius_m", "outcome", "words"), [
@@ -105,22 +111,14 @@ def test_the_camera_follows_the_robot_keeping_the_users_view():
     assert np.allclose(cameras[0].look_at, (2.0, -1.0, 0.25))
 
 
-def test_the_live_sim_follows_the_robot_and_shows_the_terrain_legend(tmp_path):
-    source = LiveSource.start("paper_hsg")
-    session = Session(source, source_name="sim:paper_hsg", state_dir=tmp_path)
-    handle = start_workbench(session, port=0)
-    try:
-        session.wait(timeout=300)
-        live = attach_live_sim(handle.workbench, "paper_hsg")
-        panel = live.panel
-        assert panel.follow.value is True and "slope" in panel.legend.content and "mud" in panel.legend.content
-        assert "high slope" in panel.legend.content
-        before = np.array(handle.workbench.server.initial_camera.look_at)
-        for _ in range(3):
-            live._step()
-        moved = np.array(handle.workbench.server.initial_camera.look_at) - before
-        driven = live.track[-1] - live.track[0]
-        assert np.allclose(moved[:2], driven, atol=1e-6) and np.linalg.norm(driven) > 0.05
-    finally:
-        handle.stop()
-        session.close()
+def test_the_live_sim_follows_the_robot_and_shows_the_terrain_legend(paper_hsg_live):
+    _, _, handle, live = paper_hsg_live
+    panel = live.panel
+    assert panel.follow.value is True and "slope" in panel.legend.content and "mud" in panel.legend.content
+    assert "high slope" in panel.legend.content
+    before = np.array(handle.workbench.server.initial_camera.look_at)
+    for _ in range(3):
+        live._step()
+    moved = np.array(handle.workbench.server.initial_camera.look_at) - before
+    driven = live.track[-1] - live.track[0]
+    assert np.allclose(moved[:2], driven, atol=1e-6) and np.linalg.norm(driven) > 0.05
