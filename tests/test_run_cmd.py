@@ -78,6 +78,8 @@ def test_text_lines_and_mode_override(vgnav: Run) -> None:
 def test_user_errors_exit_2_with_one_line(vgnav: Run, tmp_path) -> None:
     status, out, err = vgnav("run", tmp_path / "missing.bag")
     assert (status, out) == (2, "") and err.count("\n") == 1 and "missing.bag" in err
+    status, out, err = vgnav("run", "sample", "--frames", "-30:-20")               # a leading minus is a value
+    assert (status, out) == (2, "") and "selects no frame" in err
     status, out, err = vgnav("run", "sample", "--frames", "20:30")
     count = len(open_source("sample"))
     assert (status, out) == (2, "") and "selects no frame" in err and f"the source has {count} frame" in err

@@ -192,6 +192,17 @@ def test_a_cancelled_run_stops_asking_and_ends_what_is_in_flight(tiny, tmp_path)
     assert [c["state"] for c in report["configurations"]] == ["interrupted"]
 
 
+def test_a_run_cancelled_before_it_submitted_anything_kills_its_workers(tiny, tmp_path) -> None:
+    """A cancel that lands before the first configuration is sent must not wait for the pool's workers, which may
+    still be starting (seconds of torch import on a busy machine: the DELETE of issue 24 took 4-5 s)."""
+    cancel = threading.Event()
+    cancel.set()
+    executor = InlineExecutor(slots=1)
+    run = StudyRun(definition(["planner.k_nav=0.5:0.9"]), tiny, storage=f"sqlite:///{tmp_path / 't.db'}", budget=5)
+    report = run.run(executor, cancel=cancel)
+    assert executor.closed_with is True and executor.jobs == [] and report["configurations"] == []
+
+
 def test_another_definition_under_the_same_name_is_refused(tiny, tmp_path) -> None:
     url = f"sqlite:///{tmp_path / 't.db'}"
     StudyRun(definition(["planner.k_nav=0.5:0.9"]), tiny, storage=url, budget=1, name="s").run(InlineExecutor())
@@ -203,7 +214,8 @@ def test_another_definition_under_the_same_name_is_refused(tiny, tmp_path) -> No
     ("sqlite:////no/such/folder/t.db", 1, ["cannot be opened"]),
     ("nosuchdb://host/db", 1, ["cannot be opened"]),
     ("tune.db", 1, ["not a database URL"]),
-    ("sqlite:///{tmp}/t.db", 0, ["--budget must be at least 1"]),
+    ("sqlite:///{tmp}/t.db", 0, ["--budget must be between 1 and 10000, not 0"]),
+    ("sqlite:///{tmp}/t.db", 10_001, ["--budget must be between 1 and 10000, not 10001"]),
 ])
 def test_bad_storage_or_budget_is_one_clear_error(tiny, tmp_path, storage, budget, words) -> None:
     with pytest.raises(StudyError) as caught:
@@ -240,8 +252,10 @@ def test_the_ray_adapter_runs_the_same_function_on_the_cluster(tiny, tmp_path, m
     assert sorted(n for call, n in ray.calls if call == "get") == sorted(n for call, n in ray.calls if call == "remote")
 
 
-def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch) -> None:
+def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch, tmp_path) -> None:
     monkeypatch.setitem(sys.modules, "ray", fake_ray(refuse="token authentication is enabled"))
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))              # no `ray start` left an address here
     with socket.socket() as closed:                       # a port nothing listens on: bound, never listening
         closed.bind(("127.0.0.1", 0))
         port = closed.getsockname()[1]
@@ -259,11 +273,39 @@ def test_an_unreachable_ray_cluster_or_no_ray_is_one_clear_error(monkeypatch) ->
         RayExecutor("auto")
 
 
+def test_ray_auto_with_a_stale_address_file_is_one_clear_error_before_ray_is_asked(monkeypatch, tmp_path) -> None:
+    """Issue 24 item 11: a head that died without `ray stop` leaves its address in ray_current_cluster, and
+    ray.init('auto') retried it for minutes."""
+    ray = fake_ray()
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setenv("RAY_TMPDIR", str(tmp_path))
+    (tmp_path / "ray").mkdir()
+    with socket.socket() as closed:
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        (tmp_path / "ray" / "ray_current_cluster").write_text(f"127.0.0.1:{port}\n")
+        with pytest.raises(ExecutorError) as caught:
+            RayExecutor("auto")
+        monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{port}")   # Ray's own order: the variable first
+        with pytest.raises(ExecutorError, match=rf"'auto' \(127.0.0.1:{port}, from RAY_ADDRESS\): nothing answers"):
+            RayExecutor("auto")
+    text = str(caught.value)
+    assert text.startswith(f"cannot reach the Ray cluster at 'auto' (127.0.0.1:{port}, from ") and "\n" not in text
+    assert f"nothing answers at 127.0.0.1:{port} (Connection refused)" in text and "ray_current_cluster" in text
+    assert "ray stop" in text                                    # says what left the file behind
+    assert not [call for call in ray.calls if call[0] == "init"]
+
+
 def test_the_cli_choices_are_the_engines() -> None:
     from app.commands import tune_cmd
     from core.tune import OBJECTIVES, SAMPLERS
 
     assert tune_cmd.SAMPLERS == SAMPLERS and tune_cmd.OBJECTIVES == OBJECTIVES
+    from app.commands import serve_cmd
+    from core.sim.world import STUDY_SCENARIO
+
+    assert tune_cmd.DEFAULT_SCENARIO == serve_cmd.DEFAULT_SIM == STUDY_SCENARIO
 
 
 def test_a_searched_parameter_beats_the_scenarios_documented_setting(world, tmp_path) -> None:

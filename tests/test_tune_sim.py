@@ -33,6 +33,24 @@ def _env(tmp_path: Path) -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(ROOT), "XDG_STATE_HOME": str(tmp_path / "state")}
 
 
+def test_a_run_that_cannot_reach_ray_leaves_no_study_behind(tmp_path, capsys, monkeypatch) -> None:
+    """Issue 24 item 11: the study was made in the storage before Ray was asked."""
+    import socket
+
+    import optuna
+
+    monkeypatch.setitem(sys.modules, "ray", fake_ray())
+    url = f"sqlite:///{tmp_path / 'ray.db'}"
+    with socket.socket() as closed:
+        closed.bind(("127.0.0.1", 0))
+        port = closed.getsockname()[1]
+        rc = main(_tune_args(tiny_world_file(tmp_path), url, "--param", "planner.k_nav=0.5:0.9", "--budget", "2",
+                             "--ray", f"127.0.0.1:{port}"))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err[-1].startswith("vgnav tune: error: cannot reach the Ray cluster") and len(err) == 1, err
+    assert not (tmp_path / "ray.db").exists() or optuna.get_all_study_names(url) == []
+
+
 def test_the_local_pool_and_the_ray_adapter_give_the_same_results(tmp_path, monkeypatch) -> None:
     world = load_world(tiny_world_file(tmp_path))
     d = StudyDefinition(scenarios=("ahead",), mode="G", space=parse_space(["planner.k_nav=0.5,0.9"]), seeds=1,
@@ -69,13 +87,21 @@ def test_the_cli_runs_shows_and_writes_the_best_config(tmp_path, capsys) -> None
     config = load_config(best)
     assert config.planner.k_nav == report["best"]["params"]["planner.k_nav"] and config.planner.mode == "G"
     assert config.sim.time_limit_s == QUICK_SETS["sim.time_limit_s"]
+    assert main(["tune", "--storage", url, "--show", "--json"]) == 0          # no --study: the studies it holds
+    listed = json.loads(capsys.readouterr().out)
+    assert listed == {"storage": url, "studies": [{"study": "cli", "mode": "G", "scenarios": ["ahead"],
+                                                   "configurations": 2, "complete": 2, "best": report["best"]}]}
+    assert main(["tune", "--storage", url, "--show"]) == 0
+    text = capsys.readouterr().out
+    assert text.splitlines()[0] == f"{url}: 1 study" and text.splitlines()[1].startswith("  cli  G on ahead: 2/2 ")
 
 
 @pytest.mark.parametrize(("extra", "words"), [
     (["--param", "planner.k_nav=0.5:0.9", "--param", "planner.k_navv=1:2"], ["planner.k_navv", "unknown parameter"]),
     (["--param", "planner.k_nav=0.3:0.9"], ["outside the parameter's range [0.5, 0.99]"]),
     ([], ["search space is empty"]),
-    (["--param", "planner.k_nav=0.5:0.9", "--budget", "0"], ["--budget must be at least 1"]),
+    (["--param", "planner.k_nav=0.5:0.9", "--budget", "0"], ["--budget must be between 1 and 10000, not 0"]),
+    (["--param", "planner.k_nav=0.5:0.9", "--seeds", "20000"], ["--seeds must be between 1 and 1000, not 20000"]),
     (["--param", "planner.k_nav=0.5:0.9", "--ray", "auto"], ['pip install "vgnav-workbench[ray]"']),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, extra, words) -> None:

@@ -308,3 +308,44 @@ def test_concurrent_changes_from_threads_end_consistent(bench):
     assert session.config.planner.k_elv == shown                     # GUI and session agree
     session.reset()
     _settle(handle, session)
+
+
+def test_the_tours_markdown_has_no_stray_asterisk_and_names_the_robot_files_gains(frame):
+    """Issue 24 item 9: step 9 showed 'rho = 5.00 m**' (the a* and rho* asterisks broke the bold), and its motion
+    law named k_b where the exported KB is motion.k_heading."""
+    import re
+
+    vg = Pipeline(Config()).run(frame)
+    for step in STEPS:
+        text = step.text(vg)
+        star = re.search(r"[A-Za-z]\*(?!\*)[ =,|)]", text)          # a* or rho* as a name: markdown emphasis
+        assert star is None, (step.title, text[max(0, star.start() - 30):star.end() + 30])
+        assert text.replace("\\*", "").count("**") % 2 == 0, (step.title, text)
+    selection = STEPS[8].text(vg)
+    assert "a\\* = " in selection and "rho\\* = " in selection
+    assert "KP" in selection and "KA" in selection and "motion.k_heading" in selection and "KB" in selection
+
+
+def test_a_clicked_lnp_shows_its_numbers_above_the_tabs_whichever_tab_is_open(bench):
+    """Issue 24 item 6: the inspector sat at the bottom of the Layers tab, out of view; on the other tabs (the
+    Method tab where one tunes) a click showed nothing."""
+    from types import SimpleNamespace
+
+    handle, session = bench
+    _settle(handle, session)
+    workbench, result = handle.workbench, session.result
+    lnps = result.vg_lnps
+    target = lnps.xyz_world[len(lnps) // 2]
+    event = SimpleNamespace(ray_origin=tuple(target + (0.0, 0.0, 10.0)), ray_direction=(0.0, 0.0, -1.0), client=None)
+    pick = workbench.panels.pick
+    assert not pick.folder.visible                            # nothing clicked yet: no empty box above the tabs
+    workbench.scene._clicked("vg_lnps", event)
+    assert pick.folder.visible and f"**VG-LNP {len(lnps) // 2}**" in pick.text.content and "C_vg" in pick.text.content
+    import re
+
+    rows = [line for line in pick.text.content.splitlines() if line.startswith("| ")]
+    assert all(len(re.split(r"(?<!\\)\|", row)) == 4 for row in rows), rows    # |a| inside a cell is escaped
+    assert pick.folder._impl.parent_container_id == "root"   # in no tab: seen on Method, Layers, Frames, Tools, Tune
+    assert pick.folder.order < workbench.panels.tabs.order
+    _click(pick.dismiss, True)
+    assert not pick.folder.visible

@@ -105,7 +105,7 @@ def test_clicking_an_lnp_shows_its_numbers(bench):
     origin = target + np.array([0.0, 0.0, 6.0])
     scene._clicked("vg_lnps", SimpleNamespace(ray_origin=tuple(origin), ray_direction=(0.0, 0.0, -1.0),
                                               client=None))
-    text = handle.workbench.panels.layers.inspector.content
+    text = handle.workbench.panels.pick.text.content                  # above the tabs (issue 24 item 6)
     assert "VG-LNP 3" in text and f"{lnps.azimuth[3]:+.3f} rad" in text and scene.picked.visible
 
 
@@ -143,6 +143,9 @@ def test_compare_panel_runs_three_modes(bench):
     assert compare.wait_idle(120)
     assert set(compare.results) == {"G", "V", "VG"}
     assert "| VG |" in compare.table.content and "Modes compared on frame" in compare.table.content
+    rows = [line for line in compare.table.content.splitlines() if line.startswith("|")]
+    assert rows[0].split("|")[2:5] == [" G ", " V ", " VG "]          # the modes head columns: none is cut off
+    assert all(row.count("|") == 5 for row in rows)                   # four columns fit the panel (issue 24)
     compare.toggle.value = False
 
 
@@ -213,3 +216,98 @@ def test_serve_restores_the_autosaved_config_source_and_frame(tmp_path):
         assert again.source_name == str((tmp_path / "seq").resolve())
     finally:
         again.close()
+
+
+class _Browser:
+    """A client that records the files the server sends it as downloads."""
+
+    def __init__(self) -> None:
+        self.files: list[tuple[str, bytes]] = []
+
+    def send_file_download(self, name: str, content: bytes, save_immediately: bool = False) -> None:
+        self.files.append((name, content))
+
+
+def test_snapshots_and_recordings_are_offered_for_download_from_the_browser(bench, tmp_path):
+    """Issue 24 item 8: a recording that stopped itself (full) was on the server's disk only, and an earlier file
+    could not be fetched again (an exposed server's user has no other way to it)."""
+    from app.snapshot import SnapshotPanel
+
+    handle, session, _ = bench
+    panel = SnapshotPanel(handle.server.gui, handle.server, folder=tmp_path / "snaps",
+                          config=lambda: session.config, describe=lambda: "frame 0")
+    browser = _Browser()
+    first = panel.snapshot(browser)
+    assert browser.files == [(first.name, first.read_bytes())] and f"downloaded as {first.name}" in panel.info.content
+    panel.recorder.start()
+    session.wait(session.select_frame(1), timeout=60)
+    until(lambda: handle.workbench.scene.result.frame is session.frame(1))
+    panel.recorder.capacity = panel.recorder.results + 1      # the next drawn result fills it: it stops itself
+    panel.result_drawn()
+    panel.result_drawn()
+    recording = panel.saved[-1]
+    assert recording.name.startswith("recording-") and not panel.recorder.recording
+    assert panel.files.options[0] == recording.name and first.name in panel.files.options
+    assert "Download" in panel.info.content                  # nobody clicked stop: the panel says where it is
+    panel.files.value = recording.name
+    panel.download(browser)
+    assert browser.files[-1] == (recording.name, recording.read_bytes())
+    session.wait(session.select_frame(0), timeout=60)
+
+
+def test_an_upload_through_the_scene_over_our_limit_is_refused_before_viser_buffers_it(bench):
+    """Issue 24 item 10: viser holds an upload in memory whole, with no size cap of ours."""
+    from viser import _messages
+
+    from app.viser_shim import message_handlers
+    from app.workbench import SCENE_UPLOAD_LIMIT
+
+    handle, _, _ = bench
+    server, panels = handle.server, handle.workbench.panels
+    button = panels.frames.upload
+    handlers = message_handlers(server)
+    start = _messages.FileTransferStartUpload(source_component_uuid=button._impl.uuid, transfer_uuid="t-big",
+                                              filename="huge.bag", mime_type="*/*", part_count=3,
+                                              size_bytes=SCENE_UPLOAD_LIMIT + 1)
+    for handler in handlers[_messages.FileTransferStartUpload]:
+        handler(1, start)
+    assert "t-big" not in server.gui._current_file_upload_states
+    assert "huge.bag" in panels.status._error_text and "over the limit" in panels.status._error_text
+    # A client that declares a small file and sends more: dropped at the first byte past what it declared.
+    small = _messages.FileTransferStartUpload(source_component_uuid=button._impl.uuid, transfer_uuid="t-lie",
+                                              filename="lie.bag", mime_type="*/*", part_count=2, size_bytes=10)
+    for handler in handlers[_messages.FileTransferStartUpload]:
+        handler(1, small)
+    assert "t-lie" in server.gui._current_file_upload_states
+    part = _messages.FileTransferPart(source_component_uuid=button._impl.uuid, transfer_uuid="t-lie", part_index=0,
+                                      content=b"x" * 1000)
+    for handler in handlers[_messages.FileTransferPart]:
+        handler(1, part)
+    assert "t-lie" not in server.gui._current_file_upload_states
+    panels.show_error("")
+
+
+@pytest.mark.parametrize("updates", [{"value": "abc"}, {"value": float("nan")}, {"value": float("inf")},
+                                     {"value": [1, 2]}, {"nonsense": 1}])
+def test_garbage_gui_updates_from_a_raw_websocket_are_one_warning_line(bench, caplog, updates):
+    """Issue 24 item 10: viser printed its own tracebacks for NaN, inf or garbage sent over the websocket."""
+    import asyncio
+    import inspect
+    import logging
+
+    from viser import _messages
+
+    from app.viser_shim import message_handlers
+
+    handle, session, _ = bench
+    control = handle.workbench.panels.params.controls["planner.k_nav"]
+    before = session.config.planner.k_nav
+    message = _messages.GuiUpdateMessage(uuid=control.handle._impl.uuid, updates=updates)
+    with caplog.at_level(logging.WARNING, logger="app.viser_shim"):
+        for handler in message_handlers(handle.server)[_messages.GuiUpdateMessage]:
+            outcome = handler(1, message)
+            if inspect.iscoroutine(outcome):
+                asyncio.run(outcome)
+    assert session.config.planner.k_nav == before and control.handle.value == control.to_gui(before)
+    lines = [r.getMessage() for r in caplog.records if r.name == "app.viser_shim"]
+    assert len(lines) == 1 and "k_nav" in lines[0] and "dropped" in lines[0], lines

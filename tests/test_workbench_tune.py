@@ -89,7 +89,8 @@ def test_the_tab_offers_the_models_numeric_and_choice_parameters_with_their_rang
     assert tab.low.precision >= 2 and tab.low.step < high - low          # 0.5 shows as 0.5, not 1
     assert (spec.ge is None or low >= spec.ge) and (spec.le is None or high <= spec.le)
     assert tab.mode.value == session.config.planner.mode
-    assert tab.scenario.value == "paper_hsg" and not tab.start.disabled
+    # issue 24: the default is the shipped scenario that poses the paper's question (mud_detour.yaml's)
+    assert tab.scenario.value == "mud_behind" and tab.world.spec.name == "mud_detour" and not tab.start.disabled
 
 
 def test_a_tiny_study_runs_to_its_budget_and_its_best_loads_into_the_session(bench) -> None:
@@ -147,7 +148,7 @@ def test_bad_input_is_refused_in_the_progress_text(bench) -> None:
     _set(panel.high, 0.8)
     _set(panel.budget, 0)
     _set(panel.start, True)
-    assert not panel.running() and "--budget must be at least 1" in panel.progress.content
+    assert not panel.running() and "--budget must be between 1 and 10000, not 0" in panel.progress.content
 
 
 def test_a_study_that_raises_ends_with_the_studys_own_one_line_error_text() -> None:
@@ -218,6 +219,7 @@ def test_replay_runs_the_picked_trial_again_as_the_study_ran_it_and_draws_its_pa
     drawn = tab.replay.layer.trajectory.points                                  # (N - 1, 2, 3) segments
     np.testing.assert_allclose(drawn[:, 0, :2], expected.trajectory[:-1, 1:3], atol=1e-5)
     assert tab.replay.layer.node.visible
+    assert tab.replay.legend.visible and "slope" in tab.replay.legend.content      # issue 24 item 7: a legend
     _set(tab.replay.shown, False)
-    assert not tab.replay.layer.node.visible
+    assert not tab.replay.layer.node.visible and not tab.replay.legend.visible
     _set(tab.replay.shown, True)

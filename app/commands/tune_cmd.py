@@ -13,6 +13,7 @@ from .sim_cmd import _setting
 
 SAMPLERS = ("grid", "random", "tpe")        # literal so that --help imports no engine code (tests check them)
 OBJECTIVES = ("success", "pareto")
+DEFAULT_SCENARIO = "mud_behind"            # core.sim.world.STUDY_SCENARIO (samples/worlds/mud_detour.yaml)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,8 +28,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "\"configurations\": [...], \"best\": {...}}. --show reads a study without running it. "
                     "See docs/tune.md.")
     parser.add_argument("--scenario", action="append", default=[], metavar="NAME",
-                        help="a start/goal scenario of the world (repeatable; default: paper_hsg)")
-    parser.add_argument("--world", metavar="FILE", help="a world file (default: the grass-mud world)")
+                        help=f"a start/goal scenario of the world (repeatable; default: {DEFAULT_SCENARIO}, where "
+                             "G-Nav's straight path crosses mud the camera sees and a way round exists)")
+    parser.add_argument("--world", metavar="FILE", help="a world file (default: the shipped world holding the first "
+                                                        "scenario: mud_detour.yaml, or grass_mud.yaml for paper_hsg, "
+                                                        "paper_flat and mud_lobe)")
     parser.add_argument("--mode", choices=("G", "V", "VG"), default="VG", help="navigation mode (default: VG)")
     parser.add_argument("--param", action="append", default=[], metavar="SPEC",
                         help="a searched parameter: PATH=LOW:HIGH, PATH=LOW:HIGH:log or PATH=a,b,c (repeatable), "
@@ -61,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_preset_option(parser)
     parser.add_argument("--set", type=_setting, action="append", default=[], metavar="PATH=VALUE",
                         help="change one base parameter, e.g. --set sim.time_limit_s=60 (repeatable)")
-    parser.add_argument("--show", action="store_true", help="read the study (--study) and print it; run nothing")
+    parser.add_argument("--show", action="store_true", help="read the study (--study) and print it, or without "
+                                                         "--study list the studies in the storage; run nothing")
     parser.add_argument("--best-config", action="store_true",
                         help="write the best configuration as our config YAML to -o (then vgnav export --config)")
     parser.add_argument("-o", "--output", metavar="FILE", help="where --best-config writes")
@@ -145,17 +150,39 @@ def run(args: argparse.Namespace) -> int:
     if args.show:
         from core.tune import load_study
 
-        if not args.study:
-            raise ConfigError("--show needs --study NAME")
         storage = _storage(args)
+        if not args.study:
+            if args.best_config:
+                raise ConfigError("--best-config needs --study NAME (vgnav tune --show lists the studies)")
+            return _list(storage, as_json=args.json)
         study, definition = load_study(storage, args.study)
         return _finish(args, study, definition, storage)
     return _run_study(args)
 
 
+def _list(storage: str, *, as_json: bool) -> int:
+    """Print the studies the storage holds (vgnav tune --show without --study)."""
+    from core.tune import list_studies
+
+    listed = list_studies(storage)
+    if as_json:
+        json.dump(listed, sys.stdout)
+        sys.stdout.write("\n")
+        return 0
+    studies = listed["studies"]
+    print(f"{listed['storage']}: {len(studies)} {'study' if len(studies) == 1 else 'studies'}")
+    for row in studies:
+        best = f"best #{row['best']['number']} ({_metrics_text(row['best'])})" if row["best"] else "none complete"
+        print(f"  {row['study']}  {row['mode']} on {'+'.join(row['scenarios'])}: {row['complete']}/"
+              f"{row['configurations']} configurations complete, {best}")
+    if studies:
+        print("vgnav tune --show --study NAME shows one")
+    return 0
+
+
 def _run_study(args: argparse.Namespace) -> int:
     from core.config import Config, load_config, with_changes
-    from core.sim.world import load_world
+    from core.sim.world import load_world, shipped_world_for, world_record
     from core.tune import StudyDefinition, StudyRun, import_ray, make_executor, parse_space
 
     if args.ray:
@@ -163,14 +190,19 @@ def _run_study(args: argparse.Namespace) -> int:
     config = with_preset(load_config(args.config) if args.config else Config(), args)
     if args.set:
         config = with_changes(config, dict(args.set))
-    definition = StudyDefinition(scenarios=tuple(args.scenario or ["paper_hsg"]), mode=args.mode,
-                                 space=parse_space(args.param), seeds=args.seeds, config=config, sampler=args.sampler,
-                                 objectives=args.objectives, seed=args.seed,
-                                 world=str(Path(args.world).resolve()) if args.world else "")
-    world = load_world(args.world, warn=lambda line: _line(f"warning: {line}"))
+    scenarios = tuple(args.scenario or [DEFAULT_SCENARIO])
+    world_file = Path(args.world).resolve() if args.world else shipped_world_for(scenarios[0])
+    definition = StudyDefinition(scenarios=scenarios, mode=args.mode, space=parse_space(args.param), seeds=args.seeds,
+                                 config=config, sampler=args.sampler, objectives=args.objectives, seed=args.seed,
+                                 world=world_record(world_file))
+    world = load_world(world_file, warn=lambda line: _line(f"warning: {line}"))
     storage = _storage(args)
-    study_run = StudyRun(definition, world, storage=storage, budget=args.budget, name=args.study)
-    executor = make_executor(workers=args.workers, ray_address=args.ray)
+    executor = make_executor(workers=args.workers, ray_address=args.ray)   # before the study: no empty one is left
+    try:
+        study_run = StudyRun(definition, world, storage=storage, budget=args.budget, name=args.study)
+    except BaseException:
+        executor.close(cancel=True)
+        raise
     trials = len(definition.scenarios) * definition.seeds
     _line(f"study {study_run.name} in {study_run.storage_url}: {study_run.finished()}/{study_run.budget} "
           f"configurations done, {trials} trials each, {executor.slots} at once "

@@ -21,7 +21,7 @@ import viser
 
 from core.errors import VGNavError
 from core.sim.trials import MODES
-from core.sim.world import DEFAULT_WORLD, World, load_world
+from core.sim.world import STUDY_SCENARIO, STUDY_WORLD, World, load_world, world_record
 from core.threads import usable_cores
 from core.tune import (
     SAMPLERS,
@@ -29,8 +29,10 @@ from core.tune import (
     Progress,
     StudyDefinition,
     StudyRun,
+    StudySize,
     default_storage,
     parse_space,
+    size_range,
     study_report,
     trial_outcomes,
 )
@@ -53,17 +55,23 @@ from .tune_view import (
 )
 
 DEFAULT_PARAM = "planner.k_nav"
-DEFAULT_SCENARIO = "paper_hsg"
+DEFAULT_SCENARIO = STUDY_SCENARIO
 NO_STORAGE = ("Studies cannot be stored: this workbench has no state directory (`vgnav serve` keeps one, "
               "`--state-dir` says where).")
 
 
 def world_file(world: World) -> str:
-    """The world file a study of `world` records: '' for the shipped world, else the file's absolute path."""
+    """The world file a study of `world` records: '' for the grass-mud world, else the file's absolute path."""
     path = Path(world.path).expanduser()
-    if not path.is_file():
-        return world.path
-    return "" if path.resolve() == DEFAULT_WORLD else str(path.resolve())
+    return world_record(path) if path.is_file() else world.path
+
+
+def _size_number(gui: viser.GuiApi, name: str) -> viser.GuiNumberHandle:
+    """A number input for a StudySize field: its default, range and help."""
+    low, high = size_range(name)
+    info = StudySize.model_fields[name]
+    return gui.add_number(name.capitalize(), info.default, min=low, max=high, step=1,
+                          hint=f"{info.description} {low} to {high}.")
 
 
 class TunePanel:
@@ -71,8 +79,8 @@ class TunePanel:
 
     def __init__(self, gui: viser.GuiApi, session: Session, *, scene: viser.SceneApi, folder: Path | None,
                  world: World | str | Path | None = None, on_error: Callable[[str], None] | None = None) -> None:
-        """Studies run on `world`: the served one (a World), a world file, or None for the shipped world; replays
-        are drawn in `scene`."""
+        """Studies run on `world`: the served one (a World), a world file, or None for the shipped study world
+        (samples/worlds/mud_detour.yaml, scenario mud_behind); replays are drawn in `scene`."""
         self.session, self._on_error = session, on_error
         self.world_path = ""                         # the world file the studies record ('' the shipped world)
         self.world: World | None = None              # loaded in the background (about 2 s), as plotly is
@@ -106,7 +114,7 @@ class TunePanel:
     def _load(self, given: World | str | Path | None) -> None:
         """Load the world and plotly off the GUI's start; then offer the world's scenarios, the plot and Start."""
         try:
-            world = given if isinstance(given, World) else load_world(given)
+            world = given if isinstance(given, World) else load_world(STUDY_WORLD if given is None else given)
         except VGNavError as exc:
             self._error(f"world: {exc}")
             return
@@ -150,8 +158,7 @@ class TunePanel:
         mode = self.session.config.planner.mode
         self.scenario = gui.add_dropdown("Scenario", (DEFAULT_SCENARIO,), hint="A start/goal of the world.")
         self.mode = gui.add_dropdown("Mode", MODES, initial_value=mode if mode in MODES else "VG")
-        self.budget = gui.add_number("Budget", 20, min=1, step=1, hint="Configurations to run in all.")
-        self.seeds = gui.add_number("Seeds", 3, min=1, step=1, hint="Sim trials per configuration.")
+        self.budget, self.seeds = (_size_number(gui, name) for name in ("budget", "seeds"))
         self.sampler = gui.add_dropdown("Sampler", SAMPLERS, initial_value="tpe",
                                         hint="grid needs a list of values for every parameter.")
         self.workers = gui.add_number("Workers", max(1, min(2, usable_cores())), min=1, max=usable_cores(), step=1,

@@ -26,9 +26,11 @@ from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
 from core.config import merge
+from core.sim.world import STUDY_SCENARIO
 from core.threads import usable_cores
+from core.tune.size import StudySize, size_range
 
-from ..source_paths import confine_source
+from ..source_paths import confine_source, world_file_rule
 from ..tune_jobs import BackgroundStudy
 from .context import Api
 from .errors import ApiError, FieldError
@@ -38,17 +40,24 @@ DB_FILE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,99}\.(db|sqlite|sqlite3)$")
 RUNNING_HEADER = "X-Tune-Running"
 
 
+def _size_field(name: str) -> Any:
+    """A StudySize field (default, range, help) as a request field."""
+    low, high = size_range(name)
+    info = StudySize.model_fields[name]
+    return Field(info.default, ge=low, le=high, description=info.description)
+
+
 class TuneStart(BaseModel):
     """A study to start over the session's current config (or resume: the same definition and name)."""
 
     model_config = {"extra": "forbid"}
     scenarios: list[Annotated[str, Field(min_length=1, max_length=100)]] = Field(
-        ["paper_hsg"], min_length=1, max_length=20, description="start/goal scenarios of the world")
+        [STUDY_SCENARIO], min_length=1, max_length=20, description="start/goal scenarios of the world")
     mode: Literal["G", "V", "VG"] = "VG"
     params: list[Annotated[str, Field(min_length=1, max_length=300)]] = Field(
         max_length=50, description="searched parameters as the CLI's --param: PATH=LOW:HIGH[:log] or PATH=a,b,c")
-    budget: int = Field(20, description="configurations in all (at least 1)")
-    seeds: int = Field(3, description="trials per configuration and scenario (at least 1)")
+    budget: int = _size_field("budget")
+    seeds: int = _size_field("seeds")
     seed: int = Field(0, ge=0, le=2**31 - 1, description="base seed")
     sampler: Literal["grid", "random", "tpe"] = "tpe"
     objectives: Literal["success", "pareto"] = "success"
@@ -56,7 +65,8 @@ class TuneStart(BaseModel):
     storage: str | None = Field(None, max_length=300, description="a SQLite file name in the tune folder, or the "
                                                                   "server's configured storage (default)")
     study: str | None = Field(None, pattern=NAME, description="study name (default: made from the definition)")
-    world: str | None = Field(None, max_length=1024, description="a world file in the data folder")
+    world: str | None = Field(None, max_length=1024, description="a world file in the data folder (default: the "
+                                                                  "shipped world holding the first scenario)")
     config: dict[str, Any] | None = Field(None, description="changes over the session's config (nested shape)")
 
 
@@ -106,6 +116,16 @@ class TuneService:
         self.folder.mkdir(parents=True, exist_ok=True)
         return f"sqlite:///{self.folder.absolute() / name}"
 
+    def refuse_if_busy(self, *, locked: bool = False) -> None:
+        """ApiError 409 when a study is running (`locked`: the caller holds self.lock)."""
+        if not locked:
+            with self.lock:
+                return self.refuse_if_busy(locked=True)
+        busy = [name for name, entry in self.running.items() if entry.alive()]
+        if busy:
+            raise ApiError(409, f"study {busy[0]!r} is running: cancel it first (DELETE /api/tune/{busy[0]})")
+        return None
+
     def active(self, name: str) -> BackgroundStudy | None:
         """The running study of that name, if it is running."""
         with self.lock:
@@ -115,22 +135,23 @@ class TuneService:
 
 def _start(api: Api, service: TuneService, body: TuneStart) -> tuple[str, dict[str, Any]]:
     from core.config import Config, config_from_dict
-    from core.sim.world import load_world
+    from core.sim.files import any_file
+    from core.sim.world import load_world, shipped_world_for, world_record
     from core.tune import LocalPool, StudyDefinition, StudyRun, parse_space, study_report
 
     base: Config = api.session.config
     if body.config:
         base = config_from_dict(merge(base.model_dump(), body.config), source="config")
-    world_path = confine_source(body.world, api.data_dir) if body.world else None
+    world_path = confine_source(body.world, api.data_dir) if body.world else shipped_world_for(body.scenarios[0])
     definition = StudyDefinition(scenarios=tuple(body.scenarios), mode=body.mode, space=parse_space(body.params),
                                  seeds=body.seeds, config=base, sampler=body.sampler, objectives=body.objectives,
-                                 seed=body.seed, world=str(world_path) if world_path else "")
-    world = load_world(world_path)
+                                 seed=body.seed, world=str(world_path) if body.world else world_record(world_path))
     storage = service.storage(body.storage)
+    service.refuse_if_busy()                    # before the world loads: a refused request reads no file
+    rule = world_file_rule(api.data_dir) if body.world else any_file     # the shipped worlds name no file
+    world = load_world(world_path, files=rule)
     with service.lock:
-        busy = [name for name, entry in service.running.items() if entry.alive()]
-        if busy:
-            raise ApiError(409, f"study {busy[0]!r} is running: cancel it first (DELETE /api/tune/{busy[0]})")
+        service.refuse_if_busy(locked=True)     # another request may have started one meanwhile
         study_run = StudyRun(definition, world, storage=storage, budget=body.budget, name=body.study)
         workers = min(body.workers or usable_cores(), usable_cores())
         service.running[study_run.name] = BackgroundStudy(study_run, LocalPool(workers)).start()

@@ -32,9 +32,15 @@ import numpy as np
 import yaml
 
 from ..errors import ConfigError
+from .files import FileRule, any_file
 from .world_spec import MudPatchSpec, ScenarioSpec, WorldSpec, parse_world_spec
 
 DEFAULT_WORLD = Path(__file__).resolve().parents[2] / "samples" / "worlds" / "grass_mud.yaml"
+# The shipped world and scenario that pose the paper's question (G-Nav's straight path crosses mud the camera sees,
+# and a way round exists without high slope): the default of tuning (vgnav tune, POST /api/tune, the Tune tab), of
+# `vgnav serve --sim` and of the shipped sample. `vgnav sim` keeps the grass-mud world of the paper's Table I.
+STUDY_WORLD = DEFAULT_WORLD.parent / "mud_detour.yaml"
+STUDY_SCENARIO = "mud_behind"
 
 _MUD_CELL_M = 0.25          # cell of the mud lookup raster (exact test on patch edges and overlaps only)
 
@@ -265,10 +271,28 @@ class World:
         return self.spec.scenarios[name]
 
 
+def shipped_world_for(scenario: str) -> Path:
+    """The shipped world that holds `scenario`: the study world, else the grass-mud world (paper_hsg, ...), which
+    then names the scenarios it knows when it lacks this one too."""
+    for path in (STUDY_WORLD, DEFAULT_WORLD):
+        data = yaml.safe_load(path.read_text())
+        if scenario in data.get("scenarios", {}):
+            return path
+    return DEFAULT_WORLD
+
+
+def world_record(path: str | os.PathLike[str]) -> str:
+    """How a study records its world file: '' for the grass-mud world (as studies always did), else its absolute
+    path."""
+    resolved = Path(path).expanduser().resolve()
+    return "" if resolved == DEFAULT_WORLD else str(resolved)
+
+
 @dataclass(frozen=True)
 class WorldFormat:
     """A world file format besides ours, registered by its package (core/sim/gazebo: SDF): `load(path,
-    model_path=, stand_ins=, warn=)` reads a file, `rebuild(spec, path=)` makes the World of a spec it wrote."""
+    model_path=, stand_ins=, warn=, files=)` reads a file, `rebuild(spec, path=, files=)` makes the World of a spec
+    it wrote; the files either reads pass the rule `files` (core/sim/files.py)."""
 
     load: Callable[..., World]
     rebuild: Callable[..., World]
@@ -287,25 +311,29 @@ def _format(path: str | os.PathLike[str]) -> WorldFormat | None:
     return _FORMATS.get(Path(path).suffix.lower())
 
 
-def world_from_dict(data: Any, *, source: str = "world") -> World:
-    """Validate a world mapping into a World; ConfigError naming every wrong field otherwise."""
+def world_from_dict(data: Any, *, source: str = "world", files: FileRule = any_file) -> World:
+    """Validate a world mapping into a World; ConfigError naming every wrong field otherwise. The files it names
+    (a Gazebo source's) pass `files` (core/sim/files.py)."""
     spec = parse_world_spec(data, source=source)
     if spec.gazebo is not None:
         world_format = _format(spec.gazebo.world_file)
         if world_format is None:
             raise ConfigError(f"{source}: gazebo.world_file {spec.gazebo.world_file!r} is no known world format")
-        return world_format.rebuild(spec, path=source)
+        return world_format.rebuild(spec, path=source, files=files)
     return World(spec, path=source)
 
 
 def load_world(path: str | os.PathLike[str] | None = None, *, model_path: tuple[str, ...] = (),
-               stand_ins: str | os.PathLike[str] | None = None, warn: Any = None) -> World:
+               stand_ins: str | os.PathLike[str] | None = None, warn: Any = None,
+               files: FileRule = any_file) -> World:
     """Read a world file: YAML or JSON in our format (default: the shipped grass-mud world), or one of a
-    registered format (core/sim/gazebo: .world, .sdf; model_path, stand_ins, warn(line) per model left out)."""
+    registered format (core/sim/gazebo: .world, .sdf; model_path, stand_ins, warn(line) per model left out).
+    Every file the world names passes `files` first: a world from the network names files in the data folder
+    only (core/sim/files.py; the file itself is the caller's to check)."""
     path = Path(DEFAULT_WORLD if path is None else path)
     world_format = _format(path)
     if world_format is not None:
-        return world_format.load(path, model_path=model_path, stand_ins=stand_ins, warn=warn)
+        return world_format.load(path, model_path=model_path, stand_ins=stand_ins, warn=warn, files=files)
     try:
         text = path.read_text()
     except OSError as exc:
@@ -314,4 +342,4 @@ def load_world(path: str | os.PathLike[str] | None = None, *, model_path: tuple[
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML/JSON ({exc})") from None
-    return world_from_dict(data, source=str(path))
+    return world_from_dict(data, source=str(path), files=files)

@@ -42,6 +42,7 @@ from .executors import Executor
 from .objectives import OBJECTIVES, Metrics, directions, metrics, values
 from .report import interrupted_numbers, study_report
 from .runners import end_runner, runner_alive, start_runner
+from .size import check_size
 from .space import Dimension, check_space, grid_of, parse_space
 from .storage import StudyError, open_storage, shown_url
 
@@ -67,8 +68,7 @@ class StudyDefinition:
             raise StudyError("give at least one --scenario")
         if self.mode not in MODES:
             raise StudyError(f"unknown mode {self.mode!r} (choose from {', '.join(MODES)})")
-        if self.seeds < 1:
-            raise StudyError(f"--seeds must be at least 1, not {self.seeds}")
+        check_size("seeds", self.seeds)
         if self.sampler not in SAMPLERS:
             raise StudyError(f"unknown sampler {self.sampler!r} (choose from {', '.join(SAMPLERS)})")
         if self.objectives not in OBJECTIVES:
@@ -145,8 +145,7 @@ class StudyRun:
                  name: str | None = None) -> None:
         import optuna
 
-        if budget < 1:
-            raise StudyError(f"--budget must be at least 1 configuration, not {budget}")
+        check_size("budget", budget)
         self.definition, self.world = definition, world
         self.name = name or definition.default_name()
         self.storage_url = storage
@@ -264,7 +263,8 @@ class StudyRun:
                                           trials_per_min=trials_done / minutes if minutes > 0 else 0.0))
         finally:
             end_runner(runner)                  # trials still in flight now count as interrupted
-            executor.close(cancel=bool(in_flight))
+            # Cancelled: kill the workers even with nothing in flight (one still starting would be waited for).
+            executor.close(cancel=bool(in_flight) or (cancel is not None and cancel.is_set()))
         return study_report(self.study, self.storage_url)
 
     def _tell(self, trial: Any, future: Future[Any]) -> tuple[Metrics | None, str | None]:
@@ -303,6 +303,27 @@ def load_study(storage: str, name: str) -> tuple[Any, StudyDefinition]:
     if not isinstance(data, dict):
         raise StudyError(f"study {name!r} in {shown_url(storage)} was not made by vgnav tune")
     return study, StudyDefinition.from_attr(data)
+
+
+def list_studies(storage: str) -> dict[str, Any]:
+    """{"storage", "studies": [{"study", "mode", "scenarios", "configurations", "complete", "best"}...]}: every
+    study `vgnav tune` made in the storage, by name (the report's counts and best configuration)."""
+    import optuna
+
+    rdb = open_storage(storage)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    rows = []
+    for name in sorted(optuna.get_all_study_names(rdb)):
+        study = optuna.load_study(study_name=name, storage=rdb)
+        data = study.user_attrs.get("definition")
+        if not isinstance(data, dict):
+            continue                                # not one of ours
+        report = study_report(study, storage)
+        rows.append({"study": name, "mode": data.get("mode"), "scenarios": data.get("scenarios"),
+                     "configurations": len(report["configurations"]),
+                     "complete": sum(c["state"] == "complete" for c in report["configurations"]),
+                     "best": report["best"]})
+    return {"storage": shown_url(storage), "studies": rows}
 
 
 def best_config(study: Any, definition: StudyDefinition, storage: str) -> Config:
