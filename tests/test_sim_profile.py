@@ -1,5 +1,6 @@
 """Where a trial's time goes (core/sim/profile.py): every part present and adding up to the trial's wall time;
-start-up carried once per process; the camera rendered without colours gives the same frame otherwise."""
+start-up carried once per process; the camera rendered without colours, or only on the pixels the engine reads,
+gives the same frame otherwise."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import pytest
 from sim_worlds import flat_world, quick_config
 
 from core.sim.profile import PARTS, Profile, format_profile, total
+from core.sim.sensors import UNLABELLED
 from core.sim.simulator import Simulator
-from core.sim.trials import run_trials, trial_specs
+from core.sim.trials import run_trial, run_trials, trial_specs
 
 
 @pytest.fixture(scope="module")
@@ -78,3 +80,53 @@ def test_lidar_stride_casts_the_kept_columns_alike():
     for full, strided in zip(*scans, strict=True):
         np.testing.assert_array_equal(full[kept], strided[kept])
         assert np.isnan(strided[~kept]).all()
+
+
+@pytest.mark.parametrize("noise", [False, True])
+def test_camera_step_renders_the_full_frames_kept_pixels(noise):
+    """A render casting every 2nd row and column holds, there, the full render's pixels (noise too: each pixel
+    draws its own), and nothing elsewhere; the engine's halved image and cloud (image_downsample 2) are alike."""
+    from core import visual
+
+    world = flat_world(mud=[(0.0, 1.5, 3.0, 2.0)], trunks=[(3.0, -2.0)])
+    sim_noise = {} if noise else {"sim__camera_depth_noise_m": 0.0, "sim__camera_rgb_noise": 0.0}
+    config = quick_config(planner__mode="VG", **sim_noise)
+    frames = []
+    for step in (1, 2):
+        sim = Simulator(world, config, scenario="ahead")
+        sim.camera_step = step
+        frames.append([sim.reset(6), sim.step((0.5, 0.2))])
+    vis = config.visual
+    assert vis.image_downsample == 2
+    for full, halved in zip(*frames, strict=True):
+        kept = np.zeros(full.labels.shape, bool)
+        kept[::2, ::2] = True
+        assert (full.labels[kept] == 1).any() and (full.labels[kept] == 2).any()    # ground and mud in view
+        for name in ("rgb", "depth", "labels", "camera_points"):
+            np.testing.assert_array_equal(getattr(full, name)[kept], getattr(halved, name)[kept], err_msg=name)
+        assert (halved.depth[~kept] == 0).all() and np.isnan(halved.camera_points[~kept]).all()
+        assert (halved.labels[~kept] == UNLABELLED).all() and (halved.rgb[~kept] == 0).all()
+        np.testing.assert_array_equal(full.lidar_points, halved.lidar_points)
+        for method in ("labels", "rgb_range"):
+            segmenter = vis.segmenter.model_copy(update={"method": method})
+            np.testing.assert_array_equal(visual.navigability_image(full, segmenter, downsample=2).image,
+                                          visual.navigability_image(halved, segmenter, downsample=2).image)
+        a, b = visual.camera_cloud(full, vis), visual.camera_cloud(halved, vis)
+        assert a.points.shape[0] > 100
+        for name in ("points", "azimuth", "elevation", "rng", "pixels", "n_inputs"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+        assert a.n_valid == b.n_valid
+
+
+def test_a_trial_renders_the_halved_image_and_plans_as_on_the_full_one():
+    """A VG trial casts only the pixels image_downsample keeps; one whose frames a caller sees renders them all:
+    the same trajectory, since the engine reads the same pixels."""
+    world = flat_world(mud=[(-1.0, 0.0, 2.0, 3.0)])
+    config = quick_config(planner__mode="VG", sim__time_limit_s=2.0)
+    spec = trial_specs(world, mode="VG", scenario="ahead", trials=1, seed=0)[0]
+    seen = []
+    watched = run_trial(spec, world, config, on_frame=lambda i, frame: seen.append(frame))
+    plain = run_trial(spec, world, config)
+    assert seen and not np.isnan(seen[0].camera_points[1::2, 1::2]).all()           # the full image
+    assert plain.plans == watched.plans > 3
+    np.testing.assert_array_equal(plain.trajectory, watched.trajectory)

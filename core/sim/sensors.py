@@ -136,6 +136,18 @@ class CameraImage:
     points: np.ndarray         # (H, W, 3) float32 m, optical frame, NaN = no return
 
 
+def _spread(values: np.ndarray, size: tuple[int, int], step: int, fill: float) -> np.ndarray:
+    """The (H, W, ...) image whose every step-th row and column (from the first) holds `values` (h w, ...) in
+    row-major order and the other pixels `fill`; `values` itself, reshaped, when step is 1."""
+    h, w = size
+    part = values.reshape(len(range(0, h, step)), len(range(0, w, step)), *values.shape[1:])
+    if step == 1:
+        return part
+    image = np.full((h, w, *values.shape[1:]), fill, dtype=values.dtype)
+    image[::step, ::step] = part
+    return image
+
+
 def _texture(seed: int, size: int, smooth: int) -> np.ndarray:
     """A tileable (size, size) noise field of unit standard deviation (box-smoothed white noise)."""
     noise = np.random.default_rng(seed).normal(size=(size, size))
@@ -149,7 +161,7 @@ def _texture(seed: int, size: int, smooth: int) -> np.ndarray:
 class Camera:
     """A pinhole RGB-D camera; depth along the optical axis, colours from the class of the surface hit.
 
-    A render works on flat (H W,) arrays over every pixel, a miss standing at the camera (t = 0) until the
+    A render works on flat (h w,) arrays over every cast pixel, a miss standing at the camera (t = 0) until the
     class code masks it out: cheaper than gathering the hits' rows and scattering the results back.
     """
 
@@ -182,44 +194,56 @@ class Camera:
         coarse |= (x * 2.5).astype(np.int32) & 255
         return np.take(self._fine, fine) + np.take(self._coarse, coarse)
 
-    def _rays(self, rotation: np.ndarray, origin: np.ndarray) -> np.ndarray:
-        """(H, W, 6) float32 rays: d = u R[:, 0] + v R[:, 1] + R[:, 2] for a pixel's (u, v, 1) direction."""
-        h, w = self.size
-        rays = np.empty((h, w, 6), dtype=np.float32)
+    @staticmethod
+    def _rays(rotation: np.ndarray, origin: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(h, w, 6) float32 rays: d = u R[:, 0] + v R[:, 1] + R[:, 2] for the pixels (u[j], v[i], 1)."""
+        rays = np.empty((v.size, u.size, 6), dtype=np.float32)
         for k in range(3):                                   # component by component: long inner loops
             rays[..., k] = origin[k]
-            np.add(self._u * rotation[k, 0], (self._v * rotation[k, 1])[:, None], out=rays[..., 3 + k])
+            np.add(u * rotation[k, 0], (v * rotation[k, 1])[:, None], out=rays[..., 3 + k])
             rays[..., 3 + k] += rotation[k, 2]
         return rays
 
-    def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
-               rng: np.random.Generator, *, rgb: bool = True) -> CameraImage:
-        """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4); `rgb=False` leaves the
-        colours out (labels, depth and cloud only) and draws the same noise, so the frame is otherwise the same."""
+    def _noise_at(self, rng: np.random.Generator, channels: int, step: int) -> np.ndarray:
+        """(h w, channels) float32 standard normal noise of the rendered pixels (every step-th row and column):
+        one window of H W channels values is drawn whatever the step and each pixel takes its own entries."""
         h, w = self.size
+        window = self._noise.take(rng, h * w * channels).reshape(h, w, channels)
+        return window[::step, ::step].reshape(-1, channels)
+
+    def render(self, scene: WorldScene, world: World, T_world_camera: np.ndarray, class_ids: dict[str, int],
+               rng: np.random.Generator, *, rgb: bool = True, step: int = 1) -> CameraImage:
+        """Render one RGB-D frame from the optical frame pose T_world_camera (4 x 4); `rgb=False` leaves the
+        colours out (labels, depth and cloud only). `step` > 1 casts only every step-th row and column (from the
+        first) for a reader that keeps only those: the other pixels are empty (no return, UNLABELLED, black) and
+        the cast ones are the full render's, noise included (pixel-indexed draws, the same whatever rgb and step)."""
+        h, w = self.size
+        u, v = self._u[::step], self._v[::step]
         rotation, origin = T_world_camera[:3, :3].astype(np.float32), T_world_camera[:3, 3].astype(np.float32)
-        rays = self._rays(rotation, origin).reshape(h * w, 6)
+        rays = self._rays(rotation, origin, u, v).reshape(-1, 6)
         hit = scene.cast(rays, self.threads)
         t = hit["t_hit"]                                       # = depth, since the directions have z = 1
         found = np.isfinite(t)
-        t0 = np.where(found, t, np.float32(0.0))               # [H W] m; misses at the camera
-        x, y, z = (origin[k] + rays[:, 3 + k] * t0 for k in range(3))   # [H W] world points of the hits
+        t0 = np.where(found, t, np.float32(0.0))               # [h w] m; misses at the camera
+        x, y, z = (origin[k] + rays[:, 3 + k] * t0 for k in range(3))   # [h w] world points of the hits
         code = self._codes(scene, world, hit, found, x, y, z)
         labels = np.take(np.array([UNLABELLED, class_ids["terrain"], class_ids["mud"], class_ids["trees"]],
                                   dtype=np.int32), code)
+        colours = None
         if rgb:
-            colours = self._colours(code, hit["primitive_normals"], found, x, y, rng).reshape(h, w, 3)
-        else:
-            colours = None
-            if self.rgb_noise > 0:
-                self._noise.skip(rng, 3 * code.size)
-        depth, points = self._depth(t0, found, rng)
-        return CameraImage(rgb=colours, depth=depth, labels=labels.reshape(h, w), points=points)
+            noise = self._noise_at(rng, 3, step) if self.rgb_noise > 0 else None
+            colours = _spread(self._colours(code, hit["primitive_normals"], found, x, y, noise), self.size, step, 0)
+        elif self.rgb_noise > 0:
+            self._noise.skip(rng, 3 * h * w)
+        depth, points = self._depth(t0, rng, u, v, step)
+        return CameraImage(rgb=colours, depth=_spread(depth.ravel(), self.size, step, 0.0),
+                           labels=_spread(labels, self.size, step, UNLABELLED),
+                           points=_spread(points.reshape(-1, 3), self.size, step, np.nan))
 
     @staticmethod
     def _codes(scene: WorldScene, world: World, hit: dict[str, np.ndarray], found: np.ndarray, x: np.ndarray,
                y: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """[H W] intp class code of each pixel: 0 sky, 1 ground, 2 mud, 3 trunk."""
+        """[n] intp class code of each cast pixel: 0 sky, 1 ground, 2 mud, 3 trunk."""
         trunk = np.zeros_like(found) if scene.trunk_id is None else hit["geometry_ids"] == scene.trunk_id
         mud = world.in_mud(x, y, z=z)
         mud &= found
@@ -230,8 +254,8 @@ class Camera:
         return code
 
     def _colours(self, code: np.ndarray, normals: np.ndarray, found: np.ndarray, x: np.ndarray, y: np.ndarray,
-                 rng: np.random.Generator) -> np.ndarray:
-        """[H W, 3] uint8 RGB: class colour x sun shading + texture + noise, computed channel by channel."""
+                 noise: np.ndarray | None) -> np.ndarray:
+        """[n, 3] uint8 RGB: class colour x sun shading + texture + noise (n, 3), computed channel by channel."""
         n = code.size
         light = normals[:, 0] * _SUN32[0]
         light += normals[:, 1] * _SUN32[1]
@@ -240,7 +264,6 @@ class Camera:
         shade = np.where(found, np.clip(1.0 + self.shading * light, 0.6, 1.25), np.float32(1.0))
         texture = self._texture_at(x, y) * self.texture_strength
         texture *= found
-        noise = self._noise.take(rng, 3 * n).reshape(n, 3) if self.rgb_noise > 0 else None
         rgb = np.empty((n, 3), dtype=np.uint8)
         for c in range(3):
             channel = np.take(_BASE_RGB[:, c], code)
@@ -253,19 +276,19 @@ class Camera:
             rgb[:, c] = channel
         return rgb
 
-    def _depth(self, t0: np.ndarray, found: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-        """(H, W) float32 depth (m, 0 = no return) with range noise, and the (H, W, 3) organized cloud (NaN)."""
-        h, w = self.size
+    def _depth(self, t0: np.ndarray, rng: np.random.Generator, u: np.ndarray, v: np.ndarray,
+               step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(h, w) float32 depth (m, 0 = no return) of the pixels (u[j], v[i]) from their hit distances t0 [h w]
+        (0 = miss) with range noise, and their (h, w, 3) organized cloud (NaN)."""
         depth = t0
         if self.depth_noise_m > 0:
-            noise = np.zeros(h * w, dtype=np.float32)
-            noise[found] = self._noise.take(rng, int(np.count_nonzero(found)))
-            depth = depth + noise * (self.depth_noise_m * depth ** 2)
-        depth = depth.reshape(h, w)
+            noise = self._noise_at(rng, 1, step)[:, 0]
+            depth = depth + noise * (self.depth_noise_m * depth ** 2)      # a miss stays at 0
+        depth = depth.reshape(v.size, u.size)
         valid = (depth >= self.depth_range_m[0]) & (depth <= self.depth_range_m[1])
-        ranged = np.where(valid, depth, np.float32(np.nan))   # [H, W] m, NaN = no return
-        points = np.empty((h, w, 3), dtype=np.float32)
-        np.multiply(self._u, ranged, out=points[..., 0])
-        np.multiply(self._v[:, None], ranged, out=points[..., 1])
+        ranged = np.where(valid, depth, np.float32(np.nan))   # [h, w] m, NaN = no return
+        points = np.empty((*depth.shape, 3), dtype=np.float32)
+        np.multiply(u, ranged, out=points[..., 0])
+        np.multiply(v[:, None], ranged, out=points[..., 1])
         points[..., 2] = ranged
         return np.where(valid, depth, np.float32(0.0)), points

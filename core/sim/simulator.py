@@ -87,6 +87,7 @@ class Simulator:
         self.dt = 1.0 / params.control_rate_hz
         self.render_rgb = True          # whether observe() colours the camera image (False: labels only)
         self.lidar_stride = 1           # observe() casts every lidar_stride-th LiDAR column (the others NaN)
+        self.camera_step = 1            # observe() casts every camera_step-th camera row and column (the others empty)
         self.reset(observe=False)
 
     # -- state ---------------------------------------------------------------------------------------------
@@ -131,14 +132,15 @@ class Simulator:
         The Frame's stamp is the simulated time; its lidar_points are the organized 16 x C scan, flattened.
         `render_s` then holds the wall times (s) of the LiDAR and the camera render. With `render_rgb` False the
         frame has labels but no RGB image (for a planner whose segmenter reads the labels); with `lidar_stride` k
-        only every k-th LiDAR column is cast (for a planner that keeps only those).
+        only every k-th LiDAR column is cast (for a planner that keeps only those); with `camera_step` k only every
+        k-th camera row and column (the others: no return, unlabelled), the full render's values there.
         """
         pose = self.pose
         t0 = time.perf_counter()
         points = self.lidar.scan(self.scene, pose @ self.T_base_lidar, self.rng, stride=self.lidar_stride)
         t1 = time.perf_counter()
         image = self.camera.render(self.scene, self.world, pose @ self.T_base_camera, self.class_ids, self.rng,
-                                   rgb=self.render_rgb) if camera else None
+                                   rgb=self.render_rgb, step=self.camera_step) if camera else None
         self.render_s = (t1 - t0, time.perf_counter() - t1)
         frame = Frame(lidar_points=points, stamp=self.time, pose=pose,
                       rgb=None if image is None else image.rgb, depth=None if image is None else image.depth,

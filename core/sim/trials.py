@@ -195,6 +195,7 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
     # the camera's colours only where the segmenter reads them (or a caller sees the frames); sim frames carry labels
     sim.render_rgb = on_frame is not None or cfg.visual.segmenter.method in ("rgb_range", "hsv_range")
     sim.lidar_stride = 1 if on_frame is not None else cfg.geometry.azimuth_stride   # the columns S_g keeps
+    sim.camera_step = 1 if on_frame is not None else cfg.visual.image_downsample     # the pixels the engine reads
     sim.reset((spec.seed, spec.index), start=start)   # its frame is not planned on, but draws the trial's noise
     pipeline = Pipeline(cfg)
 
