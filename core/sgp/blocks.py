@@ -55,9 +55,11 @@ BLOCK_EXTENT = 1.0
 """A block's rows span about this fraction of `reach` along the sort axis: narrower blocks waste less of their
 window on pairs beyond reach, wider ones pay less per-block overhead (0.5..2 measured flat on one thread)."""
 
-COMPILED_EXTENT = 0.25
+COMPILED_EXTENT = 0.125
 """The same for the compiled kernels, which pay almost nothing per block: a window is (2 + extent) reach wide,
-so the gram and k^T P k work shrinks with the extent until the blocks get too few rows for BLAS."""
+so the gram and k^T P k work shrinks with the extent until the blocks get too few rows for BLAS (measured on the
+sample frame, one thread: 0.125 against 0.25 took the fit sums 5-8 % and the predictive sums 2-3 % less time at
+n = 5.3k and 18k; 0.0625 was no faster)."""
 
 
 Block = tuple[slice, slice, Tensor]

@@ -174,6 +174,7 @@ def predictive_sums(u: np.ndarray, vt: np.ndarray, axis: int, reach: float, s2: 
         widest = max(widest, hi[blk] - lo[blk])
     n = u.shape[0]
     mean = np.zeros(n)
+    mean_column, w_column = mean.reshape(n, 1), np.ascontiguousarray(w).reshape(-1, 1)
     with_var = p.shape[0] > 0
     quad = np.zeros(n if with_var else 0)
     scratch = np.empty(rows * max(widest, 1))
@@ -185,20 +186,22 @@ def predictive_sums(u: np.ndarray, vt: np.ndarray, axis: int, reach: float, s2: 
         c, width = r1 - r0, c1 - c0
         kb = scratch[: c * width].reshape(c, width)
         _kernel_block(u, r0, r1, vt, c0, c1, s2, alpha, power, kb)
-        for i in range(c):
-            acc = 0.0
-            for j in range(width):
-                acc += kb[i, j] * w[c0 + j]
-            mean[r0 + i] = acc
+        _gemm(False, False, 1.0, kb, w_column[c0:c1], 0.0, mean_column[r0:r1])     # k^T w (dgemv's work)
         if with_var:
             kp = product[: c * width].reshape(c, width)
             _gemm(False, False, 1.0, kb, p[c0:c1, c0:c1], 0.0, kp)       # [c, w] K P (P symmetric)
-            for i in range(c):
-                acc = 0.0
-                for j in range(width):
-                    acc += kp[i, j] * kb[i, j]
-                quad[r0 + i] = acc
+            _row_dots(kp, kb, quad[r0:r1])
     return mean, quad
+
+
+@numba.njit(**_JIT, fastmath={"reassoc", "contract"})
+def _row_dots(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out [c] = the row-wise dot products of a and b [c, w] (reassociated, so that the compiler vectorises)."""
+    for i in range(a.shape[0]):
+        acc = 0.0
+        for j in range(a.shape[1]):
+            acc += a[i, j] * b[i, j]
+        out[i] = acc
 
 
 @numba.njit(**_JIT)
