@@ -40,6 +40,7 @@ from core.frame import Frame
 from core.geometry import OccupancySurface, fit_g_sgp
 from core.grids import grid_axes, grid_points
 from core.pipeline import Pipeline
+from core.presets import DEFAULT_PRESET, apply_preset
 from core.sgp import SGPR
 from core.threads import conditions, resolve_threads
 
@@ -161,33 +162,36 @@ def gpflow_compare(python: str, frame: Frame, config: Config, *, repeats: int = 
 
 
 def run(*, repeats: int = 20, threads: int | None = None, device: str = "cpu", dtype: str = "float32",
-        frame: Frame | None = None, loaded: bool = False, gpflow: str | None = None) -> dict[str, Any]:
+        frame: Frame | None = None, loaded: bool = False, gpflow: str | None = None,
+        preset: str | None = None) -> dict[str, Any]:
     """The whole benchmark as one dict: timings (ms medians), accuracy, conditions, and the machine it ran on.
 
     threads: torch threads (None: the config's engine.threads; 0: the cores this process may use). `loaded`:
     also every measure beside one busy process, with the loaded / quiet ratios. `gpflow`: a Python with GPflow,
-    to time the reference engine on the same scan."""
+    to time the reference engine on the same scan. `preset`: the procedure measured (None: the defaults, the
+    reference preset)."""
     threads = resolve_threads(Config().engine.threads if threads is None else threads)
     before = torch.get_num_threads()
     torch.set_num_threads(threads)
     torch.set_flush_denormal(True)
     try:
         return _measure(frame, threads=threads, repeats=repeats, device=device, dtype=dtype, loaded=loaded,
-                        gpflow=gpflow)
+                        gpflow=gpflow, preset=preset)
     finally:
         torch.set_num_threads(before)
 
 
 def _measure(frame: Frame | None, *, threads: int, repeats: int, device: str, dtype: str, loaded: bool,
-             gpflow: str | None) -> dict[str, Any]:
+             gpflow: str | None, preset: str | None) -> dict[str, Any]:
     frame = frame if frame is not None else default_frame()
-    config = with_changes(Config(), {"engine.device": device, "engine.dtype": dtype, "engine.threads": threads})
+    base = Config() if preset is None else apply_preset(Config(), preset)
+    config = with_changes(base, {"engine.device": device, "engine.dtype": dtype, "engine.threads": threads})
     quiet_conditions = conditions()
     timings = bench_frame(frame, config, repeats=repeats)
     report = {**timings, "accuracy": accuracy(frame, config), "conditions": quiet_conditions,
               "machine": {"cpu": platform.processor() or platform.machine(), "threads": threads, "device": device,
                           "dtype": dtype, "torch": torch.__version__, "frame": frame.source or "synthetic",
-                          "kernels": _kernels()}}
+                          "kernels": _kernels(), "preset": preset or DEFAULT_PRESET}}
     if loaded:
         with busy_neighbour():
             report["loaded_conditions"] = conditions()
@@ -217,7 +221,8 @@ def format_report(report: dict[str, Any]) -> str:
     cond = report["conditions"]
     lines = [f"engine benchmark ({report['machine']['device']}, {report['machine']['dtype']}, "
              f"{report['machine']['threads']} threads, torch {report['machine']['torch']}, "
-             f"frame: {report['machine']['frame']}; n_G = {report['n_g']}, n_visual = {report['n_visual']})",
+             f"frame: {report['machine']['frame']}; preset {report['machine'].get('preset', DEFAULT_PRESET)}; "
+             f"n_G = {report['n_g']}, n_visual = {report['n_visual']})",
              f"  conditions: load average {cond['load_average']}, usable cores {cond['usable_cores']} of "
              f"{cond['cpu_count']}, OpenMP wait policy {cond['omp_wait_policy']}; SGP kernels: "
              f"{report['machine'].get('kernels', '?')}",

@@ -53,3 +53,14 @@ def test_gpflow_without_gpflow_says_how_to_get_it(tmp_path):
     fake.chmod(0o755)
     with pytest.raises(VGNavError, match="GPflow run failed: ModuleNotFoundError: No module named gpflow"):
         gpflow_compare(str(fake), make_frame(), Config(), repeats=1)
+
+
+def test_bench_measures_the_preset_asked_for():
+    """--preset before_issue22 fits the G-SGP on every third LiDAR column (its azimuth stride), the default on every
+    return."""
+    from app.benchmark import format_report, run
+
+    node, before = run(repeats=1), run(repeats=1, preset="before_issue22")
+    assert node["machine"]["preset"] == "reference" and before["machine"]["preset"] == "before_issue22"
+    assert 2 * before["n_g"] < node["n_g"]
+    assert "preset before_issue22" in format_report(before)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from core.presets import DEFAULT_PRESET, PRESETS, preset_names
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `bench` command."""
@@ -30,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gpflow", metavar="PYTHON",
                         help="a Python with GPflow (bash scripts/install_gpflow.sh: .venv-gpflow/bin/python): time "
                              "GPflow's SGPR, the reference engine, on the same scan and report the speed-up")
+    parser.add_argument("--preset", choices=preset_names(), metavar="NAME",
+                        help=f"the procedure to measure (default: the defaults, {DEFAULT_PRESET}): "
+                             + "; ".join(f"{p.name} = {p.help}" for p in PRESETS.values()))
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object {measure: median_ms, ..., conditions: {...}}")
 
@@ -40,6 +45,6 @@ def run(args: argparse.Namespace) -> int:
     from app.benchmark import run as bench
 
     report = bench(repeats=args.repeats, threads=args.threads, device=args.device, dtype=args.dtype,
-                   loaded=args.loaded, gpflow=args.gpflow)
+                   loaded=args.loaded, gpflow=args.gpflow, preset=args.preset)
     print(json.dumps(flat_report(report)) if args.json else format_report(report))
     return 0
