@@ -113,7 +113,7 @@ def test_camera_step_renders_the_full_frames_kept_pixels(noise):
                                           visual.navigability_image(halved, segmenter, downsample=2).image)
         a, b = visual.camera_cloud(full, vis), visual.camera_cloud(halved, vis)
         assert a.points.shape[0] > 100
-        for name in ("points", "azimuth", "elevation", "rng", "pixels", "n_inputs"):
+        for name in ("points", "azimuth", "elevation", "rng", "pixels", "n_inputs", "support_inputs"):
             np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
         assert a.n_valid == b.n_valid
 
