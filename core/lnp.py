@@ -73,9 +73,10 @@ def make_lnps(kind: Literal["G", "VG", "V"], azimuth: np.ndarray, elevation: np.
 
 @dataclass(frozen=True)
 class Selection:
-    """What the planner chose: an LNP, the goal itself (goal mode), nothing, or 'reached'."""
+    """What the planner chose: an LNP, the goal itself (goal mode), a point of a route (the evidence-aware
+    planner's route or a target it keeps), nothing, or 'reached'."""
 
-    kind: Literal["lnp", "goal", "none", "reached"]
+    kind: Literal["lnp", "goal", "route", "none", "reached"]
     index: int | None          # into the mode's LNPSet when kind == "lnp"
     azimuth: float             # rad, LiDAR frame
     elevation: float           # rad
@@ -83,6 +84,11 @@ class Selection:
     xyz_world: np.ndarray      # (3,) m
     cost: float
     reason: str                # one line: why this was chosen
+
+    @property
+    def moves(self) -> bool:
+        """True when the selection is a target to drive to (an LNP, the goal or a route point)."""
+        return self.kind in ("lnp", "goal", "route")
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,12 @@ import torch
 from . import geometry, planner, visual
 from .config import Config, PlannerParams
 from .errors import FrameError
+from .evidence.plan import PlannerState
+from .evidence.stages import evidence_chain, evidence_selection
 from .frame import Frame
 from .grids import GridPrediction, grid_axes, grid_points, split_predictions
 from .lnp import LNPSet
-from .modes import MODES, WITHOUT_CAMERA, Mode, mode_named
+from .modes import MODES, Mode, mode_for, mode_named, without_camera
 from .result import FrameResult, GPSummary
 from .sgp import SGPR
 from .stages import StageCache, StageRun, closure, side_pool, torch_threads
@@ -54,8 +56,12 @@ READS: dict[str, tuple[str, ...]] = {
     "v_lnps": ("visual.fov_half_azimuth_rad", "visual.v_lnp_candidates", "visual.nav_threshold",
                "visual.d_var_threshold", "visual.rho_v_m", "visual.rho_d_m", "geometry.b_min_s_rad",
                "geometry.b_max_s_rad", "geometry.lnp_grid", "visual.angle_frame"),
+    # the evidence-aware planner (core/evidence): one frame's cells, the memory, the plan over it
+    "ground": ("evidence.memory",),
+    "memory": ("evidence.memory",),
+    "evidence": ("evidence", "planner", "visual.fov_half_azimuth_rad"),
     "plan": ("planner", "motion", "visual.fov_half_azimuth_rad", "visual.nav_rows_threshold",
-             "visual.nav_threshold", "geometry.lnp_grid", "geometry.rho_g_m", "visual.rho_d_m"),
+             "visual.nav_threshold", "geometry.lnp_grid", "geometry.rho_g_m", "visual.rho_d_m", "evidence"),
 }
 STAGES = tuple(READS)
 
@@ -63,8 +69,11 @@ STAGES = tuple(READS)
 DEPS: dict[str, tuple[str, ...]] = {
     "occupancy": (), "g_sgp": ("occupancy",), "g_predict": ("g_sgp",), "g_lnps": ("g_predict",),
     "nav_image": (), "camera_cloud": (), "nav_cloud": ("camera_cloud", "nav_image"), "n_sgp": ("nav_cloud",),
-    "d_sgp": ("camera_cloud",), "vg_lnps": ("g_lnps", "n_sgp"), "v_lnps": ("d_sgp", "n_sgp"), "plan": (),
+    "d_sgp": ("camera_cloud",), "vg_lnps": ("g_lnps", "n_sgp"), "v_lnps": ("d_sgp", "n_sgp"),
+    "ground": (), "memory": ("ground",), "evidence": ("memory", "g_lnps"),    # ground: + nav_image with labels
+    "plan": (),
 }
+STATEFUL = ("memory", "evidence")   # stages that read the state carried from the previous frame
 LNP_SETS = tuple(m.lnps for m in MODES.values())   # the FrameResult fields the planner costs
 
 
@@ -79,11 +88,13 @@ class Pipeline:
         """Forget every cached stage."""
         self.cache.clear()
 
-    def run(self, frame: Frame, config: Config | None = None) -> FrameResult:
+    def run(self, frame: Frame, config: Config | None = None, *, state: PlannerState | None = None) -> FrameResult:
         """Compute (or reuse) every stage the mode needs for this frame; `config` replaces self.config.
 
         When both the G-SGP and a visual SGP must be fitted they run side by side, one torch thread each
         (`engine.parallel_chains`); FrameResult.wall_ms is the run's wall time, timings are per stage.
+        `state` is what the previous frame's result handed on (`FrameResult.state`; None: start afresh): the
+        evidence-aware planner's memory and commitment. The reference procedure reads none and passes it on.
         """
         started = time.perf_counter()
         if config is not None:
@@ -91,14 +102,17 @@ class Pipeline:
         cfg = self.config
         torch.set_flush_denormal(True)
         warnings: list[str] = []
-        mode = mode_named(cfg.planner.mode)
+        mode = mode_for(cfg.planner.mode, cfg.evidence.enabled)
         if mode.needs_camera and not frame.has_camera:
-            warnings.append(f"frame has no camera data: {mode.name}-Nav ran as {WITHOUT_CAMERA.name}-Nav")
-            mode = WITHOUT_CAMERA
+            fallback = without_camera(mode)
+            warnings.append(f"frame has no camera data: {mode.name}-Nav ran as {fallback.name}-Nav")
+            mode = fallback
         show_d = ("d_sgp",) if frame.has_camera and cfg.visual.d_sgp_always else ()
-        deps = {**DEPS, "plan": mode.plan_deps}
+        deps = {**DEPS, "plan": mode.plan_deps, "ground": ("nav_image",) if mode.needs_camera else ()}
         needed = closure((*mode.stages, *show_d, "plan"), deps)
-        run = StageRun(self.cache, frame.uid, cfg, needed, reads=READS, deps=deps)
+        token = state.token if state is not None else ""
+        run = StageRun(self.cache, frame.uid, cfg, needed, reads=READS, deps=deps,
+                       extra={name: token for name in STATEFUL})
         need_n, need_d = "n_sgp" in needed, "d_sgp" in needed
 
         # Fit the geometric and the visual SGPs side by side when both are due (one thread each: on a laptop
@@ -124,6 +138,9 @@ class Pipeline:
         if vis is not None:
             _take_visual(result, vis)
             _judge(run, result, vis.get("n_gp"), with_v="v_lnps" in needed)
+        result.state = state
+        if mode.evidence:
+            evidence_chain(run, result, state, labels=mode.needs_camera)
         plan = run.stage("plan", lambda: _plan(result, mode, g_gp))
         result.g_lnps, result.vg_lnps, result.v_lnps, result.lnps, result.selected, result.command, \
             result.goal_xy = plan
@@ -278,6 +295,8 @@ def _plan(result: FrameResult, mode: Mode, g_gp: SGPR) -> tuple:
     p = cfg.planner
     goal_xy = planner.resolve_goal(frame.goal, p)
     T_plan = planner.plan_transform(frame.pose, frame.T_base_lidar, p)
+    if mode.evidence:
+        return evidence_selection(result, mode, goal_xy)
     costed = {name: _costed(getattr(result, name), goal_xy, p, T_plan) for name in LNP_SETS}
     lnps = costed[mode.lnps]
     if p.goal_free_range == "gsgp":
@@ -290,7 +309,7 @@ def _plan(result: FrameResult, mode: Mode, g_gp: SGPR) -> tuple:
                                        n_grid=result.n_grid, lnp_count=len(lnps))
     if selection is None:
         selection = planner.select_lnp(lnps, tie_break=p.tie_break)
-    if selection.kind in ("lnp", "goal"):
+    if selection.moves:
         command = planner.motion_command(selection.rho, selection.azimuth, cfg.motion)
     else:
         command = planner.stop()

@@ -144,11 +144,12 @@ def goal_selection(goal_xy: np.ndarray, T_world_lidar: np.ndarray, height_m: flo
 
 def motion_command(rho: float, azimuth: float, params: MotionParams, *,
                    max_linear_speed: float | None = None) -> Command:
-    """(v, w) from the paper's law v = k_a rho - k_b |a|, w = k_c a, clipped to the limits (m/s, rad/s).
+    """(v, w) from the paper's law v = k_a rho - k_b |a|, w = k_c a, clipped to the limits (m/s, rad/s); v = 0
+    while |a| exceeds motion.turn_in_place_rad.
 
     `max_linear_speed` overrides the config's upper limit (the simulator's robot runs at 1.0 m/s).
     """
-    v = params.k_a * rho - params.k_b * abs(azimuth)
+    v = params.k_a * rho - params.k_b * abs(azimuth) if abs(azimuth) <= params.turn_in_place_rad else 0.0
     w = params.k_c * azimuth
     v_max = params.max_linear_speed if max_linear_speed is None else max_linear_speed
     v_min = max(0.0, params.min_linear_speed) if params.forward_only else params.min_linear_speed

@@ -18,6 +18,7 @@ from .grids import GridPrediction
 from .lnp import Command, LNPSet, Selection
 
 if TYPE_CHECKING:
+    from .evidence import EvidencePlan, PlannerState
     from .sgp import SGPR
 
 
@@ -68,6 +69,8 @@ class FrameResult:
     selected: Selection | None = None
     command: Command = field(default_factory=planner.stop)
     goal_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    evidence: EvidencePlan | None = None       # the evidence-aware plan (memory cells, costs, judged LNPs, route)
+    state: PlannerState | None = None          # what the next frame's run starts from (None: stateless)
     timings: dict[str, float] = field(default_factory=dict)       # ms spent in each stage this run
     recomputed: dict[str, bool] = field(default_factory=dict)     # False: served from the cache
     warnings: list[str] = field(default_factory=list)

@@ -1,8 +1,9 @@
 """A staged, keyed cache of computations on one frame, generic over a table of stages.
 
 The table says, per stage, the config parts it reads (dotted paths) and the stages it consumes. A stage's
-cache key is (frame uid, hash of the parts it reads, its inputs' keys), so a config change re-runs exactly the
-stages that read it and what is downstream of them. `StageRun` plans every needed stage's key up front, serves
+cache key is (frame uid, hash of the parts it reads, its inputs' keys, and for a stage that reads state carried
+from an earlier frame that state's token), so a config change re-runs exactly the stages that read it and what
+is downstream of them. `StageRun` plans every needed stage's key up front, serves
 unchanged stages from a `StageCache` and times the rest (ms). Beside it, the two runtime helpers of a staged
 run: a scope with a given torch thread count and the one worker thread a side chain runs on.
 """
@@ -70,13 +71,14 @@ class StageRun:
     """One run over a frame: every needed stage's key, planned up front, and the timings (ms) and flags."""
 
     def __init__(self, cache: StageCache, uid: object, config: Config, needed: Iterable[str], *,
-                 reads: Table, deps: Table) -> None:
+                 reads: Table, deps: Table, extra: Mapping[str, str] | None = None) -> None:
         self.cache = cache
         self.keys: dict[str, str] = {}
         digest = section_hasher(config)
+        extra = extra or {}
         for name in needed:   # `needed` lists every stage after its inputs
             parts = [str(uid), digest(*reads[name]) if reads[name] else "",
-                     *(self.keys[d] for d in deps[name])]
+                     *(self.keys[d] for d in deps[name]), *((extra[name],) if name in extra else ())]
             self.keys[name] = hashlib.blake2b("|".join(parts).encode(), digest_size=8).hexdigest()
         self.timings: dict[str, float] = {}
         self.recomputed: dict[str, bool] = {}

@@ -26,6 +26,7 @@ from ..errors import ConfigError
 from ._fields import Section, param, section
 from .display import DisplayParams
 from .engine import EngineParams
+from .evidence import EvidenceParams, JudgeParams, MemoryParams, RouteParams
 from .geometry import AngleGrid, GeometryParams
 from .gp import FitParams, KernelParams
 from .motion import MotionParams
@@ -39,7 +40,8 @@ from .visual import SegmenterParams, VisualGrid, VisualParams
 CONFIG_VERSION = 1
 
 __all__ = [
-    "AngleGrid", "CONFIG_VERSION", "Config", "ConfigError", "DisplayParams", "EngineParams", "FitParams",
+    "AngleGrid", "CONFIG_VERSION", "Config", "ConfigError", "DisplayParams", "EngineParams", "EvidenceParams",
+    "FitParams", "JudgeParams", "MemoryParams", "RouteParams",
     "GeometryParams", "KernelParams", "MotionParams", "ParamSpec", "PlannerParams", "RosNodeParams", "SegmenterParams",
     "SensorParams", "SimParams", "VisualGrid", "VisualParams", "atomic_write_text", "c_vg_rule", "config_from_dict",
     "config_to_yaml", "diff_from_defaults", "flatten", "get_path", "iter_params", "load_config", "merge",
@@ -52,13 +54,16 @@ class Config(Section):
 
     groups: ClassVar[dict[str, bool]] = {
         "Mode and costs (II-C, II-D)": True, "Geometry (II-A)": True, "Visual (II-B)": True, "Motion": False,
-        "Display": False, "Sensors and engine": False, "Robot export keys": False}
+        "Evidence-aware planner (ours)": False, "Display": False, "Sensors and engine": False,
+        "Robot export keys": False}
 
     version: int = param(CONFIG_VERSION, ge=1, le=CONFIG_VERSION, help="Config file format version.")
     geometry: GeometryParams = section(GeometryParams, help="LiDAR side: S_g to G-LNPs.", group="Geometry (II-A)")
     visual: VisualParams = section(VisualParams, help="Camera side: I_nav to N-SGP.", group="Visual (II-B)")
     planner: PlannerParams = section(PlannerParams, help="Costs, mode and goal.", group="Mode and costs (II-C, II-D)")
     motion: MotionParams = section(MotionParams, help="Motion command and limits.", group="Motion")
+    evidence: EvidenceParams = section(EvidenceParams, help="Memory, judged paths, route (off = the reference).",
+                                       group="Evidence-aware planner (ours)")
     sensors: SensorParams = section(SensorParams, help="Mounts, classes, sync.", group="Sensors and engine")
     engine: EngineParams = section(EngineParams, help="torch device and precision.", group="Sensors and engine")
     display: DisplayParams = section(DisplayParams, help="Drawing only.", group="Display")

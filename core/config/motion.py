@@ -23,6 +23,10 @@ class MotionParams(Section):
     k_heading: float = param(-0.1, ge=-10.0, le=10.0, step=0.01, unit="1/s", ros1="KB",
                              help="The reference controller's KB on the final-heading error; unused by the "
                                   "paper's law, kept so exports carry it.")
+    turn_in_place_rad: float = param(
+        3.1416, gt=0.0, le=3.1416, step=0.05, unit="rad",
+        help="v = 0 while the target's bearing |a*| exceeds this: turn on the spot instead of driving an arc "
+             "(ours; pi = never, the paper's law).")
     rate_hz: float = param(5.0, gt=0.0, le=100.0, step=1.0, unit="Hz", ros1="rate",
                            help="Rate of the reference's motion controller.")
     forward_only: bool = param(True, ros1="forwardMovementOnly",

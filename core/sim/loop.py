@@ -101,7 +101,7 @@ class ClosedLoop:
         selection = self.plan(frame)
         t2 = time.perf_counter()
         self.plans += 1
-        if selection is not None and selection.kind in ("lnp", "goal"):
+        if selection is not None and selection.moves:
             self.target = selection
         elif selection is None or selection.kind == "none":
             self.no_lnp_plans += 1

@@ -198,9 +198,11 @@ def run_trial(spec: TrialSpec, world: World, config: Config, scene: WorldScene |
     sim.camera_step = 1 if on_frame is not None else cfg.visual.image_downsample     # the pixels the engine reads
     sim.reset((spec.seed, spec.index), start=start)   # its frame is not planned on, but draws the trial's noise
     pipeline = Pipeline(cfg)
+    carried: list[Any] = [None]          # the planner state each run hands to the next (None: stateless)
 
     def plan(frame: Frame) -> Selection | None:
-        result = pipeline.run(frame)
+        result = pipeline.run(frame, state=carried[0])
+        carried[0] = result.state
         profile.add_stages(result.timings)
         if on_result is not None:
             on_result(loop.plans, result)

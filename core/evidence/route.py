@@ -1,0 +1,191 @@
+"""Cost-to-go over the memory window: closed cells, per-metre costs, Dijkstra from the goal, the route.
+
+Closed (the robot's centre may not enter): cells within mud_margin_m of a non-navigable cell, and within
+robot_radius_m + obstacle_margin_m of an obstacle or steep cell (width clearance). Open cells cost per metre
+
+    c = 1 + unknown_cost [unseen] + clearance_cost max(0, 1 - d_edge / clearance_band_m)
+
+where d_edge is the distance (m) from the cell to the nearest closed cell. The cost-to-go ctg of every open cell
+is the least sum of c x step length (8-connected) to the goal: Dijkstra from the goal's cells, or, when the goal
+lies outside the window, from the window's edge cells seeded with (1 + unknown_cost) |goal - cell| (everything
+beyond the window is unseen). The route from the robot follows ctg downhill.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from ..config import EvidenceParams
+from .memory import CellGrid, CellStates
+
+OPEN, CLOSED_MUD, CLOSED_GEOMETRY = 0, 1, 2
+_STEPS = ((1, 0), (0, 1), (1, 1), (1, -1))     # each undirected 8-neighbour edge once
+
+
+@dataclass(frozen=True)
+class CostMap:
+    """Per-cell costs and the cost-to-go of one plan (arrays (size, size), indexed like the memory window)."""
+
+    grid: CellGrid
+    closed: np.ndarray               # uint8: OPEN, CLOSED_MUD or CLOSED_GEOMETRY
+    unknown: np.ndarray              # bool: unseen by the camera (always False without labels)
+    cost: np.ndarray                 # float: cost per metre, inf where closed
+    ctg: np.ndarray                  # float: cost-to-go to the goal, inf where unreachable
+    toward: np.ndarray               # int: flat index of the next cell toward the goal, -1 at the goal side
+    goal_xy: np.ndarray              # (2,) m
+    labels: bool                     # the camera's labels counted (VG-Nav)
+
+    def at(self, xy: np.ndarray) -> np.ndarray:
+        """ctg at world points (k, 2) m; inf outside the window."""
+        i, j, inside = self.grid.cell_of(xy[:, 0], xy[:, 1])
+        out = np.full(len(xy), math.inf)
+        out[inside] = self.ctg[i[inside], j[inside]]
+        return out
+
+
+def cost_map(states: CellStates, robot_xy: np.ndarray, goal_xy: np.ndarray, params: EvidenceParams, *,
+             labels: bool) -> CostMap:
+    """Closed cells, per-metre costs and the cost-to-go to `goal_xy` for a robot at `robot_xy` (m).
+
+    `labels`: the camera's labels count (VG-Nav); without them (G-Nav) only geometry closes cells and nothing is
+    unknown. Cells of the robot's own disc (robot radius + obstacle margin + one cell) that are not themselves
+    non-navigable, obstacle or steep stay open, so that a robot inside a margin can leave it.
+    """
+    grid, r, j = states.grid, params.route, params.judge
+    cell = grid.cell_m
+    mud = states.non_navigable if labels else np.zeros_like(states.seen)
+    geo = states.blocked_geometry
+    d_mud = _distance_to(mud, cell)
+    d_geo = _distance_to(geo, cell)
+    closed_mud = d_mud <= r.mud_margin_m
+    closed_geo = d_geo <= j.robot_radius_m + r.obstacle_margin_m
+    xs, ys = grid.cell_centres()
+    d_robot = np.hypot(xs[:, None] - robot_xy[0], ys[None, :] - robot_xy[1])
+    own = (d_robot <= j.robot_radius_m + r.obstacle_margin_m + cell) & ~mud & ~geo
+    closed = np.where(closed_geo & ~own, CLOSED_GEOMETRY, np.where(closed_mud & ~own, CLOSED_MUD, OPEN))
+    closed = closed.astype(np.uint8)
+    unknown = (~states.seen & (d_robot > j.blind_m)) if labels else np.zeros_like(states.seen)
+    edge = np.minimum(d_mud - r.mud_margin_m, d_geo - j.robot_radius_m - r.obstacle_margin_m)
+    band = r.clearance_cost * np.clip(1.0 - edge / max(r.clearance_band_m, 1e-9), 0.0, 1.0) \
+        if r.clearance_band_m > 0 else 0.0
+    cost = np.where(closed == OPEN, 1.0 + r.unknown_cost * unknown + band, math.inf)
+    ctg, toward = _cost_to_go(grid, cost, goal_xy, r.unknown_cost)
+    return CostMap(grid, closed, unknown, cost, ctg, toward, np.asarray(goal_xy, float), labels)
+
+
+def _distance_to(mask: np.ndarray, cell_m: float) -> np.ndarray:
+    """Distance (m) from each cell centre to the nearest cell of `mask` (inf when there is none)."""
+    if not mask.any():
+        return np.full(mask.shape, math.inf)
+    return ndimage.distance_transform_edt(~mask, sampling=cell_m)
+
+
+def _cost_to_go(grid: CellGrid, cost: np.ndarray, goal_xy: np.ndarray, unknown_cost: float
+                ) -> tuple[np.ndarray, np.ndarray]:
+    n = grid.size
+    cell = grid.cell_m
+    index = np.arange(n * n).reshape(n, n)
+    rows, cols, weights = [], [], []
+    for di, dj in _STEPS:
+        a = index[max(0, -di):n - max(0, di), max(0, -dj):n - max(0, dj)]
+        b = index[max(0, di):n - max(0, -di), max(0, dj):n - max(0, -dj)]
+        ca, cb = cost.ravel()[a.ravel()], cost.ravel()[b.ravel()]
+        w = 0.5 * (ca + cb) * cell * math.hypot(di, dj)
+        ok = np.isfinite(w)
+        rows.append(a.ravel()[ok])
+        cols.append(b.ravel()[ok])
+        weights.append(w[ok])
+    seeds, seed_cost = _seeds(grid, cost, goal_xy, unknown_cost)
+    source = n * n
+    rows.append(np.full(seeds.size, source))
+    cols.append(seeds)
+    weights.append(np.maximum(seed_cost, 1e-9))          # csgraph drops explicit zeros
+    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                       shape=(n * n + 1, n * n + 1)).tocsr()
+    dist, pred = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    toward = pred[:n * n].astype(np.int64)
+    toward[toward == source] = -1
+    return dist[:n * n].reshape(n, n), toward.reshape(n, n)
+
+
+def _seeds(grid: CellGrid, cost: np.ndarray, goal_xy: np.ndarray, unknown_cost: float
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Flat indices of the cells the goal is reached from, with the cost of the rest of the way (m-costs)."""
+    n = grid.size
+    xs, ys = grid.cell_centres()
+    d_goal = np.hypot(xs[:, None] - goal_xy[0], ys[None, :] - goal_xy[1])
+    edge = np.zeros((n, n), bool)
+    edge[[0, -1], :] = edge[:, [0, -1]] = True
+    seed = edge.copy()
+    inside = grid.cell_of(np.array([goal_xy[0]]), np.array([goal_xy[1]]))[2][0]
+    near_goal = d_goal <= grid.cell_m
+    if inside:
+        seed |= near_goal
+    seed &= np.isfinite(cost)
+    value = np.where(near_goal, d_goal, (1.0 + unknown_cost) * d_goal)
+    flat = np.flatnonzero(seed)
+    return flat, value.ravel()[flat]
+
+
+def route_from(costs: CostMap, robot_xy: np.ndarray, max_cells: int = 100000) -> np.ndarray:
+    """(k, 2) world cell centres (m) from the robot's cell down the cost-to-go to the goal side; (0, 2) when the
+    robot's cell has no way to the goal."""
+    grid = costs.grid
+    i, j, inside = grid.cell_of(np.array([robot_xy[0]]), np.array([robot_xy[1]]))
+    if not inside[0] or not np.isfinite(costs.ctg[i[0], j[0]]):
+        return np.zeros((0, 2))
+    flat = int(i[0] * grid.size + j[0])
+    cells = [flat]
+    toward = costs.toward.ravel()
+    while toward[flat] >= 0 and len(cells) < max_cells:
+        flat = int(toward[flat])
+        cells.append(flat)
+    idx = np.asarray(cells)
+    xs, ys = grid.cell_centres()
+    return np.stack([xs[idx // grid.size], ys[idx % grid.size]], axis=1)
+
+
+def segment_cells(grid: CellGrid, start: np.ndarray, end: np.ndarray, half_width_m: float = 0.0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Cells a segment (m) covers, sampled every half cell along it and across a width of 2 half_width_m:
+    window indices (i, j), their distance from `start` (m) along the segment, and whether each is inside."""
+    step = grid.cell_m / 2
+    length = float(np.hypot(*(end - start)))
+    t = np.linspace(0.0, length, max(2, int(math.ceil(length / step)) + 1))
+    direction = (end - start) / length if length > 0 else np.array([1.0, 0.0])
+    normal = np.array([-direction[1], direction[0]])
+    k = int(math.ceil(half_width_m / step)) if half_width_m > 0 else 0
+    offsets = np.linspace(-half_width_m, half_width_m, 2 * k + 1) if k else np.zeros(1)
+    pts = start + t[:, None, None] * direction + offsets[None, :, None] * normal      # (T, O, 2)
+    pts = pts.reshape(-1, 2)
+    i, j, inside = grid.cell_of(pts[:, 0], pts[:, 1])
+    return i, j, np.repeat(t, offsets.size), inside
+
+
+def line_open(costs: CostMap, start: np.ndarray, end: np.ndarray, skip_m: float = 0.0) -> bool:
+    """True when the centre line from `start` to `end` (m) crosses no closed cell beyond `skip_m` from the start
+    (cells outside the window count as open)."""
+    i, j, along, inside = segment_cells(costs.grid, start, end)
+    keep = inside & (along > skip_m)
+    return not bool((costs.closed[i[keep], j[keep]] != OPEN).any())
+
+
+def route_target(costs: CostMap, route: np.ndarray, robot_xy: np.ndarray, lookahead_m: float) -> int | None:
+    """Index of the farthest route point within lookahead_m (m) of the robot whose straight line from it is open;
+    None for an empty route."""
+    if len(route) == 0:
+        return None
+    dist = np.hypot(*(route - robot_xy).T)
+    best = 0
+    for k in range(1, len(route)):
+        if dist[k] > lookahead_m:
+            break
+        if line_open(costs, robot_xy, route[k]):
+            best = k
+    return best
