@@ -20,7 +20,15 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
-from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, with_changes
+from core.config import (
+    Config,
+    atomic_write_text,
+    config_from_dict,
+    config_to_yaml,
+    get_path,
+    section_hash,
+    with_changes,
+)
 from core.errors import ConfigError
 from core.frame import Frame
 from core.pipeline import Pipeline
@@ -33,6 +41,7 @@ from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
 log = logging.getLogger(__name__)
 
 MAX_UNDO = 200
+MAX_STATES = 64      # planner states kept for the frames after the ones computed (the evidence-aware memory)
 SAVE_YIELD_S = 0.1   # an autosave waits at most this long for the run of the change it saves
 COMPUTE_NICE = 5     # the engine thread runs this much nicer than the event loops and the browser (core/threads)
 
@@ -90,6 +99,7 @@ class Session:
         self._undo: list[Config] = []
         self._redo: list[Config] = []
         self._pipeline = Pipeline(self._config)
+        self._carried = _CarriedStates()
         self._listeners: list[Listener] = []
         self._change_listeners: list[Callable[[int], None]] = []
         self._save_lock = threading.Lock()
@@ -249,6 +259,7 @@ class Session:
             self.source, self.source_name = source, name
             self._frames.clear()
             self._pipeline.clear()
+            self._carried.clear()
             generation = self._select_frame_locked(frame_index)
         self._save(generation)
         return generation
@@ -311,7 +322,8 @@ class Session:
             self.busy = True
         error, result = None, None
         try:
-            result = self._pipeline.run(self.frame(index), config)
+            result = self._pipeline.run(self.frame(index), config, state=self._carried.before(index, config))
+            self._carried.after(index, config, result)
         except Exception as exc:   # an engine bug must not kill the server: report it, keep the last result
             error = failure_text(exc)
         with self._lock:
@@ -380,6 +392,7 @@ class Session:
                 self.source = disk.source
                 self._frames.clear()
                 self._pipeline.clear()
+                self._carried.clear()
             self.source_name, self._frame_index = disk.state["source"], disk.state["frame_index"]
             self._rolled_back, self._save_failure = self._generation, message
             self._bump()
@@ -391,3 +404,37 @@ class Session:
                 listener(self._generation)
             except Exception:
                 log.exception("session change listener failed")
+
+
+class _CarriedStates:
+    """The planner state each frame starts from: the one the previous frame's result handed on, kept only while
+    the parameters that made it are unchanged. A frame reached out of order (no state for it) starts afresh,
+    so the evidence-aware memory holds the frames computed in order up to it; the reference keeps none."""
+
+    def __init__(self) -> None:
+        self._states: OrderedDict[int, Any] = OrderedDict()
+        self._key = ""
+
+    def clear(self) -> None:
+        """Forget every state (a new source)."""
+        self._states.clear()
+
+    def _check(self, config: Config) -> None:
+        key = section_hash(config, "evidence", "planner.mode")
+        if key != self._key:
+            self._states.clear()
+            self._key = key
+
+    def before(self, index: int, config: Config) -> Any:
+        """The state frame `index` starts from under `config`, or None."""
+        self._check(config)
+        return self._states.get(index)
+
+    def after(self, index: int, config: Config, result: FrameResult) -> None:
+        """Keep what frame `index`'s result hands to frame index + 1."""
+        self._check(config)
+        if result.state is not None:
+            self._states[index + 1] = result.state
+            self._states.move_to_end(index + 1)
+            while len(self._states) > MAX_STATES:
+                self._states.popitem(last=False)

@@ -135,7 +135,7 @@ def _vg(r: FrameResult) -> str:
 
 def _selection(r: FrameResult) -> str:
     sel, cmd, m = r.selected, r.command, r.config.motion
-    if sel is None or sel.kind not in ("lnp", "goal"):
+    if sel is None or not sel.moves:
         return f"No LNP to go to: **stop** ({sel.reason if sel is not None else 'no selection'})."
     return (f"The LNP with the least cost wins: {sel.reason}.\n\n**a\\* = {sel.azimuth:+.3f} rad, rho\\* = "
             f"{sel.rho:.2f} m**. The paper's motion law v = k_a rho\\* - k_b |a\\*|, w = k_c a\\* (k_a = {m.k_a:g}, "

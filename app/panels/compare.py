@@ -55,7 +55,7 @@ def compare_table(results: dict[str, FrameResult]) -> str:
         status = "-"
         if sel is not None and sel.kind == "lnp" and result.lnps is not None and result.lnps.kind != "G":
             status = str(result.lnps.status[sel.index])
-        where = "none" if sel is None else (f"{sel.kind} a\\*={sel.azimuth:+.2f}" if sel.kind in ("lnp", "goal")
+        where = "none" if sel is None else (f"{sel.kind} a\\*={sel.azimuth:+.2f}" if sel.moves
                                             else sel.kind)
         ran = "" if result.mode_used == mode else f" (ran {result.mode_used})"
         columns[mode] = [where + ran, status, f"{cmd.v:.2f}", f"{cmd.w:+.2f}", f"{result.total_ms:.0f}"]

@@ -4,11 +4,12 @@
     sent = scene.draw(result)        # the layers that were re-sent (the others were unchanged)
 
 Scene paths mirror the data: /robot, /lidar/raw, /geometry/{occupancy,inducing,mean,variance}, /lnp/{g,vg,v,
-selected,line}, /camera/{rgb,nav,n_sgp,strips,d_sgp,view}, /world/goal. The groups /lidar, /geometry, /lnp and
-/camera sit at the frame's world <- LiDAR pose, so their data is sent in the LiDAR frame and only the group pose changes
-when the robot moves. Each layer has one parent node: a visibility toggle is one assignment. A click on an LNP
-sets `View.picked`; the layers that follow it (`FOLLOW_PICK`) redraw at once. `set_world` hands a simulated world
-to the layers that show its truth (`Layer.uses_world`).
+selected,line}, /camera/{rgb,nav,n_sgp,strips,d_sgp,view}, /evidence/{memory,judged,route} (world frame),
+/world/goal. The groups /lidar, /geometry, /lnp and /camera sit at the frame's world <- LiDAR pose, so their data
+is sent in the LiDAR frame and only the group pose changes when the robot moves. Each layer has one parent node: a
+visibility toggle is one assignment. A click on an LNP sets `View.picked`; the layers that follow it
+(`FOLLOW_PICK`) redraw at once. `set_world` hands a simulated world to the layers that show its truth
+(`Layer.uses_world`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from core.config import Config
 from core.lnp import LNPSet
 from core.result import FrameResult
 
+from .evidence_layers import JudgedPaths, MemoryCells, Route
 from .geometry_layers import GLnps, Inducing, MeanSurface, Occupancy, RawCloud, VarianceSurface
 from .layer import Layer, View
 from .line_layers import LineLabels, line_evidence
@@ -37,7 +39,8 @@ __all__ = ["FOLLOW_PICK", "LAYER_ORDER", "Layer", "View", "WorkbenchScene"]
 GROUPS = ("/lidar", "/geometry", "/lnp", "/camera")
 GROUND_HALF_M = 30.0
 LAYER_ORDER = (RawCloud, Occupancy, Inducing, MeanSurface, VarianceSurface, GLnps, CameraRgb, CameraNav, NSgpGrid,
-               LnpStrips, DSgpCloud, VgLnps, VLnps, Selection, LineLabels, Robot, CameraView)
+               LnpStrips, DSgpCloud, VgLnps, VLnps, MemoryCells, JudgedPaths, Route, Selection, LineLabels, Robot,
+               CameraView)
 FOLLOW_PICK = ("lnp_strips", "line_labels")   # layers whose drawing follows the clicked LNP
 LNP_LAYERS = {"g_lnps": "g_lnps", "vg_lnps": "vg_lnps", "v_lnps": "v_lnps"}
 RADIUS_KEYS = {"occupancy": "raw_surface_radius_m", "mean": "mean_surface_radius_m",

@@ -61,7 +61,7 @@ class CompareCopy:
             batch.set(lnps.xyz_lidar[pick], scale.colors(lnps.cost[pick]))
         sel, cmd = result.selected, result.command
         to_lidar = np.linalg.inv(T)
-        if sel is not None and sel.kind in ("lnp", "goal"):
+        if sel is not None and sel.moves:
             self.ring.position = apply(to_lidar, sel.xyz_world[None, :])[0]
             self.ring.visible = True
             where = f"a* {sel.azimuth:+.2f} rad"

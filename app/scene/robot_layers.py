@@ -86,7 +86,7 @@ class Selection(Layer):
     def draw(self, result: FrameResult, previous) -> None:
         sel, cmd, frame = result.selected, result.command, result.frame
         # Under the /lnp group, which sits at T_world_lidar: bring the world point into the LiDAR frame.
-        if sel is not None and sel.kind in ("lnp", "goal"):
+        if sel is not None and sel.moves:
             local = apply(np.linalg.inv(frame.T_world_lidar), sel.xyz_world[None, :])[0]
             self.ring.position, self.ring.visible = local, True
             self.label.position = local + np.array([0.0, 0.0, 0.6])

@@ -21,10 +21,14 @@ class MemoryParams(Section):
                                  "forgotten (the bound on the memory's size).")
     half_life_s: float = param(60.0, gt=0.0, le=1e6, step=5.0, unit="s",
                                help="Evidence halves every this many seconds of frame time (decay).")
-    pixel_stride: int = param(2, ge=1, le=64, step=1, unit="px",
-                              help="Camera pixels used: every k-th row and column of the organized cloud.")
+    column_stride: int = param(4, ge=1, le=64, step=1, unit="px",
+                               help="Camera pixels used: every row, every k-th column of the organized cloud (far "
+                                    "ground is a row or two per cell along the range, many pixels across it).")
     camera_range_m: float = param(8.0, gt=0.0, le=100.0, step=0.5, unit="m",
                                   help="Labelled camera points farther than this from the camera are not used.")
+    row_gap_m: float = param(1.5, ge=0.0, le=10.0, step=0.1, unit="m",
+                             help="The ground between two neighbouring image rows of a column this far apart or "
+                                  "less, with the same label, counts as seen with that label (far ground).")
     lidar_range_m: float = param(12.0, ge=0.0, le=200.0, step=0.5, unit="m",
                                  help="LiDAR points farther than this add no heights (0 = LiDAR unused).")
     cell_cap: float = param(8.0, gt=0.0, le=1e4, step=1.0,

@@ -94,25 +94,46 @@ def observe(frame: Frame, nav_image: np.ndarray | None, params: MemoryParams) ->
     cell = params.cell_m
     robot = frame.pose[:2, 3]
     grid = CellGrid.empty(cell, window_origin(robot[0], robot[1], cell, size), size)
-    xyz: list[np.ndarray] = []
+    xyz: list[np.ndarray] = []                      # points (m, world) that give heights
     if params.lidar_range_m > 0:
         pts = frame.lidar_points[np.isfinite(frame.lidar_points).all(axis=1)].astype(np.float64)
         pts = pts[np.einsum("ij,ij->i", pts, pts) < params.lidar_range_m ** 2]
         xyz.append(apply(frame.T_world_lidar, pts))
     cloud = frame.camera_cloud() if frame.has_camera else None
     if cloud is not None:
-        s = params.pixel_stride
-        pts = cloud[::s, ::s].reshape(-1, 3)
+        cam = cloud[:, ::params.column_stride]                                      # (H, Wc, 3) optical frame
         with np.errstate(invalid="ignore"):
-            ok = np.einsum("ij,ij->i", pts, pts) < params.camera_range_m ** 2     # False for NaN (no return)
-        world = apply(frame.pose @ frame.T_base_camera, pts[ok].astype(np.float64))
-        xyz.append(world)
-        if nav_image is not None:
-            labels = nav_image[::s, ::s].reshape(-1)[ok]
-            _add_labels(grid, world, labels > 0, params.cell_cap)
+            ok = np.einsum("ijk,ijk->ij", cam, cam) < params.camera_range_m ** 2   # False for NaN (no return)
+        world = apply(frame.pose @ frame.T_base_camera, np.where(ok[..., None], cam, 0).astype(np.float64))
+        labels = None if nav_image is None else nav_image[:, ::params.column_stride] > 0
+        between, between_labels = _between_rows(world, ok, labels, params)
+        xyz += [world[ok], between]
+        if labels is not None:
+            _add_labels(grid, np.concatenate([world[ok], between]),
+                        np.concatenate([labels[ok], between_labels]), params.cell_cap)
     if xyz:
         _add_heights(grid, np.concatenate(xyz), params.cell_cap)
     return grid
+
+
+_BETWEEN = (np.arange(8) + 0.5) / 8      # where the ground between two image rows is sampled (fractions)
+
+
+def _between_rows(world: np.ndarray, ok: np.ndarray, labels: np.ndarray | None, params: MemoryParams
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Points on the ground between two neighbouring image rows of one column (far ground is a row every
+    0.3-1 m along the range): 8 samples on the segment between them where both carry the same label, lie
+    more than a cell and at most row_gap_m apart (horizontally) and rise at most 0.5 m per metre between."""
+    a, b = world[:-1], world[1:]                                     # (H-1, Wc, 3)
+    flat = np.hypot(b[..., 0] - a[..., 0], b[..., 1] - a[..., 1])
+    pair = ok[:-1] & ok[1:] & (flat > params.cell_m) & (flat <= params.row_gap_m) & \
+        (np.abs(b[..., 2] - a[..., 2]) <= 0.5 * flat)
+    if labels is not None:
+        pair &= labels[:-1] == labels[1:]
+    a, b = a[pair], b[pair]                                          # (n, 3)
+    points = (a[:, None, :] + _BETWEEN[None, :, None] * (b - a)[:, None, :]).reshape(-1, 3)
+    same = np.repeat(labels[:-1][pair], _BETWEEN.size) if labels is not None else np.zeros(0, bool)
+    return points, same
 
 
 def _flat_cells(grid: CellGrid, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 VERDICTS = {
     "no_target": "no target selected yet (the robot stood still or drifted)",
     "goal": "drove straight at the goal (goal selection)",
+    "route": "followed a point of the evidence-aware planner's route (or a target it kept)",
     "geometric": "G-Nav: a geometric LNP, no visual test",
     "outside_fov": "selected LNP outside the camera FoV (outside-FoV cost won)",
     "non_navigable": "no navigable LNP: a non-navigable in-FoV LNP (cost 1) won",
@@ -52,7 +53,7 @@ VERDICTS = {
 class Chosen:
     """The selected target of one plan: angles deg (LiDAR frame), range m, its flags, score and costs."""
 
-    kind: str                       # "lnp" (of the mode's set, VG/V/G) or "goal"
+    kind: str                       # "lnp" (of the mode's set, VG/V/G), "goal" or "route"
     lnp_kind: str                   # "VG", "V", "G" or "" (goal)
     azimuth_deg: float
     elevation_deg: float
@@ -184,14 +185,15 @@ def plan_record(index: int, result: FrameResult, world: World, *, step_m: float 
 
 def _chosen(result: FrameResult) -> Chosen | None:
     sel, lnps, cfg = result.selected, result.lnps, result.config
-    if sel is None or sel.kind not in ("lnp", "goal"):
+    if sel is None or not sel.moves:
         return None
     lidar = result.frame.T_world_lidar[:3, 3]
     distance = float(math.hypot(sel.xyz_world[0] - lidar[0], sel.xyz_world[1] - lidar[1]))
     angles = dict(azimuth_deg=math.degrees(sel.azimuth), elevation_deg=math.degrees(sel.elevation),
                   range_m=sel.rho, distance_m=distance, cost=sel.cost)
-    if sel.kind == "goal" or lnps is None or sel.index is None:
-        return Chosen("goal", "", **angles, in_fov=False, navigable=True, nav_score=None, threshold=None, rows=None,
+    if sel.kind != "lnp" or lnps is None or sel.index is None:
+        kind = "route" if sel.kind == "route" else "goal"
+        return Chosen(kind, "", **angles, in_fov=False, navigable=True, nav_score=None, threshold=None, rows=None,
                       supported_rows=None, supported_nav_rows=None, c_g=None, term_dst=None, term_dir=None,
                       term_elv=None, best_in_fov_cost=None)
     i = sel.index
@@ -270,8 +272,8 @@ def verdict(plan: PlanRecord | None, entry_xy: Sequence[float]) -> tuple[str, st
     c = plan.chosen
     on_line = [(a, b) for a, b in plan.mud_along_m if a <= c.distance_m]
     mud_text = ", ".join(f"{a:.1f}-{b:.1f} m" for a, b in on_line) or "none"
-    if c.kind == "goal":
-        return "goal", f"{VERDICTS['goal']}: mud on the line {mud_text}"
+    if c.kind in ("goal", "route"):
+        return c.kind, f"{VERDICTS[c.kind]}: mud on the line {mud_text}"
     if c.lnp_kind == "G":
         return "geometric", f"{VERDICTS['geometric']}: mud on the line {mud_text}"
     if not c.in_fov:
@@ -297,7 +299,7 @@ def verdict(plan: PlanRecord | None, entry_xy: Sequence[float]) -> tuple[str, st
 
 
 def _flags(c: Chosen) -> str:
-    if c.kind == "goal":
+    if c.kind in ("goal", "route"):
         return " -   - "
     return f"{'in ' if c.in_fov else 'out'} {'yes' if c.navigable else 'no ':>3}"
 
