@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import EvidenceParams
-from .route import OPEN, CostMap, segment_cells
+from .route import CostMap, closed_along, segment_cells
 
 CLEAN, UNKNOWN, BLOCKED = "clean", "unknown", "blocked"
 
@@ -39,28 +39,21 @@ class JudgedPaths:
 def judge_paths(costs: CostMap, robot_xy: np.ndarray, ends: np.ndarray, params: EvidenceParams) -> JudgedPaths:
     """Judge the straight corridors from `robot_xy` to each of `ends` (k, 2) over the cost map."""
     j, r = params.judge, params.route
-    half = j.robot_radius_m + j.corridor_margin_m
+    ends = np.asarray(ends, float).reshape(-1, 2)
     k = len(ends)
-    status = np.full(k, CLEAN, dtype=object)
+    if k == 0:
+        empty = np.zeros(0)
+        return JudgedPaths(np.asarray(robot_xy, float), ends, np.zeros(0, dtype="<U7"), empty, empty, empty)
+    length = np.hypot(*(ends - robot_xy).T)
+    blocked, open_m = closed_along(costs, robot_xy, ends)
     unseen = np.zeros(k)
-    open_m = np.zeros(k)
-    length = np.hypot(*(ends - robot_xy).T) if k else np.zeros(0)
-    for n in range(k):
-        ci, cj, along, inside = segment_cells(costs.grid, robot_xy, ends[n])
-        closed = inside.copy()
-        closed[inside] = costs.closed[ci[inside], cj[inside]] != OPEN
-        open_m[n] = float(along[closed].min()) if closed.any() else length[n]
-        wi, wj, w_along, w_inside = segment_cells(costs.grid, robot_xy, ends[n], half)
-        far = w_along > j.blind_m
-        if costs.labels and far.any():
-            inside_far = w_inside[far]
-            hidden = np.ones(inside_far.size, bool)                  # beyond the window: unseen
-            hidden[inside_far] = costs.unknown[wi[far][inside_far], wj[far][inside_far]]
-            unseen[n] = float(hidden.mean())
-        if closed.any():
-            status[n] = BLOCKED
-        elif unseen[n] > j.unknown_share:
-            status[n] = UNKNOWN
-    through = costs.at(ends) if k else np.zeros(0)
-    cost = np.where(status == BLOCKED, math.inf, length * (1.0 + r.unknown_cost * unseen) + through)
-    return JudgedPaths(np.asarray(robot_xy, float), np.asarray(ends, float), status.astype(str), unseen, open_m, cost)
+    if costs.labels:
+        wi, wj, along, inside = segment_cells(costs.grid, robot_xy, ends, j.robot_radius_m + j.corridor_margin_m)
+        hidden = np.ones(wi.shape, bool)                                 # beyond the window: unseen
+        hidden[inside] = costs.unknown[wi[inside], wj[inside]]
+        far = along > j.blind_m
+        unseen = np.where(far.any(axis=1), (hidden & far).sum(axis=1) / np.maximum(far.sum(axis=1), 1), 0.0)
+    status = np.where(blocked, BLOCKED, np.where(unseen > j.unknown_share, UNKNOWN, CLEAN))
+    through = costs.at(ends)
+    cost = np.where(blocked, math.inf, length * (1.0 + r.unknown_cost * unseen) + through)
+    return JudgedPaths(np.asarray(robot_xy, float), ends, status, unseen, open_m, cost)

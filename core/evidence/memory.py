@@ -247,19 +247,19 @@ def _plane_slope_deg(height: np.ndarray, known: np.ndarray, k: int, cell_m: floa
     cells of each cell (NaN where fewer than 4 are known or they are collinear); dx, dy in m."""
     size = 2 * k + 1
     offs = (np.arange(size) - k) * cell_m
+    ones = np.ones(size)
     w = known.astype(np.float64)
     zw = height * w
 
-    def box(a: np.ndarray, kernel: np.ndarray) -> np.ndarray:
-        return ndimage.correlate(a, kernel, mode="constant", cval=0.0)
+    def box(a: np.ndarray, along_x: np.ndarray, along_y: np.ndarray) -> np.ndarray:
+        """sum over the (2k + 1)^2 patch of a * along_x[dx] * along_y[dy] (separable; axis 0 is x, 1 is y)."""
+        out = ndimage.correlate1d(a, along_x, axis=0, mode="constant", cval=0.0)
+        return ndimage.correlate1d(out, along_y, axis=1, mode="constant", cval=0.0)
 
-    one = np.ones((size, size))
-    dx = np.repeat(offs[:, None], size, axis=1)     # axis 0 is x (i), axis 1 is y (j)
-    dy = dx.T
-    s = box(w, one)
-    sx, sy = box(w, dx), box(w, dy)
-    sxx, syy, sxy = box(w, dx * dx), box(w, dy * dy), box(w, dx * dy)
-    sz, sxz, syz = box(zw, one), box(zw, dx), box(zw, dy)
+    s = box(w, ones, ones)
+    sx, sy = box(w, offs, ones), box(w, ones, offs)
+    sxx, syy, sxy = box(w, offs * offs, ones), box(w, ones, offs * offs), box(w, offs, offs)
+    sz, sxz, syz = box(zw, ones, ones), box(zw, offs, ones), box(zw, ones, offs)
     # Centre the moments: the plane's gradient solves [[cxx, cxy], [cxy, cyy]] g = [cxz, cyz].
     with np.errstate(invalid="ignore", divide="ignore"):
         mx, my, mz = sx / s, sy / s, sz / s

@@ -18,14 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from ..config import EvidenceParams
 from .memory import CellGrid, CellStates
 
 OPEN, CLOSED_MUD, CLOSED_GEOMETRY = 0, 1, 2
-_STEPS = ((1, 0), (0, 1), (1, 1), (1, -1))     # each undirected 8-neighbour edge once
 
 
 @dataclass(frozen=True)
@@ -86,29 +85,31 @@ def _distance_to(mask: np.ndarray, cell_m: float) -> np.ndarray:
     return ndimage.distance_transform_edt(~mask, sampling=cell_m)
 
 
+_NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
 def _cost_to_go(grid: CellGrid, cost: np.ndarray, goal_xy: np.ndarray, unknown_cost: float
                 ) -> tuple[np.ndarray, np.ndarray]:
     n = grid.size
     cell = grid.cell_m
-    index = np.arange(n * n).reshape(n, n)
-    rows, cols, weights = [], [], []
-    for di, dj in _STEPS:
-        a = index[max(0, -di):n - max(0, di), max(0, -dj):n - max(0, dj)]
-        b = index[max(0, di):n - max(0, -di), max(0, dj):n - max(0, -dj)]
-        ca, cb = cost.ravel()[a.ravel()], cost.ravel()[b.ravel()]
-        w = 0.5 * (ca + cb) * cell * math.hypot(di, dj)
-        ok = np.isfinite(w)
-        rows.append(a.ravel()[ok])
-        cols.append(b.ravel()[ok])
-        weights.append(w[ok])
-    seeds, seed_cost = _seeds(grid, cost, goal_xy, unknown_cost)
     source = n * n
-    rows.append(np.full(seeds.size, source))
-    cols.append(seeds)
-    weights.append(np.maximum(seed_cost, 1e-9))          # csgraph drops explicit zeros
-    graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(n * n + 1, n * n + 1)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=source, return_predecessors=True)
+    flat_cost = np.pad(cost, 1, constant_values=math.inf)                 # (n + 2, n + 2): the edge is closed
+    centre = flat_cost[1:-1, 1:-1]
+    index = np.arange(n * n).reshape(n, n)
+    targets, weights = [], []
+    for di, dj in _NEIGHBOURS:                                            # the graph in CSR order, row by row
+        other = flat_cost[1 + di:n + 1 + di, 1 + dj:n + 1 + dj]
+        targets.append(index + di * n + dj)
+        weights.append(0.5 * (centre + other) * cell * math.hypot(di, dj))
+    targets, weights = np.stack(targets, axis=-1).reshape(n * n, 8), np.stack(weights, axis=-1).reshape(n * n, 8)
+    valid = np.isfinite(weights)
+    seeds, seed_cost = _seeds(grid, cost, goal_xy, unknown_cost)
+    counts = np.append(valid.sum(axis=1), seeds.size)
+    indptr = np.concatenate([[0], np.cumsum(counts)])
+    indices = np.concatenate([targets[valid], seeds])
+    data = np.concatenate([weights[valid], np.maximum(seed_cost, 1e-9)])   # csgraph drops explicit zeros
+    graph = csr_matrix((data, indices, indptr), shape=(n * n + 1, n * n + 1))
+    dist, pred = dijkstra(graph, directed=True, indices=source, return_predecessors=True)
     toward = pred[:n * n].astype(np.int64)
     toward[toward == source] = -1
     return dist[:n * n].reshape(n, n), toward.reshape(n, n)
@@ -151,29 +152,43 @@ def route_from(costs: CostMap, robot_xy: np.ndarray, max_cells: int = 100000) ->
     return np.stack([xs[idx // grid.size], ys[idx % grid.size]], axis=1)
 
 
-def segment_cells(grid: CellGrid, start: np.ndarray, end: np.ndarray, half_width_m: float = 0.0
+def segment_cells(grid: CellGrid, start: np.ndarray, ends: np.ndarray, half_width_m: float = 0.0
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Cells a segment (m) covers, sampled every half cell along it and across a width of 2 half_width_m:
-    window indices (i, j), their distance from `start` (m) along the segment, and whether each is inside."""
+    """Cells the segments from `start` to each of `ends` (k, 2) m cover, sampled about every half cell along
+    each (the same count for all) and across a width of 2 half_width_m: window indices (i, j), distance along the
+    segment (m) and whether inside the window, each (k, samples)."""
+    ends = np.atleast_2d(np.asarray(ends, float))
     step = grid.cell_m / 2
-    length = float(np.hypot(*(end - start)))
-    t = np.linspace(0.0, length, max(2, int(math.ceil(length / step)) + 1))
-    direction = (end - start) / length if length > 0 else np.array([1.0, 0.0])
-    normal = np.array([-direction[1], direction[0]])
+    delta = ends - start                                                    # (k, 2)
+    length = np.hypot(delta[:, 0], delta[:, 1])
+    count = max(2, int(math.ceil(float(length.max(initial=0.0)) / step)) + 1)
+    frac = np.linspace(0.0, 1.0, count)
+    direction = delta / np.maximum(length, 1e-12)[:, None]
+    normal = np.stack([-direction[:, 1], direction[:, 0]], axis=1)
     k = int(math.ceil(half_width_m / step)) if half_width_m > 0 else 0
     offsets = np.linspace(-half_width_m, half_width_m, 2 * k + 1) if k else np.zeros(1)
-    pts = start + t[:, None, None] * direction + offsets[None, :, None] * normal      # (T, O, 2)
-    pts = pts.reshape(-1, 2)
-    i, j, inside = grid.cell_of(pts[:, 0], pts[:, 1])
-    return i, j, np.repeat(t, offsets.size), inside
+    along = length[:, None, None] * frac[None, :, None] * np.ones((1, 1, offsets.size))          # (k, T, O)
+    pts = start + along[..., None] * direction[:, None, None, :] + \
+        offsets[None, None, :, None] * normal[:, None, None, :]                                 # (k, T, O, 2)
+    i, j, inside = grid.cell_of(pts[..., 0], pts[..., 1])
+    shape = (len(ends), -1)
+    return i.reshape(shape), j.reshape(shape), along.reshape(shape), inside.reshape(shape)
 
 
-def line_open(costs: CostMap, start: np.ndarray, end: np.ndarray, skip_m: float = 0.0) -> bool:
-    """True when the centre line from `start` to `end` (m) crosses no closed cell beyond `skip_m` from the start
-    (cells outside the window count as open)."""
-    i, j, along, inside = segment_cells(costs.grid, start, end)
-    keep = inside & (along > skip_m)
-    return not bool((costs.closed[i[keep], j[keep]] != OPEN).any())
+def closed_along(costs: CostMap, start: np.ndarray, ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per segment from `start` to each of `ends` (k, 2): whether its centre line crosses a closed cell, and the
+    distance (m) to the first one (the segment's length when none); cells outside the window are open."""
+    i, j, along, inside = segment_cells(costs.grid, start, ends)
+    closed = np.zeros(i.shape, bool)
+    closed[inside] = costs.closed[i[inside], j[inside]] != OPEN
+    length = np.hypot(*(np.atleast_2d(ends) - start).T)
+    first = np.where(closed, along, np.inf).min(axis=1)
+    return closed.any(axis=1), np.minimum(first, length)
+
+
+def line_open(costs: CostMap, start: np.ndarray, end: np.ndarray) -> bool:
+    """True when the centre line from `start` to `end` (m) crosses no closed cell (outside the window: open)."""
+    return not bool(closed_along(costs, start, np.asarray(end, float)[None])[0][0])
 
 
 def route_target(costs: CostMap, route: np.ndarray, robot_xy: np.ndarray, lookahead_m: float) -> int | None:
@@ -182,10 +197,10 @@ def route_target(costs: CostMap, route: np.ndarray, robot_xy: np.ndarray, lookah
     if len(route) == 0:
         return None
     dist = np.hypot(*(route - robot_xy).T)
-    best = 0
-    for k in range(1, len(route)):
-        if dist[k] > lookahead_m:
-            break
-        if line_open(costs, robot_xy, route[k]):
-            best = k
-    return best
+    near = np.flatnonzero(dist <= lookahead_m)
+    near = near[near > 0]
+    if near.size == 0:
+        return 0
+    blocked, _ = closed_along(costs, robot_xy, route[near])
+    open_ = near[~blocked]
+    return int(open_.max()) if open_.size else 0
