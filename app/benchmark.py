@@ -263,3 +263,34 @@ def flat_report(report: dict[str, Any]) -> dict[str, Any]:
     if "loaded_conditions" in report:
         flat["loaded_conditions"] = report["loaded_conditions"]
     return flat
+
+
+def compare_vg_frames(frame: Frame, configs: dict[str, Config], *, repeats: int = 20, warmup: int = 3
+                      ) -> dict[str, Any]:
+    """The VG-Nav frame time (ms medians) of each named config, measured alternately in one run (A B, B A, ...).
+
+    Each measurement is a cold pipeline on `frame` (every stage recomputed); a config that carries a planner state
+    (the evidence-aware memory) gets the state its own warm-up run of the frame handed on, so its memory is not
+    empty. Returns {name: {"vg_frame": median, "spread": [p10, p90], "stages": {...}}, "ratios": {name: x first}}.
+    """
+    names = list(configs)
+    vg = {name: with_changes(config, {"planner.mode": "VG"}) for name, config in configs.items()}
+    states = {name: Pipeline(cfg).run(frame).state for name, cfg in vg.items()}
+    totals: dict[str, list[float]] = {name: [] for name in names}
+    stages: dict[str, dict[str, list[float]]] = {name: {} for name in names}
+    for i in range(warmup + repeats):
+        for name in (names if i % 2 == 0 else names[::-1]):
+            pipeline = Pipeline(vg[name])
+            start = time.perf_counter()
+            result = pipeline.run(frame, state=states[name])
+            ms = (time.perf_counter() - start) * 1e3
+            if i >= warmup:
+                totals[name].append(ms)
+                for stage, value in result.timings.items():
+                    stages[name].setdefault(stage, []).append(value)
+    out: dict[str, Any] = {name: {"vg_frame": _median_ms(totals[name]),
+                                  "spread": [float(np.percentile(totals[name], 10)),
+                                             float(np.percentile(totals[name], 90))],
+                                  "stages": {s: _median_ms(v) for s, v in stages[name].items()}} for name in names}
+    out["ratios"] = {name: out[name]["vg_frame"] / out[names[0]]["vg_frame"] for name in names}
+    return out
