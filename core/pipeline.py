@@ -57,7 +57,7 @@ READS: dict[str, tuple[str, ...]] = {
                "visual.d_var_threshold", "visual.rho_v_m", "visual.rho_d_m", "geometry.b_min_s_rad",
                "geometry.b_max_s_rad", "geometry.lnp_grid", "visual.angle_frame"),
     # the evidence-aware planner (core/evidence): one frame's cells, the memory, the plan over it
-    "ground": ("evidence.memory",),
+    "ground": ("evidence.memory", "visual.segmenter"),
     "memory": ("evidence.memory",),
     "evidence": ("evidence", "planner", "visual.fov_half_azimuth_rad"),
     "plan": ("planner", "motion", "visual.fov_half_azimuth_rad", "visual.nav_rows_threshold",
@@ -70,10 +70,11 @@ DEPS: dict[str, tuple[str, ...]] = {
     "occupancy": (), "g_sgp": ("occupancy",), "g_predict": ("g_sgp",), "g_lnps": ("g_predict",),
     "nav_image": (), "camera_cloud": (), "nav_cloud": ("camera_cloud", "nav_image"), "n_sgp": ("nav_cloud",),
     "d_sgp": ("camera_cloud",), "vg_lnps": ("g_lnps", "n_sgp"), "v_lnps": ("d_sgp", "n_sgp"),
-    "ground": (), "memory": ("ground",), "evidence": ("memory", "g_lnps"),    # ground: + nav_image with labels
+    "ground": (), "memory": ("ground",), "evidence": ("memory", "g_lnps"),
     "plan": (),
 }
 STATEFUL = ("memory", "evidence")   # stages that read the state carried from the previous frame
+EVIDENCE_LABELS = "ground"          # its key also says whether the mode reads the camera's labels
 LNP_SETS = tuple(m.lnps for m in MODES.values())   # the FrameResult fields the planner costs
 
 
@@ -108,11 +109,12 @@ class Pipeline:
             warnings.append(f"frame has no camera data: {mode.name}-Nav ran as {fallback.name}-Nav")
             mode = fallback
         show_d = ("d_sgp",) if frame.has_camera and cfg.visual.d_sgp_always else ()
-        deps = {**DEPS, "plan": mode.plan_deps, "ground": ("nav_image",) if mode.needs_camera else ()}
+        deps = {**DEPS, "plan": mode.plan_deps}
         needed = closure((*mode.stages, *show_d, "plan"), deps)
         token = state.token if state is not None else ""
-        run = StageRun(self.cache, frame.uid, cfg, needed, reads=READS, deps=deps,
-                       extra={name: token for name in STATEFUL})
+        extra = {name: token for name in STATEFUL}
+        extra[EVIDENCE_LABELS] = "labels" if mode.needs_camera else "heights"
+        run = StageRun(self.cache, frame.uid, cfg, needed, reads=READS, deps=deps, extra=extra)
         need_n, need_d = "n_sgp" in needed, "d_sgp" in needed
 
         # Fit the geometric and the visual SGPs side by side when both are due (one thread each: on a laptop

@@ -1,6 +1,7 @@
 """The evidence-aware planner's stages in the pipeline: one frame's cells, the memory, the plan, the selection.
 
-    nav_image (VG) -> ground -> memory (+ the previous frame's state) -> evidence (+ G-LNPs) -> plan
+    ground (the frame's cells; VG: with its navigability image) -> memory (+ the previous frame's state)
+        -> evidence (+ G-LNPs) -> plan
 
 `ground` depends on the frame alone, `memory` and `evidence` also on the state carried from the previous frame
 (its token is part of their cache keys), so re-running a frame with a changed parameter reuses the memory it
@@ -31,12 +32,15 @@ def evidence_chain(run: StageRun, result: FrameResult, state: PlannerState | Non
     """Add the frame to the memory and plan over it: fills result.evidence, result.nav_image (with labels) and
     result.state, the state the next frame starts from."""
     cfg, frame = result.config, result.frame
-    nav = None
-    if labels:
-        result.nav_image = run.stage("nav_image", lambda: visual.navigability_image(frame, cfg.visual.segmenter))
-        nav = result.nav_image.image
     params = cfg.evidence
-    obs = run.stage("ground", lambda: observe(frame, nav, params.memory))
+
+    def ground() -> tuple:
+        nav = visual.navigability_image(frame, cfg.visual.segmenter) if labels else None   # full resolution
+        return nav, observe(frame, None if nav is None else nav.image, params.memory)
+
+    nav_image, obs = run.stage("ground", ground)
+    if nav_image is not None:
+        result.nav_image = nav_image
     before = state.memory if state is not None else None
     memory = run.stage("memory", lambda: remember(before, obs, frame, params.memory))
     goal_xy = planner.resolve_goal(frame.goal, cfg.planner)
