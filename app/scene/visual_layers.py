@@ -23,6 +23,8 @@ def _visual_missing(result: FrameResult, what: str) -> str | None:
     if not result.frame.has_camera:
         return NO_CAMERA
     if getattr(result, what) is None:
+        if result.evidence is not None:
+            return "not computed by the evidence-aware planner (it judges LNPs by the ground memory)"
         return f"not computed in {result.mode_used}-Nav (choose VG or V)"
     return None
 
