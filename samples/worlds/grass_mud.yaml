@@ -98,6 +98,10 @@ scenarios:
     start: {x_m: -13.0, y_m: -7.0, yaw_rad: -1.1777383}
     goal: {x_m: -4.5, y_m: -27.5, yaw_rad: -1.1777383}
     note: "the launch world's test of mud avoidance (its paper goal lies inside a mud box): 22.2 m from the central mud's west side to past its south-west lobe, facing the goal; 14.6 m of the straight line is mud in postoffice_with_mud_view.world (from 2.6 m on, in the camera's view from the start), 11.6 m in grass_mud_launch.yaml, none in the mud12 layouts; a mud-free route round the lobe's west side keeps 0.5 m from mud and under 10 deg of slope, 25.5 m (scripts/scenario_route.py); no documented settings (reference defaults)"
+  lobe_reverse:
+    start: {x_m: 1.0, y_m: -15.0, yaw_rad: 2.5535901}
+    goal: {x_m: -11.0, y_m: -7.0, yaw_rad: 2.5535901}
+    note: "mud_lobe driven the other way, facing the goal: for tuning the evidence-aware planner on a drive that is not one of Table I's (docs/evidence.md); no documented settings (reference defaults)"
 paper_table_1:
   trials_per_method: 15
   columns: [path_m, avg_vmax_mps, avoid_mud, avoid_slope]
