@@ -26,7 +26,6 @@ from core.config import (
     config_from_dict,
     config_to_yaml,
     get_path,
-    section_hash,
     with_changes,
 )
 from core.errors import ConfigError
@@ -34,6 +33,7 @@ from core.frame import Frame
 from core.pipeline import Pipeline
 from core.result import FrameResult
 
+from .carried import CarriedStates
 from .fitting import FitReport, fit_g_sgp
 from .latest import LatestWorker, failure_text
 from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
@@ -41,7 +41,6 @@ from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
 log = logging.getLogger(__name__)
 
 MAX_UNDO = 200
-MAX_STATES = 64      # planner states kept for the frames after the ones computed (the evidence-aware memory)
 SAVE_YIELD_S = 0.1   # an autosave waits at most this long for the run of the change it saves
 COMPUTE_NICE = 5     # the engine thread runs this much nicer than the event loops and the browser (core/threads)
 
@@ -99,7 +98,7 @@ class Session:
         self._undo: list[Config] = []
         self._redo: list[Config] = []
         self._pipeline = Pipeline(self._config)
-        self._carried = _CarriedStates()
+        self._carried = CarriedStates()
         self._listeners: list[Listener] = []
         self._change_listeners: list[Callable[[int], None]] = []
         self._save_lock = threading.Lock()
@@ -405,36 +404,3 @@ class Session:
             except Exception:
                 log.exception("session change listener failed")
 
-
-class _CarriedStates:
-    """The planner state each frame starts from: the one the previous frame's result handed on, kept only while
-    the parameters that made it are unchanged. A frame reached out of order (no state for it) starts afresh,
-    so the evidence-aware memory holds the frames computed in order up to it; the reference keeps none."""
-
-    def __init__(self) -> None:
-        self._states: OrderedDict[int, Any] = OrderedDict()
-        self._key = ""
-
-    def clear(self) -> None:
-        """Forget every state (a new source)."""
-        self._states.clear()
-
-    def _check(self, config: Config) -> None:
-        key = section_hash(config, "evidence", "planner.mode")
-        if key != self._key:
-            self._states.clear()
-            self._key = key
-
-    def before(self, index: int, config: Config) -> Any:
-        """The state frame `index` starts from under `config`, or None."""
-        self._check(config)
-        return self._states.get(index)
-
-    def after(self, index: int, config: Config, result: FrameResult) -> None:
-        """Keep what frame `index`'s result hands to frame index + 1."""
-        self._check(config)
-        if result.state is not None:
-            self._states[index + 1] = result.state
-            self._states.move_to_end(index + 1)
-            while len(self._states) > MAX_STATES:
-                self._states.popitem(last=False)

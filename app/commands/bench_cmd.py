@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              + "; ".join(f"{p.name} = {p.help}" for p in PRESETS.values()))
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object {measure: median_ms, ..., conditions: {...}}")
+    parser.add_argument("--presets", metavar="A,B",
+                        help="instead: the VG-Nav frame time of each preset (comma-separated, the first is the "
+                             "baseline), measured alternately in one run (A B, B A, ...), with the ratios")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,7 +47,53 @@ def run(args: argparse.Namespace) -> int:
     from app.benchmark import flat_report, format_report
     from app.benchmark import run as bench
 
+    if args.presets:
+        return _compare(args)
+
     report = bench(repeats=args.repeats, threads=args.threads, device=args.device, dtype=args.dtype,
                    loaded=args.loaded, gpflow=args.gpflow, preset=args.preset)
     print(json.dumps(flat_report(report)) if args.json else format_report(report))
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    """--presets: the VG frame of each preset, alternating, and its ratio to the first."""
+    import sys
+
+    import torch
+    from core.presets import preset_config
+
+    from app.benchmark import compare_vg_frames, default_frame
+    from core.config import with_changes
+    from core.errors import VGNavError
+    from core.threads import conditions, resolve_threads
+
+    names = [name.strip() for name in args.presets.split(",") if name.strip()]
+    try:
+        configs = {name: with_changes(preset_config(name), {"engine.device": args.device, "engine.dtype": args.dtype})
+                   for name in names}
+    except VGNavError as exc:
+        print(f"vgnav bench: {exc}", file=sys.stderr)
+        return 2
+    threads = resolve_threads(configs[names[0]].engine.threads if args.threads is None else args.threads)
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        frame = default_frame()
+        out = compare_vg_frames(frame, configs, repeats=args.repeats)
+    finally:
+        torch.set_num_threads(before)
+    out["conditions"] = conditions()
+    out["frame"] = frame.source or "synthetic"
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    cond = out["conditions"]
+    print(f"VG-Nav frame by preset ({threads} threads, frame {out['frame']}; load average {cond['load_average']}, "
+          f"{args.repeats} repeats alternating)")
+    for name in names:
+        row = out[name]
+        print(f"  {name:<16}{row['vg_frame']:>9.1f} ms  (p10-p90 {row['spread'][0]:.1f}-{row['spread'][1]:.1f})  "
+              f"x{out['ratios'][name]:.2f}")
+        print("    " + ", ".join(f"{stage} {ms:.1f}" for stage, ms in row["stages"].items()))
     return 0
