@@ -220,3 +220,58 @@ def test_evidence_vg_target_is_flat_grass():
     assert sel.moves
     x, y = np.array([sel.xyz_world[0]]), np.array([sel.xyz_world[1]])
     assert int(scene.labels(x, y)[0]) == 0 and float(scene.height(x, y)[0]) == 0.0   # flat grass
+
+
+def _heap_dijkstra(cost: np.ndarray, seeds: dict[tuple[int, int], float], cell: float) -> np.ndarray:
+    """An independent cost-to-go: textbook Dijkstra with a heap over the 8-neighbour grid, edge weight
+    cell * |step| * (c_a + c_b) / 2, from the seeds' initial costs."""
+    import heapq
+
+    n = cost.shape[0]
+    dist = np.full(cost.shape, math.inf)
+    heap = []
+    for (i, j), c in seeds.items():
+        if c < dist[i, j]:
+            dist[i, j] = c
+            heapq.heappush(heap, (c, i, j))
+    while heap:
+        d, i, j = heapq.heappop(heap)
+        if d > dist[i, j]:
+            continue
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                a, b = i + di, j + dj
+                if (di, dj) == (0, 0) or not (0 <= a < n and 0 <= b < n) or not math.isfinite(cost[a, b]):
+                    continue
+                nd = d + cell * math.hypot(di, dj) * 0.5 * (cost[i, j] + cost[a, b])
+                if nd < dist[a, b]:
+                    dist[a, b] = nd
+                    heapq.heappush(heap, (nd, a, b))
+    return dist
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cost_to_go_matches_a_textbook_dijkstra(seed):
+    from core.evidence.route import _cost_to_go, _seeds
+
+    rng = np.random.default_rng(seed)
+    n, cell = 15, 0.2
+    grid = CellGrid.empty(cell, (-7, -7), n)
+    cost = 1.0 + rng.uniform(0, 2, (n, n))
+    cost[rng.uniform(size=(n, n)) < 0.2] = math.inf
+    goal = np.array([0.5, 0.3])                                       # inside the window
+    ctg, toward = _cost_to_go(grid, cost, goal, 0.5)
+    flat, values = _seeds(grid, cost, goal, 0.5)
+    seeds = {(int(f // n), int(f % n)): float(max(v, 1e-9)) for f, v in zip(flat, values, strict=True)}
+    expected = _heap_dijkstra(cost, seeds, cell)
+    np.testing.assert_allclose(ctg, expected, rtol=1e-9, atol=1e-9)
+    # following `toward` from any reachable cell reaches a seed, losing exactly each step's weight
+    i, j = np.argwhere(np.isfinite(ctg) & (ctg > 1.0))[0]
+    here = i * n + j
+    while toward.ravel()[here] >= 0:
+        there = toward.ravel()[here]
+        (a, b), (c, d) = divmod(here, n), divmod(there, n)
+        step = cell * math.hypot(a - c, b - d) * 0.5 * (cost[a, b] + cost[c, d])
+        assert ctg[a, b] - ctg[c, d] == pytest.approx(step)
+        here = there
+    assert here in set(flat.tolist())
