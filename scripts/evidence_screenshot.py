@@ -20,8 +20,10 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import browser_harness as bh  # noqa: E402  (the tests' harness: page helpers)
 
+from core.presets import PRESETS  # noqa: E402
+
 MUD12 = ROOT.parent / "shared" / "worlds" / "grass_mud" / "gazebo" / "postoffice_with_mud12.world"
-EVIDENCE = {"evidence.enabled": True, "motion.turn_in_place_rad": 0.5}
+EVIDENCE = PRESETS["evidence"].changes
 HIDDEN = ("raw", "variance", "mean", "occupancy", "inducing", "vg_lnps", "g_lnps", "camera_view", "camera_nav",
           "camera_rgb", "n_sgp", "d_sgp", "v_lnps")
 

@@ -14,9 +14,10 @@ from core.evidence.plan import Commitment, plan_evidence
 from core.evidence.route import route_from
 from core.frame import Frame
 from core.pipeline import Pipeline
+from core.presets import PRESETS
 from core.synthetic import Scene, make_frame
 
-EVIDENCE = {"evidence.enabled": True, "motion.turn_in_place_rad": 0.5}
+EVIDENCE = PRESETS["evidence"].changes
 
 
 # ---------------------------------------------------------------------------------------------------- the cells

@@ -33,7 +33,7 @@ def test_every_preset_builds_and_differs_from_reference_where_it_says():
         assert matching_preset(config) == name
     for path in PROCEDURE:
         get_path(Config(), path)                                  # every procedure path exists
-    with pytest.raises(ConfigError, match="unknown preset 'nope' \\(known: reference, before_issue22\\)"):
+    with pytest.raises(ConfigError, match="unknown preset 'nope' \\(known: reference, before_issue22, evidence\\)"):
         preset_config("nope")
 
 
@@ -104,3 +104,14 @@ def test_rest_lists_and_applies_presets(session, tmp_path):
     bad = client.post("/api/presets/nope")
     assert bad.status_code == 422
     reset(session)
+
+
+def test_evidence_preset_switches_the_planner_on_and_reference_switches_it_off():
+    tuned = with_changes(Config(), {"evidence.route.mud_margin_m": 0.4, "planner.k_nav": 0.8})
+    on = apply_preset(tuned, "evidence")
+    assert on.evidence.enabled and on.motion.turn_in_place_rad == 0.5 and matching_preset(on) == "evidence"
+    assert on.evidence.route.mud_margin_m == 0.4 and on.planner.k_nav == 0.8      # tuned values kept
+    off = apply_preset(on, "reference")
+    assert not off.evidence.enabled and off.motion.turn_in_place_rad == Config().motion.turn_in_place_rad
+    assert off.evidence.route.mud_margin_m == 0.4 and matching_preset(off) == "reference"
+    assert {"evidence.enabled", "motion.turn_in_place_rad"} <= set(procedure_paths())

@@ -11,9 +11,10 @@ from app.scene import WorkbenchScene
 from app.scene.evidence_layers import MUD_RGB, STATUS_RGB
 from core.config import Config, with_changes
 from core.pipeline import Pipeline
+from core.presets import PRESETS
 from core.synthetic import Scene, make_frame
 
-EVIDENCE = {"evidence.enabled": True, "motion.turn_in_place_rad": 0.5}
+EVIDENCE = PRESETS["evidence"].changes
 
 
 @pytest.fixture(scope="module")

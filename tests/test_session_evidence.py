@@ -7,9 +7,10 @@ import pytest
 from app.session import Session
 from core.config import Config, with_changes
 from core.frame import Frame
+from core.presets import PRESETS
 from core.synthetic import Scene, make_frame
 
-EVIDENCE = {"evidence.enabled": True, "motion.turn_in_place_rad": 0.5}
+EVIDENCE = PRESETS["evidence"].changes
 
 
 class Frames:

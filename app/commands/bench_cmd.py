@@ -61,11 +61,11 @@ def _compare(args: argparse.Namespace) -> int:
     import sys
 
     import torch
-    from core.presets import preset_config
 
     from app.benchmark import compare_vg_frames, default_frame
     from core.config import with_changes
     from core.errors import VGNavError
+    from core.presets import preset_config
     from core.threads import conditions, resolve_threads
 
     names = [name.strip() for name in args.presets.split(",") if name.strip()]

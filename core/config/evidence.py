@@ -1,7 +1,7 @@
 """The evidence-aware planner (ours, not the reference's): a metric ground memory, LNPs judged along their path,
 a route over the memory, commitment. Off by default: the reference procedure is stateless and untouched.
 
-The `evidence` preset switches it on (core/config/presets.py). Each sub-section is one step of core/evidence/.
+The `evidence` preset switches it on (core/presets.py). Each sub-section is one step of core/evidence/.
 """
 
 from __future__ import annotations
