@@ -148,6 +148,9 @@ def test_summary_claims_and_table(world):
         "G-Nav avoids high slope": (15, True),
         "G-Nav crosses the mud on its straight path in most trials": (15, True),
         "V-Nav facing the hill enters high-slope ground in most trials": (9, True)}
+    scenario = [_fake("VG-Nav:launch_detour", "VG", i, True, False, False, path=25.0) for i in range(3)]
+    assert [(c["row"], c["count"], c["needed"], c["holds"]) for c in claims(summarize(scenario), scenario)] == [
+        ("VG-Nav:launch_detour", 3, 3, True)]                     # a world's own scenario gets the mode's claims
     table = format_table(summary, world)
     assert "22.70 +/- 0.45 | 22.54 +/- 0.15" in table
     assert "V-Nav:HSG" in table and "40% | 0%" in table

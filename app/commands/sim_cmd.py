@@ -251,7 +251,8 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(summary, world))
     print()
     for claim in checked:
-        print(f"{'holds' if claim['holds'] else 'FAILS'}: {claim['claim']} ({claim['count']}/{claim['trials']}, "
-              f"needs {claim['needed']})")
+        where = f" [{claim['row']}]" if ":" in claim["row"] else ""      # a world's own scenario
+        print(f"{'holds' if claim['holds'] else 'FAILS'}: {claim['claim']}{where} ({claim['count']}/"
+              f"{claim['trials']}, needs {claim['needed']})")
     print(f"\n{len(results)} trials in {wall:.0f} s wall; report {report}, map {figure}")
     return 0

@@ -53,7 +53,8 @@ def summarize(results: Sequence[TrialResult]) -> dict[str, dict[str, Any]]:
 
 
 def claims(summary: dict[str, dict[str, Any]], results: Sequence[TrialResult]) -> list[dict[str, Any]]:
-    """The issue's acceptance claims on Table I, each with what was measured and whether it holds."""
+    """The issue's acceptance claims on Table I, each with what was measured and whether it holds: the VG-Nav and
+    G-Nav claims on every row of that mode (the paper's 'VG-Nav' and a world's own 'VG-Nav:scenario')."""
     by_row: dict[str, list[TrialResult]] = {}
     for result in results:
         by_row.setdefault(result.row, []).append(result)
@@ -63,19 +64,17 @@ def claims(summary: dict[str, dict[str, Any]], results: Sequence[TrialResult]) -
         out.append({"claim": text, "row": row, "count": count, "needed": need, "trials": n,
                     "holds": count >= need})
 
-    if "VG-Nav" in by_row:
-        trials = by_row["VG-Nav"]
-        n = len(trials)
-        good = sum(t.success and not t.mud and not t.high_slope
-                   and t.path_m <= 1.5 * math.dist(t.start[:2], t.goal) for t in trials)
-        add("VG-Nav reaches the goal, avoids mud and high slope, path <= 1.5 x straight line", "VG-Nav", good,
-            math.ceil(14 / 15 * n), n)
-    if "G-Nav" in by_row:
-        trials = by_row["G-Nav"]
-        n = len(trials)
-        add("G-Nav avoids high slope", "G-Nav", sum(not t.high_slope for t in trials), math.ceil(14 / 15 * n), n)
-        add("G-Nav crosses the mud on its straight path in most trials", "G-Nav", sum(t.mud for t in trials),
-            n // 2 + 1, n)
+    for row, trials in by_row.items():
+        n, mode = len(trials), row.split(":")[0]
+        if mode == "VG-Nav":
+            good = sum(t.success and not t.mud and not t.high_slope
+                       and t.path_m <= 1.5 * math.dist(t.start[:2], t.goal) for t in trials)
+            add("VG-Nav reaches the goal, avoids mud and high slope, path <= 1.5 x straight line", row, good,
+                math.ceil(14 / 15 * n), n)
+        elif mode == "G-Nav":
+            add("G-Nav avoids high slope", row, sum(not t.high_slope for t in trials), math.ceil(14 / 15 * n), n)
+            add("G-Nav crosses the mud on its straight path in most trials", row, sum(t.mud for t in trials),
+                n // 2 + 1, n)
     if "V-Nav:HSG" in by_row:
         trials = by_row["V-Nav:HSG"]
         n = len(trials)
