@@ -101,6 +101,10 @@ def test_rest_lists_and_applies_presets(session, tmp_path):
         "node_order", "own_azimuth"]
     assert client.post("/api/config/undo").json()["changed"] is True
     assert client.get("/api/presets").json()["current"] == "reference"
+    on = client.post("/api/presets/evidence").json()["config"]
+    assert on["evidence"]["enabled"] is True and on["motion"]["turn_in_place_rad"] == 0.5
+    assert client.get("/api/presets").json()["current"] == "evidence"
+    assert client.post("/api/config/undo").json()["changed"] is True
     bad = client.post("/api/presets/nope")
     assert bad.status_code == 422
     reset(session)
