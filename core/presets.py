@@ -3,7 +3,7 @@
     reference       the node's procedure (vg_nav_node.py as it runs): the defaults, no changes
     before_issue22  the workbench's readings before issue 22 (main 9e5ba7e), to reproduce the tables made then
     evidence        the evidence-aware planner (ours, issue 23): ground memory, LNPs judged along their corridor,
-                    route and commitment, turn in place beyond 0.5 rad (docs/evidence.md)
+                    route and commitment, turn in place beyond 0.5 rad (docs/evidence_nav.md)
 
 A preset names *how* the method is computed (which strip, which angle frame, ...), not tuned values. Applying
 one (`apply_preset`) sets every procedure path, i.e. `PROCEDURE` and every path some preset changes, to that
@@ -74,7 +74,7 @@ PRESETS: dict[str, Preset] = {p.name: p for p in (
     Preset("before_issue22", "the workbench's readings before issue 22 (main 9e5ba7e), for the tables made then",
            _BEFORE_ISSUE22),
     Preset("evidence", "ours (issue 23): ground memory of labels and heights, LNPs judged along their corridor, "
-                       "a route round mud and obstacles, turn in place beyond 0.5 rad (docs/evidence.md)",
+                       "a route round mud and obstacles, turn in place beyond 0.5 rad (docs/evidence_nav.md)",
            _EVIDENCE),
 )}
 DEFAULT_PRESET = "reference"

@@ -1,5 +1,5 @@
-"""The evidence-aware planner's layers: unavailable for the reference, drawn for the evidence preset, with the
-cell colours and corridor verdicts the plan holds."""
+"""The evidence-aware planner's scene layers (ground memory, judged corridors, route): unavailable for the
+reference, drawn for the evidence preset, with the cell colours and corridor verdicts the plan holds."""
 
 from __future__ import annotations
 

@@ -101,7 +101,7 @@ scenarios:
   lobe_reverse:
     start: {x_m: 1.0, y_m: -15.0, yaw_rad: 2.5535901}
     goal: {x_m: -11.0, y_m: -7.0, yaw_rad: 2.5535901}
-    note: "mud_lobe driven the other way, facing the goal: for tuning the evidence-aware planner on a drive that is not one of Table I's (docs/evidence.md); no documented settings (reference defaults)"
+    note: "mud_lobe driven the other way, facing the goal: for tuning the evidence-aware planner on a drive that is not one of Table I's (docs/evidence_nav.md); no documented settings (reference defaults)"
 paper_table_1:
   trials_per_method: 15
   columns: [path_m, avg_vmax_mps, avoid_mud, avoid_slope]
