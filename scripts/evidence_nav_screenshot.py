@@ -1,6 +1,6 @@
 """Screenshots of the evidence-aware planner in the workbench: the ground memory, and a route planned round mud.
 
-    .venv/bin/python scripts/evidence_screenshot.py [--plans 55] [-o docs]
+    .venv/bin/python scripts/evidence_nav_screenshot.py [--plans 55] [-o docs]
 
 Runs the evidence preset's VG-Nav on the mud12 SDF world (the reference's sensors, the paper scenario) for
 --plans planning steps, keeping every frame; serves them in the workbench in-process with the same config,
