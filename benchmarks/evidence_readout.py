@@ -47,8 +47,9 @@ def frame_rows(result, memory_states, single_states) -> list[dict]:
     world = cam.points.astype(np.float64) @ frame.T_world_lidar[:3, :3].T + frame.T_world_lidar[:3, 3]
     grid = result.n_grid
     interp = RegularGridInterpolator((grid.elevation, grid.azimuth), grid.mean, bounds_error=False, fill_value=None)
-    b = np.clip(cam.elevation, grid.elevation[0], grid.elevation[-1])
-    a = np.clip(cam.azimuth, grid.azimuth[0], grid.azimuth[-1])
+    a_in, b_in = cam.n_inputs[:, 0], cam.n_inputs[:, 1]       # the N-SGP's own angles (visual.angle_frame)
+    b = np.clip(b_in, grid.elevation[0], grid.elevation[-1])
+    a = np.clip(a_in, grid.azimuth[0], grid.azimuth[-1])
     old_nav = interp(np.stack([b, a], axis=1)) > cfg.visual.nav_threshold
     cells = _cells(world[:, :2])
     keys, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
@@ -109,6 +110,7 @@ def main() -> None:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
 
+    from core import visual
     from core.config import Config, with_changes
     from core.evidence import cell_states, observe, remember
     from core.sim.profiles import sensor_profile
@@ -125,7 +127,7 @@ def main() -> None:
     frames = []
 
     def on_result(i: int, result) -> None:
-        nav = result.nav_image.image
+        nav = visual.navigability_image(result.frame, config.visual.segmenter).image   # full size, as its ground stage
         obs = observe(result.frame, nav, params)
         carried["memory"] = remember(carried["memory"], obs, result.frame, params)
         if i % args.every == 0 and result.n_grid is not None and result.camera is not None:
