@@ -20,28 +20,13 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 
 import browser_harness as bh  # noqa: E402  (the tests' harness: page helpers)
 
+from core.io import FrameList  # noqa: E402
 from core.presets import PRESETS  # noqa: E402
 
 MUD12 = ROOT.parent / "shared" / "worlds" / "grass_mud" / "gazebo" / "postoffice_with_mud12.world"
 EVIDENCE = PRESETS["evidence"].changes
 HIDDEN = ("raw", "variance", "mean", "occupancy", "inducing", "vg_lnps", "g_lnps", "camera_view", "camera_nav",
           "camera_rgb", "n_sgp", "d_sgp", "v_lnps")
-
-
-class Frames:
-    """A list of frames as a session source."""
-
-    def __init__(self, frames):
-        self.frames = frames
-
-    def __len__(self):
-        return len(self.frames)
-
-    def __getitem__(self, i):
-        return self.frames[i]
-
-    def describe(self):
-        return {"frames": len(self.frames), "kind": "recorded evidence trial"}
 
 
 def record(plans: int):
@@ -90,7 +75,7 @@ def main() -> int:
 
     frames, config = record(args.plans)
     with tempfile.TemporaryDirectory() as state:
-        session = Session(Frames(frames), source_name="evidence trial", config=config, state_dir=state)
+        session = Session(FrameList(frames, "evidence trial"), source_name="evidence trial", config=config, state_dir=state)
         for i in range(len(frames)):
             session.select_frame(i)
             update = session.wait(timeout=300)

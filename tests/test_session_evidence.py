@@ -7,26 +7,11 @@ import pytest
 from app.session import Session
 from core.config import Config, with_changes
 from core.frame import Frame
+from core.io import FrameList
 from core.presets import PRESETS
 from core.synthetic import Scene, make_frame
 
 EVIDENCE = PRESETS["evidence"].changes
-
-
-class Frames:
-    """A list of frames as a source."""
-
-    def __init__(self, frames):
-        self.frames = frames
-
-    def __len__(self):
-        return len(self.frames)
-
-    def __getitem__(self, i):
-        return self.frames[i]
-
-    def describe(self):
-        return {"frames": len(self.frames)}
 
 
 def _sequence(n: int) -> list[Frame]:
@@ -42,7 +27,7 @@ def _sequence(n: int) -> list[Frame]:
 
 @pytest.fixture()
 def session():
-    s = Session(Frames(_sequence(3)), source_name="seq", config=with_changes(Config(), EVIDENCE))
+    s = Session(FrameList(_sequence(3)), source_name="seq", config=with_changes(Config(), EVIDENCE))
     yield s
     s.close()
 
@@ -71,3 +56,12 @@ def test_a_cost_change_reuses_the_state_the_frame_started_from(session):
     assert [_frames_remembered(session, i) for i in (0, 1)] == [1, 2]
     session.update({"planner.k_nav": 0.8})                    # the memory does not read it
     assert session.wait(timeout=120).result.state.memory.frames == 2
+
+
+def test_frame_list_is_a_source():
+    frames = _sequence(2)
+    source = FrameList(frames, "two")
+    assert len(source) == 2 and source[-1] is frames[1] and source.stamps.tolist() == [0.0, 0.2]
+    assert source.describe()["frames"] == 2 and source.describe()["kind"] == "frames"
+    with pytest.raises(IndexError, match="no frame 2: the source has 2 frame"):
+        source[2]

@@ -19,14 +19,15 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import SourceError
 from .npz import NpzSequence, load_frame, save_frame, save_sequence
-from .source import FrameIndexError, Source, unreadable
+from .source import FrameIndexError, FrameList, Source, unreadable
 from .writer import DEFAULT_TOPICS, FRAME_IDS, BagWriter, write_ros1_bag, write_ros2_bag
 
 if TYPE_CHECKING:
     from ..config import Config
 
 __all__ = [
-    "DEFAULT_TOPICS", "FRAME_IDS", "LOADERS", "BagWriter", "FrameIndexError", "Loader", "NpzSequence", "Source",
+    "DEFAULT_TOPICS", "FRAME_IDS", "LOADERS", "BagWriter", "FrameIndexError", "FrameList", "Loader", "NpzSequence",
+    "Source",
     "load_frame", "open_source", "sample_path", "save_frame", "save_sequence", "write_ros1_bag", "write_ros2_bag",
 ]
 

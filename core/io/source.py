@@ -74,6 +74,28 @@ class Source(ABC):
         self.close()
 
 
+class FrameList(Source):
+    """Frames held in memory (e.g. a simulated trial's, for the workbench session) as a source."""
+
+    kind = "frames"
+
+    def __init__(self, frames: list[Frame], name: str = "frames in memory") -> None:
+        super().__init__(name)
+        self.frames = list(frames)
+
+    def __len__(self) -> int:
+        """Number of frames."""
+        return len(self.frames)
+
+    def _load(self, index: int) -> Frame:
+        return self.frames[index]
+
+    @property
+    def stamps(self) -> np.ndarray:
+        """(len,) float64 stamps of the frames, s."""
+        return np.array([f.stamp for f in self.frames], np.float64)
+
+
 def unreadable(exc: OSError, path: str, *, frame: int | None = None) -> SourceError:
     """The SourceError for an OS error met while reading `path` (names the file the OS refused, if it says)."""
     why = exc.strerror or type(exc).__name__
