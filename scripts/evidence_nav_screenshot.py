@@ -75,7 +75,8 @@ def main() -> int:
 
     frames, config = record(args.plans)
     with tempfile.TemporaryDirectory() as state:
-        session = Session(FrameList(frames, "evidence trial"), source_name="evidence trial", config=config, state_dir=state)
+        session = Session(FrameList(frames, "evidence trial"), source_name="evidence trial", config=config,
+                          state_dir=state)
         for i in range(len(frames)):
             session.select_frame(i)
             update = session.wait(timeout=300)
