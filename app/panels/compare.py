@@ -37,7 +37,7 @@ def presets_table(runs: dict[str, tuple[str, FrameResult]]) -> str:
             status = str(lnps.status[i])
             if lnps.supported_rows.size > i and np.isfinite(lnps.supported_rows[i]):
                 strip = f"{lnps.nav_score[i]:.1f} / {lnps.supported_rows[i]:.1f} ({lnps.supported_nav_rows[i]:.1f})"
-        where = "none" if sel is None else (f"{sel.kind} a*={sel.azimuth:+.2f}" if sel.kind in ("lnp", "goal")
+        where = "none" if sel is None else (f"{sel.kind} a*={sel.azimuth:+.2f}" if sel.moves
                                             else sel.kind)
         rows.append(f"| {title} | {where} | {status} | {strip} | {cmd.v:.2f} | {cmd.w:+.2f} |")
     return "\n".join(rows)
