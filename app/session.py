@@ -20,12 +20,20 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
 
-from core.config import Config, atomic_write_text, config_from_dict, config_to_yaml, get_path, with_changes
+from core.config import (
+    Config,
+    atomic_write_text,
+    config_from_dict,
+    config_to_yaml,
+    get_path,
+    with_changes,
+)
 from core.errors import ConfigError
 from core.frame import Frame
 from core.pipeline import Pipeline
 from core.result import FrameResult
 
+from .carried import CarriedStates
 from .fitting import FitReport, fit_g_sgp
 from .latest import LatestWorker, failure_text
 from .state_dir import CONFIG_FILE, STATE_FILE, StateDirLock
@@ -90,6 +98,7 @@ class Session:
         self._undo: list[Config] = []
         self._redo: list[Config] = []
         self._pipeline = Pipeline(self._config)
+        self._carried = CarriedStates()
         self._listeners: list[Listener] = []
         self._change_listeners: list[Callable[[int], None]] = []
         self._save_lock = threading.Lock()
@@ -249,6 +258,7 @@ class Session:
             self.source, self.source_name = source, name
             self._frames.clear()
             self._pipeline.clear()
+            self._carried.clear()
             generation = self._select_frame_locked(frame_index)
         self._save(generation)
         return generation
@@ -311,7 +321,8 @@ class Session:
             self.busy = True
         error, result = None, None
         try:
-            result = self._pipeline.run(self.frame(index), config)
+            result = self._pipeline.run(self.frame(index), config, state=self._carried.before(index, config))
+            self._carried.after(index, config, result)
         except Exception as exc:   # an engine bug must not kill the server: report it, keep the last result
             error = failure_text(exc)
         with self._lock:
@@ -380,6 +391,7 @@ class Session:
                 self.source = disk.source
                 self._frames.clear()
                 self._pipeline.clear()
+                self._carried.clear()
             self.source_name, self._frame_index = disk.state["source"], disk.state["frame_index"]
             self._rolled_back, self._save_failure = self._generation, message
             self._bump()
@@ -391,3 +403,4 @@ class Session:
                 listener(self._generation)
             except Exception:
                 log.exception("session change listener failed")
+
