@@ -92,17 +92,21 @@ class Serve:
 def write_sources(folder: Path) -> dict[str, Path]:
     """Synthetic sources for the tests: a four-frame sequence with camera and a LiDAR-only sequence.
 
-    Frame 0: the k_nav frame (no mud, goal right at (3, -8) outside the FoV: k_nav 0.5 picks an LNP outside the
-    FoV, 0.9 a navigable one inside); frame 1: mud ahead, goal ahead (a mud toggle changes VG-LNP colours);
-    frame 2: the robot 1 m further on; frame 3: every point 30 m away, past rho_g (the engine fails on it).
+    Frame 0: the k_nav frame (no mud, goal right at (9, -24) outside the FoV: k_nav 0.5 picks an LNP outside the
+    FoV, 0.9 a navigable one inside); frame 1: mud ahead, goal ahead at 20 m (a mud toggle changes VG-LNP
+    colours); frame 2: the robot 1 m further on; frame 3: no finite point (the engine fails on it; the node fits
+    every return, so a scan of far points alone no longer fails). The goals lie beyond the G-SGP's free range,
+    so the node's goal mode (taken when the goal is nearer than that range, without the camera) leaves the
+    choice to the LNPs.
     """
     from core.frame import Frame
     from core.io import save_sequence
     from core.synthetic import Scene, make_frame
 
-    far = np.array([[30.0 * np.cos(a), 30.0 * np.sin(a), 0.5] for a in np.linspace(-3, 3, 200)], np.float32)
-    frames = [make_frame(Scene(mud_ahead=False), goal=(3.0, -8.0)), make_frame(), make_frame(x=1.0),
-              Frame(far, stamp=3.0)]
+    no_finite = np.full((200, 3), np.nan, np.float32)
+    frames = [make_frame(Scene(mud_ahead=False), goal=(9.0, -24.0)), make_frame(goal=(20.0, 0.0)),
+              make_frame(x=1.0, goal=(20.0, 0.0)),
+              Frame(no_finite, stamp=3.0)]
     paths = {"sequence": folder / "sequence", "lidar_only": folder / "lidar_only"}
     save_sequence(frames, paths["sequence"])
     save_sequence([make_frame(camera=False), make_frame(camera=False, x=1.0)], paths["lidar_only"])

@@ -235,10 +235,10 @@ def test_a_frame_the_engine_fails_on_keeps_the_last_result(page, served):
     server, _ = served
     before = page.status()
     page.tab("Frames")
-    page.press("Frame", "End")                                       # frame 3: every point past rho_g
+    page.press("Frame", "End")                                       # frame 3: no finite point
     failed = page.wait_status(lambda s: s.get("state") == "error")
     assert failed["frame"] == before["frame"]                       # the last good result is still shown
-    assert "rho_g" in page.error_text()
+    assert "no finite points" in page.error_text()
     page.press("Frame", "Home")
     page.wait_status(lambda s: s.get("state") == "ok" and s.get("frame") == "0")
     page.tab("Method")
@@ -300,7 +300,7 @@ def test_compare_view_tour_and_snapshot(page, served, browser, tmp_path):
     page.page.get_by_role("button", name="end").click()
     page.page.get_by_text("Snapshots and recordings", exact=True).click()
     page.page.get_by_role("button", name="Save HTML snapshot").click()
-    page.page.get_by_text(re.compile(r"^Saved \/")).wait_for(timeout=60_000)
+    page.page.get_by_text(re.compile(r"^Saved \(")).wait_for(timeout=60_000)
     files = sorted((state / "snapshots").glob("snapshot-*.html"))
     assert files
     offline = browser.new_page(viewport={"width": 900, "height": 600})
