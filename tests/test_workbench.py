@@ -3,6 +3,7 @@ without loops, errors kept apart from the last good result, the share URL refuse
 
 from __future__ import annotations
 
+import asyncio
 import threading
 import time
 
@@ -99,6 +100,29 @@ def test_changes_apply_in_order_and_the_last_wins(bench):
     assert session.config.planner.k_dir == values[-1]
     until(lambda: session.result.config.planner.k_dir == values[-1])
     assert handle.workbench.panels.params.controls["planner.k_dir"].handle.value == values[-1]
+    session.reset()
+    _settle(handle, session)
+
+
+def test_a_sync_between_a_browser_value_and_its_callback_keeps_the_users_value(bench):
+    """viser sets a control's value from the browser, then runs its callback: a sync in between must not write the
+    session's older value over it (the callback would then submit the old value in the user's name)."""
+    handle, session = bench
+    controls = handle.workbench.panels.params
+    control = controls.controls["planner.k_dir"]
+    _user_change(handle, "planner.k_dir", 0.61)
+    _settle(handle, session)
+    control.handle._impl.value = control.to_gui(0.62)            # the browser's value, its callback not yet run
+    controls.sync(session.config)                                 # the session still says 0.61
+    assert control.handle.value == control.to_gui(0.62)
+    for callback in list(control.handle._impl.update_cb):        # now viser runs the callback
+        outcome = callback(viser.GuiEvent(client=object(), client_id=1, target=control.handle))
+        if outcome is not None:
+            asyncio.run(outcome)
+    _settle(handle, session)
+    assert session.config.planner.k_dir == 0.62
+    session.update({"planner.k_dir": 0.63})                       # a change from elsewhere still shows
+    assert control.handle.value == control.to_gui(0.63)
     session.reset()
     _settle(handle, session)
 

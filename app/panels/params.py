@@ -207,7 +207,8 @@ class ParamControls:
         self.gui, self._current, self._on_error = gui, current, on_error
         self.controls: dict[str, Control] = {}
         self._inflight: dict[str, Any] = {}
-        self._lock = threading.Lock()
+        self._shown: dict[str, Any] = {}    # what each control showed after the last sync or user change
+        self._lock = threading.RLock()       # re-entrant: a handle's synchronous callbacks run inside _show
         self.applier = Applier(apply, self._failed, on_applied)
         self._specs = {spec.path: spec for spec in iter_params(current())}
 
@@ -221,11 +222,15 @@ class ParamControls:
         if control is None:
             return None
         self.controls[path] = control
+        self._shown[path] = control.handle.value
 
         async def changed(event: viser.GuiEvent) -> None:
             if event.client is None:        # pushed by the server (sync): not a user change
                 return
-            self.submit(path, control.to_config(control.handle.value), time.perf_counter())
+            shown = control.handle.value
+            with self._lock:
+                self._shown[path] = shown
+            self.submit(path, control.to_config(shown), time.perf_counter())
 
         control.handle.on_update(changed)
         return control
@@ -249,16 +254,28 @@ class ParamControls:
             for path, value in list(self._inflight.items()):
                 if flat.get(path) == value:
                     del self._inflight[path]        # the session has caught up with this control
-            inflight = set(self._inflight)
         for path, control in self.controls.items():
-            if path in inflight:
-                continue
-            value = flat[path]
-            if not control.shows(value):
-                try:
-                    control.handle.value = control.to_gui(value)
-                except Exception:                     # a value the widget cannot show must not stop the sync
-                    log.exception("cannot show %s = %r", path, value)
+            with self._lock:
+                self._show(path, control, flat[path])
+
+    def _show(self, path: str, control: Control, value: Any) -> None:
+        """Write the config `value` into one control unless a user change of it is in flight (lock held).
+
+        A browser's change sets the handle's value before its callback queues the change: a handle that no longer
+        shows what the last sync or user change left there holds such a change, and writing over it would
+        submit the old value in the user's name."""
+        if path in self._inflight:
+            return
+        if control.shows(value):
+            self._shown[path] = control.handle.value
+            return
+        if control.handle.value != self._shown.get(path, control.handle.value):
+            return
+        try:
+            control.handle.value = control.to_gui(value)
+        except Exception:                     # a value the widget cannot show must not stop the sync
+            log.exception("cannot show %s = %r", path, value)
+        self._shown[path] = control.handle.value
 
     def _failed(self, message: str, paths: list[str]) -> None:
         with self._lock:
