@@ -129,12 +129,52 @@ def test_route_passes_the_gap_and_judge_blocks_the_mud():
     costs = cost_map(states, robot, goal, params, labels=True)
     route = route_from(costs, robot)
     assert len(route) > 10 and np.hypot(*(route[-1] - goal)) < 0.3
+    reach = params.judge.half_width_m + params.route.mud_margin_m          # the robot's side kept off the mud
     crossing = route[(route[:, 0] > 5.0) & (route[:, 0] < 5.6)]
-    assert crossing.size and (crossing[:, 1] > 2.0 + 0.25).all() and (crossing[:, 1] < 3.4 - 0.25).all()
-    judged = judge_paths(costs, robot, np.array([[7.0, 6.0], [5.3, 2.7], [4.0, 9.0]]), params)
-    assert judged.status.tolist() == [BLOCKED, CLEAN, CLEAN]
-    assert judged.open_m[0] == pytest.approx(5.0 - 0.25 - 2.0, abs=0.15)   # up to the mud's margin
-    assert math.isinf(judged.cost[0]) and np.isfinite(judged.cost[1:]).all()
+    assert crossing.size and (crossing[:, 1] > 2.0 + reach).all() and (crossing[:, 1] < 3.4 - reach).all()
+    # (5.3, 2.7) lies in the gap, but its line from the robot passes 0.28 m from the mud's corner (5.0, 3.4)
+    judged = judge_paths(costs, robot, np.array([[7.0, 6.0], [4.5, 2.7], [4.0, 9.0], [5.3, 2.7]]), params)
+    assert judged.status.tolist() == [BLOCKED, CLEAN, CLEAN, BLOCKED]
+    assert judged.open_m[0] == pytest.approx(5.0 - reach - 2.0, abs=0.15)  # up to the mud's margin
+    assert math.isinf(judged.cost[0]) and np.isfinite(judged.cost[1:3]).all()
+
+
+def test_mud_is_kept_the_half_width_plus_margin_off_edge_to_edge():
+    """One remembered mud cell: the closed cells are those whose extent lies within half_width + mud_margin of
+    the mud cell's extent (hand-derived: 0.365 m at 0.2 m cells closes the 5 x 5 block round it, its diagonal
+    neighbours too), and a corridor whose centre line passes the mud's edge nearer than that is blocked."""
+    n = 40
+    mud = np.zeros((n, n), bool)
+    mud[20, 20] = True                                               # extent x, y in [4.0, 4.2) m
+    states = _states_from(mud, np.ones((n, n), bool))
+    params = EvidenceParams(judge={"half_width_m": 0.215}, route={"mud_margin_m": 0.15})
+    robot = np.array([1.0, 4.1])
+    costs = cost_map(states, robot, np.array([7.5, 4.1]), params, labels=True)
+    closed = np.argwhere(costs.closed != 0)
+    assert closed.min(axis=0).tolist() == [18, 18] and closed.max(axis=0).tolist() == [22, 22]
+    assert len(closed) == 25 and costs.closed[21, 21] != 0           # the diagonal neighbour: 0 m edge to edge
+    # lines along x at y = mud edge + 0.30 m (the side 0.085 m off the mud) and + 0.45 m (0.235 m off)
+    ends = np.array([[7.0, 4.5], [7.0, 4.65]])
+    judged = judge_paths(costs, np.array([1.0, 4.5]), ends[:1], params)
+    assert judged.status.tolist() == [BLOCKED]
+    judged = judge_paths(costs, np.array([1.0, 4.65]), ends[1:], params)
+    assert judged.status.tolist() == [CLEAN]
+
+
+def test_robot_inside_the_mud_margin_may_leave_it_but_not_close_in():
+    """A robot whose centre stands inside the mud's margin (0.2 m from the mud's edge): an LNP ahead of it that
+    runs nearer to the mud is blocked even within its own disc, one along the same distance or away is open."""
+    n = 40
+    mud = np.zeros((n, n), bool)
+    mud[20:, :] = True                                               # mud for x >= 4.0 m
+    states = _states_from(mud, np.ones((n, n), bool))
+    params = EvidenceParams(judge={"half_width_m": 0.215}, route={"mud_margin_m": 0.15})
+    robot = np.array([3.7, 4.0])                                     # cell x [3.6, 3.8): 0.2 m from the mud's edge
+    costs = cost_map(states, robot, np.array([0.5, 4.0]), params, labels=True)
+    judged = judge_paths(costs, robot, np.array([[3.9, 4.4], [3.7, 4.6], [3.0, 4.0]]), params)
+    assert judged.status.tolist() == [BLOCKED, CLEAN, CLEAN]         # closer in; along; away
+    route = route_from(costs, robot)
+    assert len(route) > 1 and (route[1:, 0] <= 3.7 + 1e-9).all()
 
 
 def test_unseen_corridor_is_unknown_and_blind_zone_is_not():

@@ -57,6 +57,9 @@ class JudgeParams(Section):
     robot_radius_m: float = param(0.33, gt=0.0, le=5.0, step=0.01, unit="m",
                                   help="Half the robot's width plus its corner: the Jackal's 0.508 x 0.43 m "
                                        "footprint has a 0.33 m circumradius.")
+    half_width_m: float = param(0.215, gt=0.0, le=5.0, step=0.005, unit="m",
+                                help="Half the robot's width (the Jackal's 0.43 m): remembered mud is kept this plus "
+                                     "route.mud_margin_m from the robot's centre, so its side stays off the mud.")
     corridor_margin_m: float = param(0.05, ge=0.0, le=5.0, step=0.01, unit="m",
                                      help="The corridor is 2 (robot_radius + this) wide.")
     blind_m: float = param(1.0, ge=0.0, le=10.0, step=0.1, unit="m",
@@ -76,8 +79,10 @@ class RouteParams(Section):
     unknown_cost: float = param(0.5, ge=0.0, le=100.0, step=0.1,
                                 help="Extra cost per metre over cells the camera has not seen (beyond the window: "
                                      "every metre); 0 = unseen ground is as good as seen grass.")
-    mud_margin_m: float = param(0.25, ge=0.0, le=5.0, step=0.05, unit="m",
-                                help="Cells within this of a non-navigable cell are closed to the robot's centre.")
+    mud_margin_m: float = param(0.15, ge=0.0, le=5.0, step=0.05, unit="m",
+                                help="Clearance kept between the robot's side and remembered mud: cells whose extent "
+                                     "lies within judge.half_width_m + this of a non-navigable cell's extent (edge to "
+                                     "edge) are closed to the robot's centre.")
     obstacle_margin_m: float = param(0.12, ge=0.0, le=5.0, step=0.01, unit="m",
                                      help="Cells within robot_radius + this of an obstacle or steep cell are closed.")
     clearance_band_m: float = param(0.5, ge=0.0, le=10.0, step=0.05, unit="m",

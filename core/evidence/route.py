@@ -1,6 +1,8 @@
 """Cost-to-go over the memory window: closed cells, per-metre costs, Dijkstra from the goal, the route.
 
-Closed (the robot's centre may not enter): cells within mud_margin_m of a non-navigable cell, and within
+Closed (the robot's centre may not enter): cells whose extent lies within half_width_m + mud_margin_m of a
+non-navigable cell's extent (edge to edge, so the robot's side keeps mud_margin_m clear of remembered mud wherever
+in a cell its centre or a straight line through the cell passes), and cells whose centre lies within
 robot_radius_m + obstacle_margin_m of an obstacle or steep cell (width clearance). Open cells cost per metre
 
     c = 1 + unknown_cost [unseen] + clearance_cost max(0, 1 - d_edge / clearance_band_m)
@@ -53,24 +55,29 @@ def cost_map(states: CellStates, robot_xy: np.ndarray, goal_xy: np.ndarray, para
     """Closed cells, per-metre costs and the cost-to-go to `goal_xy` for a robot at `robot_xy` (m).
 
     `labels`: the camera's labels count (VG-Nav); without them (G-Nav) only geometry closes cells and nothing is
-    unknown. Cells of the robot's own disc (robot radius + obstacle margin + one cell) that are not themselves
-    non-navigable, obstacle or steep stay open, so that a robot inside a margin can leave it.
+    unknown. So that a robot inside a margin can leave it, cells of the robot's own disc (robot radius + obstacle
+    margin + one cell) that are not themselves non-navigable, obstacle or steep stay open to it: of the mud's
+    margin only those no nearer to the mud than the robot's own cell (it may move along or away, never closer).
     """
     grid, r, j = states.grid, params.route, params.judge
     cell = grid.cell_m
     mud = states.non_navigable if labels else np.zeros_like(states.seen)
     geo = states.blocked_geometry
-    d_mud = _distance_to(mud, cell)
+    mud_reach = j.half_width_m + r.mud_margin_m
+    d_mud = _edge_distance_to(mud, cell, mud_reach + r.clearance_band_m)
     d_geo = _distance_to(geo, cell)
-    closed_mud = d_mud <= r.mud_margin_m
+    closed_mud = d_mud < mud_reach
     closed_geo = d_geo <= j.robot_radius_m + r.obstacle_margin_m
     xs, ys = grid.cell_centres()
     d_robot = np.hypot(xs[:, None] - robot_xy[0], ys[None, :] - robot_xy[1])
-    own = (d_robot <= j.robot_radius_m + r.obstacle_margin_m + cell) & ~mud & ~geo
-    closed = np.where(closed_geo & ~own, CLOSED_GEOMETRY, np.where(closed_mud & ~own, CLOSED_MUD, OPEN))
+    disc = (d_robot <= j.robot_radius_m + r.obstacle_margin_m + cell) & ~mud & ~geo
+    ri, rj, inside = grid.cell_of(np.array([robot_xy[0]]), np.array([robot_xy[1]]))
+    robot_mud = float(d_mud[ri[0], rj[0]]) if inside[0] else math.inf
+    own_mud = disc & (d_mud >= robot_mud)
+    closed = np.where(closed_geo & ~disc, CLOSED_GEOMETRY, np.where(closed_mud & ~own_mud, CLOSED_MUD, OPEN))
     closed = closed.astype(np.uint8)
     unknown = (~states.seen & (d_robot > j.blind_m)) if labels else np.zeros_like(states.seen)
-    edge = np.minimum(d_mud - r.mud_margin_m, d_geo - j.robot_radius_m - r.obstacle_margin_m)
+    edge = np.minimum(d_mud - mud_reach, d_geo - j.robot_radius_m - r.obstacle_margin_m)
     band = r.clearance_cost * np.clip(1.0 - edge / max(r.clearance_band_m, 1e-9), 0.0, 1.0) \
         if r.clearance_band_m > 0 else 0.0
     cost = np.where(closed == OPEN, 1.0 + r.unknown_cost * unknown + band, math.inf)
@@ -83,6 +90,27 @@ def _distance_to(mask: np.ndarray, cell_m: float) -> np.ndarray:
     if not mask.any():
         return np.full(mask.shape, math.inf)
     return ndimage.distance_transform_edt(~mask, sampling=cell_m)
+
+
+def _edge_distance_to(mask: np.ndarray, cell_m: float, reach_m: float) -> np.ndarray:
+    """Distance (m) from each cell's extent to the nearest extent of a cell of `mask`, edge to edge (0 for a
+    cell of `mask` and its 8 neighbours), exact up to `reach_m`; beyond it a lower bound no less than reach_m
+    (inf when `mask` is empty)."""
+    if not mask.any():
+        return np.full(mask.shape, math.inf)
+    k = int(math.ceil(reach_m / cell_m)) + 1
+    n0, n1 = mask.shape
+    padded = np.pad(mask, k, constant_values=False)
+    out = np.full(mask.shape, math.inf)
+    for di in range(-k, k + 1):
+        for dj in range(-k, k + 1):
+            d = cell_m * math.hypot(max(abs(di) - 1, 0), max(abs(dj) - 1, 0))
+            if d > reach_m:
+                continue
+            near = padded[k + di:k + di + n0, k + dj:k + dj + n1]
+            out = np.where(near & (d < out), d, out)
+    far = np.maximum(_distance_to(mask, cell_m) - cell_m * math.sqrt(2.0), reach_m)
+    return np.where(np.isfinite(out), out, far)
 
 
 _NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
