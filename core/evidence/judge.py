@@ -1,9 +1,10 @@
 """LNPs judged along their path: the ground the robot drives over to reach each one, at its width.
 
 An LNP g_i is `blocked` when the straight centre line from the robot to it crosses a closed cell of the cost map
-(non-navigable ground within mud_margin_m, or an obstacle or steep cell within robot_radius + obstacle_margin:
-so the corridor of the robot's width is clear), `unknown` when more than unknown_share of the corridor
-(2 (robot_radius + corridor_margin) wide, beyond blind_m from the robot) is unseen by the camera, else `clean`.
+(remembered mud within half_width_m + mud_margin_m of it, edge to edge, or an obstacle or steep cell within
+robot_radius + obstacle_margin: so the corridor of the robot's width is clear), `unknown` when more than
+unknown_share of the corridor (2 (robot_radius + corridor_margin) wide, beyond blind_m from the robot) is unseen by
+the camera, else `clean`.
 Its cost is the cost of reaching the goal through it: |g_i - robot| (1 + unknown_cost u_i) + ctg(g_i), with u_i the
 unseen share; blocked LNPs cost inf.
 """
