@@ -177,6 +177,27 @@ def test_robot_inside_the_mud_margin_may_leave_it_but_not_close_in():
     assert len(route) > 1 and (route[1:, 0] <= 3.7 + 1e-9).all()
 
 
+def test_route_target_in_a_diagonal_gap_is_the_next_cell_not_none():
+    """A one-cell diagonal channel (cells (5,5), (4,4), (3,3), (2,2) open, all else closed) and a robot off its
+    cell's centre: every straight line from it to a route point clips the closed cell (5,4), so no point has an
+    open line; the target is the route's next cell (the route reaches it from the robot's cell), not 'none'."""
+    from core.evidence.route import CLOSED_MUD, CostMap, line_open, route_target
+
+    n, cell = 8, 0.2
+    grid = CellGrid.empty(cell, (0, 0), n)
+    closed = np.full((n, n), CLOSED_MUD, np.uint8)
+    for k in (5, 4, 3, 2):
+        closed[k, k] = 0
+    zeros = np.zeros((n, n))
+    costs = CostMap(grid, closed, zeros.astype(bool), np.where(closed == 0, 1.0, np.inf), zeros,
+                    np.full((n, n), -1), np.array([0.5, 0.5]), True)
+    route = np.array([[1.1, 1.1], [0.9, 0.9], [0.7, 0.7], [0.5, 0.5]])
+    robot = np.array([1.19, 1.05])                                   # in cell (5, 5), off its centre
+    assert not any(line_open(costs, robot, p) for p in route[1:])
+    assert route_target(costs, route, robot, 4.0) == 1
+    assert route_target(costs, route, np.array([1.1, 1.1]), 4.0) == 3     # from the centre: the whole channel
+
+
 def test_unseen_corridor_is_unknown_and_blind_zone_is_not():
     n = 60
     seen = np.zeros((n, n), bool)

@@ -221,14 +221,16 @@ def line_open(costs: CostMap, start: np.ndarray, end: np.ndarray) -> bool:
 
 def route_target(costs: CostMap, route: np.ndarray, robot_xy: np.ndarray, lookahead_m: float) -> int | None:
     """Index of the farthest route point within lookahead_m (m) of the robot whose straight line from it is open;
-    None for an empty route."""
+    when none is (the robot stands off its cell's centre beside a closed cell, e.g. in a narrow gap), the route's
+    next cell (1), which the route reaches from the robot's cell; 0 when the route has no point beyond the robot's
+    cell; None for an empty route."""
     if len(route) == 0:
         return None
     dist = np.hypot(*(route - robot_xy).T)
     near = np.flatnonzero(dist <= lookahead_m)
     near = near[near > 0]
     if near.size == 0:
-        return 0
+        return 1 if len(route) > 1 else 0
     blocked, _ = closed_along(costs, robot_xy, route[near])
     open_ = near[~blocked]
-    return int(open_.max()) if open_.size else 0
+    return int(open_.max()) if open_.size else int(near.min())
