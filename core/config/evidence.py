@@ -79,7 +79,7 @@ class RouteParams(Section):
     unknown_cost: float = param(0.5, ge=0.0, le=100.0, step=0.1,
                                 help="Extra cost per metre over cells the camera has not seen (beyond the window: "
                                      "every metre); 0 = unseen ground is as good as seen grass.")
-    mud_margin_m: float = param(0.15, ge=0.0, le=5.0, step=0.05, unit="m",
+    mud_margin_m: float = param(0.05, ge=0.0, le=5.0, step=0.05, unit="m",
                                 help="Clearance kept between the robot's side and remembered mud: cells whose extent "
                                      "lies within judge.half_width_m + this of a non-navigable cell's extent (edge to "
                                      "edge) are closed to the robot's centre.")
