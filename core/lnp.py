@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from .transforms import apply, from_spherical
+
+if TYPE_CHECKING:
+    from .visual import StripSupport
 
 
 @dataclass(frozen=True)
@@ -34,16 +37,27 @@ class LNPSet:
     # (k,) str: the C_vg case that costs each VG-LNP ('navigable', 'non-navigable', 'outside-fov' or 'undecided' =
     # cost 0, the node's score at its threshold); empty: taken from in_fov and navigable (see `cost_case`)
     costed_as: np.ndarray = field(default_factory=lambda: np.zeros(0, str))
-    supported_rows: np.ndarray = field(default_factory=lambda: np.zeros(0))      # (k,) strip rows with camera data
-    supported_nav_rows: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (k,) of those, navigable
     term_dst: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised d_tg
     term_dir: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised |a|
     term_elv: np.ndarray = field(default_factory=lambda: np.zeros(0))   # (k,) normalised |b|
     c_g: np.ndarray = field(default_factory=lambda: np.zeros(0))        # (k,) go-to-goal cost C_g
     cost: np.ndarray = field(default_factory=lambda: np.zeros(0))       # (k,) the mode's cost
+    # what the VG strips' camera-supported row counts are made of (core.visual.StripSupport), None otherwise;
+    # `supported_rows` / `supported_nav_rows` count them when first read
+    strip_support: StripSupport | None = None
 
     def __len__(self) -> int:
         return int(self.azimuth.size)
+
+    @property
+    def supported_rows(self) -> np.ndarray:
+        """(k,) the strip's rows with camera data (strip mean; NaN outside the FoV); empty without a VG strip test."""
+        return np.zeros(0) if self.strip_support is None else self.strip_support.counts[0]
+
+    @property
+    def supported_nav_rows(self) -> np.ndarray:
+        """(k,) of the strip's camera-supported rows, the navigable ones (as `supported_rows`)."""
+        return np.zeros(0) if self.strip_support is None else self.strip_support.counts[1]
 
     def with_(self, **changes: object) -> LNPSet:
         """A copy with some fields replaced."""

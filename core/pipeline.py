@@ -209,7 +209,7 @@ def _visual_axes(cfg: Config) -> tuple[tuple[np.ndarray, np.ndarray], tuple[int,
 def _n_sgp(cam: visual.CameraCloud, values: np.ndarray,
            cfg: Config) -> tuple[SGPR, GPSummary, GridPrediction, visual.CameraSupport]:
     """The N-SGP fitted on the navigability cloud, its mean on the visual grid and the camera data's angular support
-    there (the points before the stride)."""
+    there (the points before the stride; its distances are computed when a reader first asks)."""
     vis = cfg.visual
     axes, shape = _visual_axes(cfg)
     gp = geometry.fit_sgp(vis.n_kernel, cam.n_inputs, values, num_inducing=vis.n_num_inducing,
@@ -269,10 +269,9 @@ def _vg_lnps(result: FrameResult, n_gp: SGPR) -> LNPSet:
                                    lnp_grid_azimuth=result.lnp_grid.azimuth,
                                    strip_width_rad=result.config.geometry.lnp_grid.azimuth_step_rad)
     navigable = result.n_grid.mean > vis.nav_threshold
-    supported = result.n_support.supported(vis.support_radius_rad)
     return visual.judge_lnps(lnps, nav_score=visual.strip_rows(columns, navigable), params=vis, point_test=False,
-                             columns=columns, supported_rows=visual.strip_rows(columns, supported),
-                             supported_nav_rows=visual.strip_rows(columns, navigable & supported))
+                             columns=columns, navigable_cells=navigable, support=result.n_support,
+                             support_radius_rad=vis.support_radius_rad)
 
 
 def _v_lnps(result: FrameResult, n_gp: SGPR | None) -> LNPSet:

@@ -11,6 +11,7 @@ candidates (V-LNPs) from the D-SGP without any geometric check.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -150,11 +151,23 @@ NODE_FOV_MARKER = 38.0   # the score the node gives LNPs outside the FoV (its gr
 @dataclass(frozen=True)
 class CameraSupport:
     """The camera data's angular support on the N-SGP grid: how far each cell lies from the camera's data (every
-    point the N-SGP's inputs are sampled from)."""
+    point the N-SGP's inputs are sampled from). Only the drawing, the click details and the trace read it, so the
+    nearest-point search runs when `distance` is first read, not with every frame."""
 
     azimuth: np.ndarray     # (cols,) rad, the grid's columns
     elevation: np.ndarray   # (rows,) rad, lowest first
-    distance: np.ndarray    # (rows, cols) rad to the nearest data point in (a, b); inf beyond SUPPORT_SEARCH_RAD
+    inputs: np.ndarray = field(repr=False)     # (n, 2) [a, b] rad: the data points (CameraCloud.support_inputs)
+
+    @cached_property
+    def distance(self) -> np.ndarray:
+        """(rows, cols) rad to the nearest data point in (a, b); inf beyond SUPPORT_SEARCH_RAD (computed once)."""
+        aa, bb = np.meshgrid(self.azimuth, self.elevation)
+        if self.inputs.shape[0] == 0:
+            return np.full(aa.shape, np.inf)
+        cells = np.stack([aa.ravel(), bb.ravel()], axis=1)
+        tree = cKDTree(self.inputs, balanced_tree=False, compact_nodes=False)   # cheaper to build; one query follows
+        distance, _ = tree.query(cells, distance_upper_bound=SUPPORT_SEARCH_RAD)
+        return distance.reshape(aa.shape)
 
     def supported(self, radius_rad: float) -> np.ndarray:
         """(rows, cols) bool: a data point lies within `radius_rad` (rad) of the cell."""
@@ -162,14 +175,28 @@ class CameraSupport:
 
 
 def camera_support(inputs: np.ndarray, azimuth: np.ndarray, elevation: np.ndarray) -> CameraSupport:
-    """The support of data points (n, 2) [a, b] rad (CameraCloud.support_inputs) on the grid with these axes."""
-    aa, bb = np.meshgrid(azimuth, elevation)
-    cells = np.stack([aa.ravel(), bb.ravel()], axis=1)
-    if inputs.shape[0] == 0:
-        return CameraSupport(azimuth, elevation, np.full(aa.shape, np.inf))
-    tree = cKDTree(inputs, balanced_tree=False, compact_nodes=False)   # cheaper to build; one query follows
-    distance, _ = tree.query(cells, distance_upper_bound=SUPPORT_SEARCH_RAD)
-    return CameraSupport(azimuth, elevation, distance.reshape(aa.shape))
+    """The support of data points (n, 2) [a, b] rad (CameraCloud.support_inputs) on the grid with these axes (its
+    distances computed when first read)."""
+    return CameraSupport(azimuth, elevation, inputs)
+
+
+@dataclass(frozen=True)
+class StripSupport:
+    """What the VG strips' camera-supported row counts are made of; the counts are computed when first read
+    (`LNPSet.supported_rows`), since only the drawing, the click details and the trace read them."""
+
+    columns: np.ndarray     # (k, 2) [first, stop) the strips' N-SGP grid columns
+    in_fov: np.ndarray      # (k,) bool
+    navigable: np.ndarray   # (rows, cols) bool: N-SGP mean above the threshold
+    support: CameraSupport
+    radius_rad: float       # visual.support_radius_rad
+
+    @cached_property
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(k,) supported rows and (k,) navigable supported rows per strip (strip means; NaN outside the FoV)."""
+        supported = self.support.supported(self.radius_rad)
+        rows = strip_rows(self.columns, supported), strip_rows(self.columns, self.navigable & supported)
+        return tuple(np.where(self.in_fov, r, np.nan) for r in rows)  # type: ignore[return-value]
 
 
 def strip_columns(azimuth: np.ndarray, in_fov: np.ndarray, columns: np.ndarray, *, params: VisualParams,
@@ -232,10 +259,11 @@ def strip_navigability(azimuths: np.ndarray, n_grid: GridPrediction, nav_thresho
 
 
 def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, point_test: bool,
-               columns: np.ndarray | None = None, supported_rows: np.ndarray | None = None,
-               supported_nav_rows: np.ndarray | None = None) -> LNPSet:
-    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns, and the strip's
-    camera-supported rows and the navigable ones among them, NaN outside the FoV) set from the N-SGP.
+               columns: np.ndarray | None = None, navigable_cells: np.ndarray | None = None,
+               support: CameraSupport | None = None, support_radius_rad: float = 0.0) -> LNPSet:
+    """VG-LNPs: the G-LNPs with in_fov, navigable, nav_score, costed_as (and strip_columns, and, given the grid's
+    navigable cells (rows, cols) and the camera's support, the strip's camera-supported rows and the navigable ones
+    among them, NaN outside the FoV, counted when first read) set from the N-SGP.
 
     navigable = score above the threshold; costed_as follows the node's rule (see full_strip_as_outside_fov and
     score_at_threshold): a score neither above nor below the threshold is "undecided" (cost 0) or "non-navigable".
@@ -249,11 +277,11 @@ def judge_lnps(lnps: LNPSet, *, nav_score: np.ndarray, params: VisualParams, poi
         costed[nav_score == NODE_FOV_MARKER] = "outside-fov"
     costed[~in_fov] = "outside-fov"
     columns = np.zeros((len(lnps), 2), np.int64) if columns is None else columns
-    counts = {name: np.where(in_fov, rows, np.nan) for name, rows in
-              (("supported_rows", supported_rows), ("supported_nav_rows", supported_nav_rows)) if rows is not None}
+    strips = None if support is None or navigable_cells is None else \
+        StripSupport(columns, in_fov, navigable_cells, support, support_radius_rad)
     return lnps.with_(kind="VG", in_fov=in_fov, navigable=np.where(in_fov, above, True),
                       nav_score=np.where(in_fov, nav_score, np.nan), costed_as=costed.astype(str),
-                      strip_columns=columns, **counts)
+                      strip_columns=columns, strip_support=strips)
 
 
 def find_v_lnps(d_grid: GridPrediction, n_grid: GridPrediction, *, azimuths: np.ndarray,

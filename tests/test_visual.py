@@ -92,3 +92,28 @@ def test_vg_strips_count_their_camera_supported_rows():
     # no camera point beyond 4 m: the rows of the far ground lose their support in every strip
     assert (cut.vg_lnps.supported_rows[cut.vg_lnps.in_fov] < full.vg_lnps.supported_rows[full.vg_lnps.in_fov]).all()
     assert cut.n_support.supported(0.03).sum() < full.n_support.supported(0.03).sum()
+
+
+def test_the_support_is_searched_only_when_read_and_gives_the_eager_counts():
+    """The frame's run leaves the nearest-point search to the first reader (scene, trace, click details); what
+    that reader gets is the support of every valid camera point and the strips' counts made of it."""
+    from core.pipeline import Pipeline
+    from core.synthetic import make_frame
+
+    result = Pipeline(Config()).run(make_frame())
+    support, lnps, vis = result.n_support, result.vg_lnps, result.config.visual
+    assert "distance" not in vars(support) and "counts" not in vars(lnps.strip_support)   # nothing searched yet
+    inputs, grid = result.camera.support_inputs, result.n_grid
+    aa, bb = np.meshgrid(grid.azimuth, grid.elevation)
+    nearest = np.sqrt(((np.stack([aa, bb], -1)[:, :, None, :] - inputs[None, None]) ** 2).sum(-1)).min(-1)
+    nearest[nearest > visual.SUPPORT_SEARCH_RAD] = np.inf                 # brute force, by the search's rule
+    assert np.allclose(support.distance, nearest, rtol=0, atol=1e-12)
+    supported, navigable = nearest <= vis.support_radius_rad, grid.mean > vis.nav_threshold
+    want = np.where(lnps.in_fov, visual.strip_rows(lnps.strip_columns, supported), np.nan)
+    want_nav = np.where(lnps.in_fov, visual.strip_rows(lnps.strip_columns, supported & navigable), np.nan)
+    assert np.array_equal(lnps.supported_rows, want, equal_nan=True)
+    assert np.array_equal(lnps.supported_nav_rows, want_nav, equal_nan=True)
+    assert np.isfinite(want[lnps.in_fov]).all() and (want[lnps.in_fov] > 0).all()
+    # the planner's costed copies share the counts (computed once), and a plain LNPSet has none
+    assert result.lnps.strip_support is lnps.strip_support if result.lnps.kind == "VG" else True
+    assert result.g_lnps.supported_rows.size == 0
