@@ -117,6 +117,38 @@ def test_host_blas_runs_on_one_thread_and_is_restored():
     assert [info["num_threads"] for info in openblas.info()] == before
 
 
+def test_the_limit_holds_in_every_thread_whichever_set_a_limit_first():
+    """threadpoolctl (>= 3.8) ignores limits set from any thread but its first "controlling" one; the engine's limit
+    must hold when the visual chain's thread is the first holder too, in both chains side by side, and be restored
+    by the last one out."""
+    import threading
+
+    openblas = ThreadpoolController().select(internal_api="openblas")
+    before = [info["num_threads"] for info in openblas.info()]
+    openblas.limit(limits=2).restore_original_limits()   # the main thread takes threadpoolctl's control and keeps it
+    seen: dict[str, set[int]] = {}
+    entered, recorded, done = threading.Event(), threading.Event(), threading.Event()
+
+    def side_chain() -> None:
+        with one_blas_thread():             # the first holder: sets the limit from a thread that does not control
+            entered.set()
+            seen["side"] = {info["num_threads"] for info in openblas.info()}
+            recorded.wait(timeout=10)
+        done.set()
+
+    other = threading.Thread(target=side_chain)
+    other.start()
+    assert entered.wait(timeout=10)
+    with one_blas_thread():                 # the main chain joins while the side chain holds the limit
+        seen["main"] = {info["num_threads"] for info in openblas.info()}
+        recorded.set()
+        assert done.wait(timeout=10)
+        seen["main, side gone"] = {info["num_threads"] for info in openblas.info()}
+    other.join()
+    assert seen == {"side": {1}, "main": {1}, "main, side gone": {1}}
+    assert [info["num_threads"] for info in openblas.info()] == before     # the last one out restored them
+
+
 def test_half_bandwidth_bounds_what_it_drops():
     """Entries beyond the band returned sum to at most the budget in every row; a wide band reads as M - 1."""
     m = 200
