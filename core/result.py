@@ -7,6 +7,7 @@ This is the contract `app/` reads: the scene layers, the panels, the JSON result
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -24,19 +25,27 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class GPSummary:
-    """What the workbench shows of a fitted SGP."""
+    """What the workbench shows of a fitted SGP; its ELBO is evaluated when first read (the drawing, the panels and
+    the JSON read it, a trial's plans do not)."""
 
     num_data: int
     num_inducing: int
     inducing_points: np.ndarray   # (M, 2) [a, b] rad
-    elbo: float
     hyperparameters: dict[str, Any]
+    gp: SGPR | None = field(default=None, repr=False, compare=False)   # the fitted model the ELBO is read from
+
+    @cached_property
+    def elbo(self) -> float:
+        """The collapsed evidence lower bound (nats) of the fitted model."""
+        if self.gp is None:
+            raise ValueError("GPSummary: no fitted model to evaluate the ELBO of")
+        return float(self.gp.elbo())
 
     @classmethod
     def of(cls, gp: SGPR, num_data: int) -> GPSummary:
-        """The summary of a fitted `gp` trained on `num_data` points (its ELBO in nats)."""
+        """The summary of a fitted `gp` trained on `num_data` points (its ELBO in nats, when first read)."""
         return cls(num_data=num_data, num_inducing=int(gp.num_inducing_used), inducing_points=gp.inducing_points,
-                   elbo=float(gp.elbo()), hyperparameters=dict(gp.hyperparameters))
+                   hyperparameters=dict(gp.hyperparameters), gp=gp)
 
 
 @dataclass

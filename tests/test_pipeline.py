@@ -165,3 +165,32 @@ def test_bad_frames():
         _run(Frame(np.array([[30.0, 0.0, 0.0]], np.float32)), **{"geometry.far_points": "free"})
     with pytest.raises(FrameError, match="differs"):
         Frame(np.zeros((3, 3)), camera_points=np.zeros((4, 5, 3)), labels=np.zeros((4, 6)), class_names=["a"])
+
+
+def test_the_summaries_elbo_and_the_dense_kuu_inverse_are_formed_when_first_read(frame):
+    """A frame's run leaves the SGPs' ELBO to its first reader, and the N-SGP (dense, mean only) never forms Kuu^-1;
+    what a reader then gets is the ELBO of a fresh fit of the same data, and Kuu^-1 is the inverse of Kuu."""
+    import torch
+
+    from core import geometry
+    from core.sgp import bound
+
+    result = _run(frame, **{"planner.mode": "VG"})
+    for summary in (result.g_gp, result.n_gp):
+        assert "elbo" not in vars(summary)
+    n_gp = result.n_gp.gp
+    assert n_gp.factorization == "dense" and "kuu_inv" not in vars(n_gp._posterior.factors)
+    vis = result.config.visual
+    again = geometry.fit_sgp(vis.n_kernel, result.camera.n_inputs, result.nav_values, num_inducing=vis.n_num_inducing,
+                             inducing=vis.n_inducing, engine=result.config.engine)
+    assert result.n_gp.elbo == pytest.approx(again.elbo(), rel=1e-12)          # computed now, same value
+    assert np.isfinite(result.g_gp.elbo)
+    factors = n_gp._posterior.factors
+    kuu = factors.L @ factors.L.T                                               # Kuu, from its factor
+    assert torch.allclose(factors.kuu_inv @ kuu, torch.eye(len(kuu), dtype=kuu.dtype), atol=1e-6)
+    terms = n_gp.elbo_terms()
+    trace_q = float((torch.linalg.inv(kuu) * n_gp._posterior.stats.kuf_kfu).sum())   # tr(Kuu^-1 C) by an inverse
+    want = -0.5 * (float(n_gp._posterior.stats.trace_kff) - trace_q) / float(factors.noise)
+    assert terms["trace"] == pytest.approx(want, rel=1e-6)
+    assert bound.Factors(L_diag=factors.L_diag, L_sigma_diag=factors.L_sigma_diag, w=factors.w,
+                         noise=factors.noise, inverse=factors.kuu_inv).kuu_inv is factors.kuu_inv

@@ -96,7 +96,7 @@ def _factorize(a_uu: np.ndarray, stats: DataStats, noise: Tensor, *, band: int, 
     np.subtract(kuu_inv, p, out=p)  # ... P = Kuu^-1 - Sigma
     as_tensor = torch.from_numpy
     factors = Factors(L_diag=as_tensor(l_uu[0].copy()), L_sigma_diag=as_tensor(l_ss[0].copy()),
-                      kuu_inv=as_tensor(kuu_inv), w=as_tensor(w), noise=noise)
+                      inverse=as_tensor(kuu_inv), w=as_tensor(w), noise=noise)
     return factors, as_tensor(p)
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.linalg
@@ -56,15 +57,26 @@ class DataStats:
 
 @dataclass(frozen=True)
 class Factors:
-    """The shared factors of one bound evaluation: the diagonals of chol(Kuu) and chol(Sigma^-1), Kuu^-1, w and
-    s_n; and chol(Sigma^-1) itself where it was formed dense (for P)."""
+    """The shared factors of one bound evaluation: the diagonals of chol(Kuu) and chol(Sigma^-1), w and s_n, and
+    Kuu^-1 (the trace term's and P's): given where the path formed it (banded), else formed from chol(Kuu) when first
+    read (dense: a predict of the mean alone, the N-SGP's, never reads it)."""
 
     L_diag: Tensor                  # [M]     diag chol(Kuu)
     L_sigma_diag: Tensor            # [M]     diag chol(Kuu + C / s_n)
-    kuu_inv: Tensor                 # [M, M]  Kuu^-1
     w: Tensor                       # [M]     Sigma b / s_n
     noise: Tensor                   # []      s_n
     L_sigma: Tensor | None = None   # [M, M]  chol(Kuu + C / s_n), dense path only
+    L: Tensor | None = None         # [M, M]  chol(Kuu), dense path only
+    inverse: Tensor | None = None   # [M, M]  Kuu^-1 where the path formed it
+
+    @cached_property
+    def kuu_inv(self) -> Tensor:
+        """Kuu^-1 [M, M] (formed once, from chol(Kuu), where the path did not give it)."""
+        if self.inverse is not None:
+            return self.inverse
+        if self.L is None:
+            raise EngineError("Factors: neither Kuu^-1 nor chol(Kuu) was given")
+        return _cholesky_inverse(self.L)
 
 
 def _on_host(matrix: Tensor) -> bool:
@@ -89,8 +101,7 @@ def factorize(kuu: Tensor, stats: DataStats, noise: Tensor) -> Factors:
     L = _cholesky(kuu, "Kuu")  # [M, M]
     L_sigma = _cholesky(kuu + stats.kuf_kfu / noise, "Kuu + Kuf Kfu / noise")  # [M, M]
     w = torch.cholesky_solve(stats.kuf_y[:, None], L_sigma)[:, 0] / noise  # [M]
-    return Factors(L_diag=L.diagonal(), L_sigma_diag=L_sigma.diagonal(), kuu_inv=_cholesky_inverse(L), w=w,
-                   noise=noise, L_sigma=L_sigma)
+    return Factors(L_diag=L.diagonal(), L_sigma_diag=L_sigma.diagonal(), w=w, noise=noise, L_sigma=L_sigma, L=L)
 
 
 def _cholesky_inverse(factor: Tensor) -> Tensor:
