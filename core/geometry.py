@@ -161,10 +161,12 @@ def find_g_lnps(lnp_grid: GridPrediction, v_th: float, params: GeometryParams,
 
 
 def fit_sgp(kernel: KernelParams, inputs: np.ndarray, targets: np.ndarray, *, num_inducing: int, inducing: str,
-            engine: EngineParams) -> SGPR:
-    """An SGP with `kernel` on the engine's device and float type, conditioned on inputs (n, 2) [a, b] rad."""
+            engine: EngineParams, truncation: float | None = None) -> SGPR:
+    """An SGP with `kernel` on the engine's device and float type, conditioned on inputs (n, 2) [a, b] rad;
+    `truncation` (fraction of s2) applies to a float32 model (None: the model's default)."""
     gp = SGPR.from_params(kernel, num_inducing=num_inducing, inducing=inducing, device=engine.device,
-                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter)
+                          dtype=getattr(torch, engine.dtype), jitter=engine.jitter,
+                          truncation=truncation if engine.dtype == "float32" else None)
     return gp.fit(inputs, targets)
 
 
@@ -175,7 +177,7 @@ def fit_g_sgp(occupancy: OccupancySurface, config: Config, *, tune: bool | None 
     """
     geo = config.geometry
     gp = fit_sgp(geo.kernel, occupancy.inputs, occupancy.occupancy, num_inducing=geo.num_inducing,
-                 inducing=geo.inducing, engine=config.engine)
+                 inducing=geo.inducing, engine=config.engine, truncation=geo.truncation)
     if geo.fit_every_frame if tune is None else tune:
         fit = geo.fit
         maximize_elbo(gp, iterations=fit.iterations, optimizer=fit.optimizer, learning_rate=fit.learning_rate,

@@ -36,7 +36,7 @@ from .threads import resolve_threads, usable_cores
 READS: dict[str, tuple[str, ...]] = {
     "occupancy": ("geometry.rho_g_m", "geometry.far_points", "geometry.r_min_m", "geometry.azimuth_stride",
                   "geometry.seam_margin_rad", "geometry.input_decimals"),
-    "g_sgp": ("geometry.kernel", "geometry.num_inducing", "geometry.inducing", "geometry.fit",
+    "g_sgp": ("geometry.kernel", "geometry.num_inducing", "geometry.inducing", "geometry.truncation", "geometry.fit",
               "geometry.fit_every_frame", "engine"),
     "g_predict": ("geometry.surface_grid", "geometry.threshold_grid", "geometry.lnp_grid"),
     "g_lnps": ("geometry.var_threshold_mode", "geometry.var_km", "geometry.var_kv", "geometry.var_abs",

@@ -105,6 +105,43 @@ def test_compiled_sgpr_meets_the_oracle(monkeypatch, noise, dtype):
     assert fast.elbo() == pytest.approx(exact.elbo(), rel=1e-4)
 
 
+def test_the_g_sgps_truncation_meets_the_oracle_and_keeps_its_lnps(monkeypatch):
+    """The G-SGP's float32 truncation (geometry.truncation, 1e-5): the engine's G-SGP takes it (float64 keeps its
+    1e-12), its windows are narrower than at 1e-6, and on the scan its mean and variance stay within 2e-3 of the
+    float64 dense reference (relative) with the same V_th, free cells and G-LNPs."""
+    from core import geometry
+    from core.config import Config, with_changes
+    from core.grids import grid_axes, grid_points, split_predictions
+
+    cfg = Config()
+    geo = cfg.geometry
+    assert geo.truncation == 1e-5
+    x, y, _ = _scan()
+    occ = type("Occupancy", (), {"inputs": x, "occupancy": y})()
+    gp = geometry.fit_g_sgp(occ, cfg, tune=False)
+    assert gp.truncation == geo.truncation and gp.dtype == torch.float32
+    wide = SGPR.from_params(geo.kernel, num_inducing=geo.num_inducing).fit(x, y)
+    assert gp._posterior.cross.reach < wide._posterior.cross.reach            # fewer pairs than at 1e-6
+    assert geometry.fit_g_sgp(occ, with_changes(cfg, {"engine.dtype": "float64"}), tune=False).truncation == 1e-12
+    k = geo.kernel
+    kernel = RQKernel((k.lengthscale_azimuth_rad, k.lengthscale_elevation_rad), k.variance, k.alpha)
+    exact = _dense_reference(monkeypatch, kernel, x, y, noise_variance=k.noise_variance,
+                             white_variance=k.white_variance, num_inducing=geo.num_inducing)
+    axes = [grid_axes(g) for g in (geo.surface_grid, geo.threshold_grid, geo.lnp_grid)]
+    xs = np.concatenate([grid_points(*a) for a in axes])
+    found = []
+    for model in (exact, gp):
+        mean, var = model.predict(xs)
+        grids = split_predictions(axes, np.asarray(mean, np.float64), np.asarray(var, np.float64))
+        v_th = geometry.variance_threshold(grids[1], geo)
+        lnps, free, _ = geometry.find_g_lnps(grids[2], v_th, geo, np.eye(4))
+        found.append((np.asarray(mean, np.float64), np.asarray(var, np.float64), v_th, free, lnps))
+    (m0, v0, t0, f0, l0), (m1, v1, t1, f1, l1) = found
+    assert np.abs(m1 - m0).max() / np.abs(m0).max() <= 2e-3 and np.abs(v1 - v0).max() / np.abs(v0).max() <= 2e-3
+    assert t1 == pytest.approx(t0, rel=1e-4) and np.array_equal(f1, f0) and len(l0) > 0
+    assert np.allclose(np.stack([l1.azimuth, l1.elevation, l1.rho]), np.stack([l0.azimuth, l0.elevation, l0.rho]))
+
+
 def test_background_warm_up_falls_back_to_torch(monkeypatch):
     """While the kernels load in the background, a fit takes torch's block loop instead of waiting."""
     monkeypatch.setattr(kernels_cpu, "_ready", type(kernels_cpu._ready)())     # not ready yet

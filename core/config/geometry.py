@@ -106,6 +106,12 @@ class GeometryParams(Section):
         "stride", group="G-SGP",
         help="How inducing points are chosen: even stride over the data (reference), k-means, "
              "or a regular (a, b) grid.")
+    truncation: float = param(
+        1e-5, group="G-SGP", ge=0.0, le=1e-3,
+        help="With engine.dtype float32: G-SGP kernel values below this fraction of s2 are taken as zero in its "
+             "sums (0: every pair; float64 keeps 1e-12). 1e-5 against the N- and D-SGPs' 1e-6 takes the G-SGP's "
+             "time 10 % down; on 426 plans of three traced mud12 trials its V_th, free cells and G-LNPs equal the "
+             "float64 dense reference's (relative error 4.6e-5, docs/performance.md).")
     kernel: KernelParams = section(KernelParams, help="G-SGP kernel and noise.", group="G-SGP", short="G")
     fit: FitParams = section(FitParams, help="ELBO fitting of the G-SGP.", group="Fit hyperparameters (ELBO)",
                              short="fit")

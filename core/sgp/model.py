@@ -113,13 +113,13 @@ class SGPR:
     @classmethod
     def from_params(cls, kernel: KernelParams, *, num_inducing: int, inducing: str = "stride",
                     device: str | torch.device = "cpu", dtype: torch.dtype | str = torch.float32,
-                    jitter: float = 1e-6, seed: int = 0) -> SGPR:
+                    jitter: float = 1e-6, seed: int = 0, truncation: float | None = None) -> SGPR:
         """A model from the config's kernel section (lengthscales (azimuth, elevation) rad, s2, alpha, noise)."""
         rq = RQKernel(lengthscales=(kernel.lengthscale_azimuth_rad, kernel.lengthscale_elevation_rad),
                       variance=kernel.variance, alpha=kernel.alpha)
         return cls(rq, noise_variance=kernel.noise_variance, white_variance=kernel.white_variance,
                    num_inducing=num_inducing, inducing=inducing, jitter=jitter, device=device, dtype=dtype,
-                   seed=seed)
+                   seed=seed, truncation=truncation)
 
     # ------------------------------------------------------------------ fit
     def fit(self, x: Any, y: Any, inducing_points: Any = None) -> SGPR:
