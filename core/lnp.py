@@ -3,14 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Literal
+from typing import Literal, Protocol
 
 import numpy as np
 
 from .transforms import apply, from_spherical
 
-if TYPE_CHECKING:
-    from .visual import StripSupport
+
+class StripCounts(Protocol):
+    """What a VG strip test leaves for its camera-supported row counts (core.visual.StripSupport)."""
+
+    @property
+    def counts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(k,) supported rows and (k,) navigable supported rows per strip (NaN outside the FoV)."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -44,7 +50,7 @@ class LNPSet:
     cost: np.ndarray = field(default_factory=lambda: np.zeros(0))       # (k,) the mode's cost
     # what the VG strips' camera-supported row counts are made of (core.visual.StripSupport), None otherwise;
     # `supported_rows` / `supported_nav_rows` count them when first read
-    strip_support: StripSupport | None = None
+    strip_support: StripCounts | None = None
 
     def __len__(self) -> int:
         return int(self.azimuth.size)
