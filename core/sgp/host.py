@@ -65,10 +65,6 @@ class _OneThread:
                     set_threads(threads)
                 self._saved = []
 
-    def threads(self) -> list[int | None]:
-        """The thread count of every OpenBLAS loaded now (for tests and diagnostics)."""
-        return [lib.get_num_threads() for lib, _ in self._openblas()]
-
 
 def _setter(lib: Any) -> Callable[[int], Any]:
     """The library's own thread-count setter: `openblas_set_num_threads` under its symbol prefix and suffix, process
