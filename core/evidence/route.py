@@ -64,7 +64,7 @@ def cost_map(states: CellStates, robot_xy: np.ndarray, goal_xy: np.ndarray, para
     mud = states.non_navigable if labels else np.zeros_like(states.seen)
     geo = states.blocked_geometry
     mud_reach = j.half_width_m + r.mud_margin_m
-    d_mud = _edge_distance_to(mud, cell, mud_reach + r.clearance_band_m)
+    d_mud = _edge_distance_to(mud, cell)
     d_geo = _distance_to(geo, cell)
     closed_mud = d_mud < mud_reach
     closed_geo = d_geo <= j.robot_radius_m + r.obstacle_margin_m
@@ -92,25 +92,11 @@ def _distance_to(mask: np.ndarray, cell_m: float) -> np.ndarray:
     return ndimage.distance_transform_edt(~mask, sampling=cell_m)
 
 
-def _edge_distance_to(mask: np.ndarray, cell_m: float, reach_m: float) -> np.ndarray:
+def _edge_distance_to(mask: np.ndarray, cell_m: float) -> np.ndarray:
     """Distance (m) from each cell's extent to the nearest extent of a cell of `mask`, edge to edge (0 for a
-    cell of `mask` and its 8 neighbours), exact up to `reach_m`; beyond it a lower bound no less than reach_m
-    (inf when `mask` is empty)."""
-    if not mask.any():
-        return np.full(mask.shape, math.inf)
-    k = int(math.ceil(reach_m / cell_m)) + 1
-    n0, n1 = mask.shape
-    padded = np.pad(mask, k, constant_values=False)
-    out = np.full(mask.shape, math.inf)
-    for di in range(-k, k + 1):
-        for dj in range(-k, k + 1):
-            d = cell_m * math.hypot(max(abs(di) - 1, 0), max(abs(dj) - 1, 0))
-            if d > reach_m:
-                continue
-            near = padded[k + di:k + di + n0, k + dj:k + dj + n1]
-            out = np.where(near & (d < out), d, out)
-    far = np.maximum(_distance_to(mask, cell_m) - cell_m * math.sqrt(2.0), reach_m)
-    return np.where(np.isfinite(out), out, far)
+    cell of `mask` and its 8 neighbours; inf when `mask` is empty): the centre distance to `mask` grown by one
+    cell, since two cells' extents lie one cell nearer than their centres on each axis that separates them."""
+    return _distance_to(ndimage.binary_dilation(mask, structure=np.ones((3, 3), bool)), cell_m)
 
 
 _NEIGHBOURS = ((1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1))
