@@ -269,19 +269,24 @@ def test_a_burst_of_50_moves_ends_on_the_last_without_backlog(page):
     control.evaluate("""(thumb) => { const keys = Array(30).fill('ArrowRight').concat(Array(20).fill('ArrowLeft'));
         keys.forEach((key, i) => setTimeout(() => thumb.dispatchEvent(new KeyboardEvent('keydown',
             {key, code: key, bubbles: true, cancelable: true})), 20 * i)); }""")   # 50 moves in 1 s
-    final = _next_generation(page, before, k_nav="0.6000")
-    inputs = page.probe()["inputs"][start:]
-    span_ms = inputs[-1][0] - inputs[0][0]
-    print(f"\nburst: 50 key moves over {span_ms:.0f} ms")
-    assert len(inputs) == 50 and span_ms < 3000
-    shown = {a["generation"] for _, a in page.probe()["status"]
-             if int(a["generation"]) > int(before["generation"]) and a["state"] == "ok"}
-    assert len(shown) < 50                                           # queued moves were coalesced
-    page.page.wait_for_timeout(1500)
-    assert page.status()["generation"] == final["generation"] and page.status()["state"] == "ok"   # no backlog
-    assert page.slider_value("k_nav") == 0.6
-    page.press("k_nav", "Home")
-    _next_generation(page, final, k_nav="0.5000")
+    try:
+        # the way up passes 0.60 too: wait for every move to be sent, then for the result to settle
+        page.page.wait_for_function(f"window.__wb.inputs.length >= {start + 50}", timeout=20_000)
+        final = page.settled()
+        assert final["k-nav"] == "0.6000" and int(final["generation"]) > int(before["generation"])
+        inputs = page.probe()["inputs"][start:]
+        span_ms = inputs[-1][0] - inputs[0][0]
+        print(f"\nburst: 50 key moves over {span_ms:.0f} ms")
+        assert len(inputs) == 50 and span_ms < 3000
+        shown = {a["generation"] for _, a in page.probe()["status"]
+                 if int(a["generation"]) > int(before["generation"]) and a["state"] == "ok"}
+        assert len(shown) < 50                                       # queued moves were coalesced
+        page.page.wait_for_timeout(1500)
+        assert page.status()["generation"] == final["generation"] and page.status()["state"] == "ok"   # no backlog
+        assert page.slider_value("k_nav") == 0.6
+    finally:                                                         # the next tests start from the defaults
+        page.press("k_nav", "Home")
+        page.wait_status(lambda s: s.get("k-nav") == "0.5000" and s.get("state") == "ok")
 
 
 def test_compare_view_tour_and_snapshot(page, served, browser, tmp_path):
